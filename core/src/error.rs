@@ -1,0 +1,90 @@
+//! Error types of the core. Every fallible constructor returns one of these; per-ray results
+//! never do (a miss is a value, see [`crate::geometry::Hit::NONE`]).
+
+use core::fmt;
+
+/// A caller-lent buffer is shorter than the call needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CapacityError {
+    /// Elements the call needs.
+    pub needed: usize,
+    /// Elements the caller lent.
+    pub available: usize,
+}
+
+impl fmt::Display for CapacityError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "buffer too small: {} elements needed, {} available",
+            self.needed, self.available
+        )
+    }
+}
+
+impl core::error::Error for CapacityError {}
+
+/// Why [`crate::bvh::BvhView::new`] rejected a node array.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum BvhError {
+    /// The node array is empty.
+    Empty,
+    /// An inner node's children `first_index`, `first_index + 1` lie outside the node array.
+    ChildOutOfRange {
+        /// The inner node.
+        node: u32,
+        /// Its `first_index`.
+        first_child: u32,
+    },
+    /// A leaf's primitive range lies outside the triangle array.
+    LeafOutOfRange {
+        /// The leaf node.
+        node: u32,
+        /// Its `first_index`.
+        first: u32,
+        /// Its `prim_count`.
+        count: u32,
+    },
+    /// The triangle array and the primitive-id array differ in length.
+    PrimIdLength {
+        /// Triangles.
+        triangles: usize,
+        /// Primitive ids.
+        prim_ids: usize,
+    },
+    /// The walk from the root visited more nodes than the array holds: a cycle (or shared
+    /// subtrees), which a tree cannot have.
+    Cycle,
+    /// The validation scratch is too short for the tree's depth.
+    Scratch(CapacityError),
+}
+
+impl fmt::Display for BvhError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            BvhError::Empty => write!(f, "the BVH node array is empty"),
+            BvhError::ChildOutOfRange { node, first_child } => write!(
+                f,
+                "inner node {node} points to children {first_child} and {} outside the node array",
+                first_child as u64 + 1
+            ),
+            BvhError::LeafOutOfRange { node, first, count } => write!(
+                f,
+                "leaf node {node} covers primitives {first}..{} outside the triangle array",
+                first as u64 + count as u64
+            ),
+            BvhError::PrimIdLength {
+                triangles,
+                prim_ids,
+            } => write!(
+                f,
+                "{triangles} triangles but {prim_ids} primitive ids (they must be equal)"
+            ),
+            BvhError::Cycle => write!(f, "the BVH nodes form a cycle or share a subtree"),
+            BvhError::Scratch(e) => write!(f, "BVH validation scratch: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for BvhError {}

@@ -1,0 +1,45 @@
+//! # bdpm-core
+//!
+//! `no_std`, allocation-free kernels for bidirectional photon mapping with variance-optimal
+//! BDD/BDD+1 MIS weights (Ershov et al. 2020, see `shared/design/math.md`).
+//!
+//! This release holds the geometry layer: rays and 8-ray packets, a watertight ray–triangle
+//! test, and traversal of a binary BVH whose nodes the host builds (with `obvhs`) and lends
+//! to the core as flat `Pod` slices.
+//!
+//! ## Promises
+//!
+//! * **`no_std`, no `alloc`.** Every library build is `no_std`; the crate never allocates.
+//!   All memory (node arrays, triangles, traversal stacks) is lent by the caller.
+//! * **No panics on any input.** `unwrap`, `expect` and `panic!` are denied outside tests.
+//!   Malformed BVH arrays are rejected once by [`bvh::BvhView::new`] with an `Err`; rays with
+//!   NaN/∞ components or a zero direction never hit (their lanes are masked off).
+//! * **Capacity is checked once.** A buffer that is too short gives
+//!   `Err(CapacityError { needed, available })` before any work starts.
+//! * **Determinism.** Kernels are pure functions of their inputs. The packet kernels write the
+//!   same operations in the same order as the scalar references and never use `mul_add`, so a
+//!   packet lane equals the single-ray result bit for bit on the same build.
+//! * **SIMD width.** Packets are 8 lanes (`PACKET_WIDTH`), through `wide::f32x8`: one AVX
+//!   register under `-C target-feature=+avx` (or `target-cpu=native`), two SSE registers
+//!   otherwise. The ISA is chosen at compile time only; `wide` types never appear in the API.
+//!
+//! ## Features
+//!
+//! | feature | effect |
+//! |---|---|
+//! | `glam` | `From` conversions between [`geometry::Vec3f`] style arrays and `glam::Vec3` |
+//! | `debug-checks` | internal invariant checks (for fuzz builds); changes no result |
+#![cfg_attr(not(test), no_std)]
+#![deny(missing_docs)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![warn(missing_debug_implementations, missing_copy_implementations)]
+
+pub mod bvh;
+pub mod error;
+pub mod geometry;
+pub(crate) mod simd;
+
+pub use error::{BvhError, CapacityError};
+
+/// Number of rays in a packet (the lane count of `f32x8`).
+pub const PACKET_WIDTH: usize = 8;

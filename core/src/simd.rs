@@ -1,0 +1,44 @@
+//! The only module that names `wide` types. `Vec3x8` is a structure-of-arrays vector of
+//! 8 lanes; masks are all-ones / all-zeros lanes and lane code never branches, it `select`s.
+//! No `mul_add` anywhere: packet code must round exactly like the scalar reference.
+
+pub(crate) use wide::f32x8;
+
+/// Eight 3-vectors, one per lane.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Vec3x8 {
+    pub x: f32x8,
+    pub y: f32x8,
+    pub z: f32x8,
+}
+
+impl Vec3x8 {
+    #[inline(always)]
+    pub fn from_lanes(x: [f32; 8], y: [f32; 8], z: [f32; 8]) -> Self {
+        Self {
+            x: f32x8::new(x),
+            y: f32x8::new(y),
+            z: f32x8::new(z),
+        }
+    }
+}
+
+/// Lane mask from a `u8` bit set (bit i = lane i).
+#[inline(always)]
+pub(crate) fn mask_from_bits(bits: u8) -> f32x8 {
+    let mut lanes = [0.0f32; 8];
+    let mut i = 0;
+    while i < 8 {
+        if bits & (1 << i) != 0 {
+            lanes[i] = f32::from_bits(u32::MAX);
+        }
+        i += 1;
+    }
+    f32x8::new(lanes)
+}
+
+/// `u8` bit set of a lane mask.
+#[inline(always)]
+pub(crate) fn bits_of(mask: f32x8) -> u8 {
+    (mask.to_bitmask() & 0xff) as u8
+}

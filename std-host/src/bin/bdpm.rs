@@ -1,0 +1,157 @@
+//! The `bdpm` command line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use bdpm_host::accel::BuildQuality;
+use bdpm_host::bench_rays::{Kernel, MeshChoice, RayKind, Setup, measure};
+use bdpm_host::preview::{self, PreviewScene};
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "bdpm", version, about = "Bidirectional photon mapping with variance-optimal BDD/BDD+1 MIS weights")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Trace the primary rays of a scene and write a normal-shaded EXR + PNG (geometry
+    /// preview; the photon-mapping renderer is not in this release).
+    Preview {
+        /// Scene.
+        #[arg(long, value_enum, default_value = "svcm-point")]
+        scene: PreviewScene,
+        /// Image width and height in pixels.
+        #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
+        size: u32,
+        /// Output path; `.exr` and `.png` are written beside each other.
+        #[arg(long, default_value = "svcm-point.exr")]
+        out: PathBuf,
+    },
+    /// Measure ray throughput (Mrays/s) of every traversal kernel on one mesh and ray set.
+    BenchRays {
+        /// `sphere`, `soup`, `cornell` or the path of an OBJ file.
+        #[arg(long, default_value = "sphere")]
+        mesh: String,
+        /// Ray set.
+        #[arg(long, value_enum, default_value = "primary")]
+        rays: RayKind,
+        /// Thread counts to measure, comma separated.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        threads: Vec<usize>,
+        /// Image side of the primary rays.
+        #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(4..=8192))]
+        side: u32,
+        /// Number of incoherent rays.
+        #[arg(long, default_value_t = 1 << 20)]
+        count: usize,
+        /// obvhs build preset.
+        #[arg(long, value_enum, default_value = "medium")]
+        quality: BuildQuality,
+        /// Timed passes per kernel (the best is reported).
+        #[arg(long, default_value_t = 3)]
+        passes: usize,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Preview { scene, size, out } => preview::run(scene, size, size, &out).map(|()| {
+            println!(
+                "wrote {} and {}",
+                out.with_extension("exr").display(),
+                out.with_extension("png").display()
+            )
+        }),
+        Command::BenchRays {
+            mesh,
+            rays,
+            threads,
+            side,
+            count,
+            quality,
+            passes,
+            json,
+        } => bench_rays(&mesh, rays, &threads, side, count, quality, passes, json),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bdpm: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn bench_rays(
+    mesh: &str,
+    rays: RayKind,
+    threads: &[usize],
+    side: u32,
+    count: usize,
+    quality: BuildQuality,
+    passes: usize,
+    json: bool,
+) -> Result<(), String> {
+    let choice = match mesh {
+        "sphere" => MeshChoice::Sphere,
+        "soup" => MeshChoice::Soup,
+        "cornell" => MeshChoice::Cornell,
+        path => {
+            let p = PathBuf::from(path);
+            if !p.is_file() {
+                return Err(format!(
+                    "--mesh '{path}': expected sphere, soup, cornell or an existing OBJ file"
+                ));
+            }
+            MeshChoice::Obj(p)
+        }
+    };
+    if count == 0 {
+        return Err("--count 0: need at least one ray".into());
+    }
+    if let Some(&t) = threads.iter().find(|&&t| t == 0 || t > 1024) {
+        return Err(format!("--threads {t}: expected 1 to 1024"));
+    }
+    let setup = Setup::new(&choice, rays, side, count, quality)?;
+    let mut results = Vec::new();
+    for &t in threads {
+        for k in Kernel::ALL {
+            results.push(measure(&setup, k, t, passes)?);
+        }
+    }
+    if json {
+        let doc = serde_json::json!({
+            "mesh": mesh,
+            "rays": format!("{rays:?}").to_lowercase(),
+            "triangles": setup.triangles.len(),
+            "build_seconds": setup.bvh.build_time.as_secs_f64(),
+            "cwbvh_build_seconds": setup.cwbvh_build_time.as_secs_f64(),
+            "bvh_depth": setup.bvh.max_depth,
+            "results": results,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?);
+    } else {
+        println!(
+            "mesh {mesh}: {} triangles, {} {:?} rays; BVH2 build {:.3} s (depth {}), CWBVH build {:.3} s",
+            setup.triangles.len(),
+            setup.rays.len(),
+            rays,
+            setup.bvh.build_time.as_secs_f64(),
+            setup.bvh.max_depth,
+            setup.cwbvh_build_time.as_secs_f64()
+        );
+        println!("{:<24} {:>7} {:>10} {:>10}", "kernel", "threads", "Mrays/s", "hits");
+        for r in &results {
+            println!("{:<24} {:>7} {:>10.2} {:>10}", r.kernel, r.threads, r.mrays_per_s, r.hits);
+        }
+    }
+    Ok(())
+}

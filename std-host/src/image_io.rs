@@ -1,0 +1,102 @@
+//! Image output: linear float RGB EXR (through `exr`) and an 8-bit sRGB PNG preview (through
+//! `png`). Every file is written to a temporary sibling and renamed over the target, so an
+//! interrupted or failed write never leaves a truncated file in place of a good one.
+
+use std::fs;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// An image write failed; the message names the file.
+#[derive(Debug)]
+pub struct ImageError(pub String);
+
+impl std::fmt::Display for ImageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ImageError {}
+
+fn temp_sibling(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Writes through `write` into a temporary sibling of `path`, then renames it over `path`.
+fn atomic_write(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), ImageError> {
+    let tmp = temp_sibling(path);
+    match write(&tmp).and_then(|()| fs::rename(&tmp, path).map_err(|e| e.to_string())) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            let _ = fs::remove_file(&tmp);
+            Err(ImageError(format!("writing {}: {e}", path.display())))
+        }
+    }
+}
+
+/// Linear RGB to an sRGB-encoded byte (clamped).
+pub fn srgb8(x: f32) -> u8 {
+    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
+    let s = if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    };
+    (s * 255.0 + 0.5) as u8
+}
+
+/// Writes `rgb` (row-major, `w*h` linear RGB triples) as an sRGB PNG.
+///
+/// # Errors
+/// An [`ImageError`] naming the file.
+pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), ImageError> {
+    if rgb.len() != (w as usize) * (h as usize) {
+        return Err(ImageError(format!(
+            "writing {}: {} pixels for a {w}x{h} image",
+            path.display(),
+            rgb.len()
+        )));
+    }
+    let bytes: Vec<u8> = rgb.iter().flat_map(|p| p.map(srgb8)).collect();
+    atomic_write(path, |tmp| {
+        let file = fs::File::create(tmp).map_err(|e| e.to_string())?;
+        let mut enc = png::Encoder::new(BufWriter::new(file), w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().map_err(|e| e.to_string())?;
+        wr.write_image_data(&bytes).map_err(|e| e.to_string())?;
+        wr.finish().map_err(|e| e.to_string())
+    })
+}
+
+/// Writes `rgb` as a linear float RGB EXR.
+///
+/// # Errors
+/// An [`ImageError`] naming the file.
+pub fn write_exr(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), ImageError> {
+    if rgb.len() != (w as usize) * (h as usize) {
+        return Err(ImageError(format!(
+            "writing {}: {} pixels for a {w}x{h} image",
+            path.display(),
+            rgb.len()
+        )));
+    }
+    atomic_write(path, |tmp| {
+        // exr picks the format from the extension, so the temporary keeps `.exr`.
+        let tmp_exr = tmp.with_extension("exr");
+        let r = exr::prelude::write_rgb_file(&tmp_exr, w as usize, h as usize, |x, y| {
+            let p = rgb[y * w as usize + x];
+            (p[0], p[1], p[2])
+        })
+        .map_err(|e| e.to_string())
+        .and_then(|()| fs::rename(&tmp_exr, tmp).map_err(|e| e.to_string()));
+        if r.is_err() {
+            let _ = fs::remove_file(&tmp_exr);
+        }
+        r
+    })
+}

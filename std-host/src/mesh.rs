@@ -1,0 +1,246 @@
+//! Built-in meshes: the benchmark meshes of the traversal issue (subdivided icosahedron,
+//! random small-triangle soup), the 32-triangle classic Cornell box and the SmallVCM box with
+//! its spheres, all as defined in `shared/scenes/SCENES.md`, plus OBJ loading through `tobj`.
+
+use bdpm_core::geometry::{Aabb, Triangle};
+use rand_core::{RngCore, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+fn normalize(v: [f32; 3]) -> [f32; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    [v[0] / l, v[1] / l, v[2] / l]
+}
+
+fn mid(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    // a + b is commutative bit for bit, so both triangles sharing an edge get the same
+    // midpoint: the tessellation stays watertight without a vertex table.
+    normalize([(a[0] + b[0]) * 0.5, (a[1] + b[1]) * 0.5, (a[2] + b[2]) * 0.5])
+}
+
+/// An icosahedron subdivided `levels` times onto the unit sphere (20·4^levels triangles,
+/// outward winding), scaled by `radius` and moved to `center`. Levels 8 gives 1,310,720.
+pub fn icosphere(levels: u32, radius: f32, center: [f32; 3]) -> Vec<Triangle> {
+    let t = (1.0 + 5.0f32.sqrt()) / 2.0;
+    let v: Vec<[f32; 3]> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|&p| normalize(p))
+    .collect();
+    let faces: [[usize; 3]; 20] = [
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    let mut tris: Vec<[[f32; 3]; 3]> = faces.iter().map(|f| [v[f[0]], v[f[1]], v[f[2]]]).collect();
+    for _ in 0..levels {
+        let mut next = Vec::with_capacity(tris.len() * 4);
+        for [a, b, c] in tris {
+            let ab = mid(a, b);
+            let bc = mid(b, c);
+            let ca = mid(c, a);
+            next.push([a, ab, ca]);
+            next.push([b, bc, ab]);
+            next.push([c, ca, bc]);
+            next.push([ab, bc, ca]);
+        }
+        tris = next;
+    }
+    let place = |p: [f32; 3]| {
+        [
+            p[0] * radius + center[0],
+            p[1] * radius + center[1],
+            p[2] * radius + center[2],
+        ]
+    };
+    tris.into_iter()
+        .map(|[a, b, c]| Triangle {
+            v0: place(a),
+            v1: place(b),
+            v2: place(c),
+        })
+        .collect()
+}
+
+/// A uniform random number in `[0, 1)` from 24 random bits.
+pub fn unit_f32(rng: &mut impl RngCore) -> f32 {
+    (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
+}
+
+/// `count` random small triangles: centres uniform in the unit cube `[0, 1]³`, each vertex
+/// within ±`half_size` of its centre per axis (the benchmark uses 10⁶ and 0.01).
+pub fn random_soup(count: usize, half_size: f32, seed: u64) -> Vec<Triangle> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut r = || unit_f32(&mut rng);
+    (0..count)
+        .map(|_| {
+            let c = [r(), r(), r()];
+            let mut vert = || {
+                [
+                    c[0] + (r() * 2.0 - 1.0) * half_size,
+                    c[1] + (r() * 2.0 - 1.0) * half_size,
+                    c[2] + (r() * 2.0 - 1.0) * half_size,
+                ]
+            };
+            Triangle {
+                v0: vert(),
+                v1: vert(),
+                v2: vert(),
+            }
+        })
+        .collect()
+}
+
+fn quad(out: &mut Vec<Triangle>, a: [f32; 3], b: [f32; 3], c: [f32; 3], d: [f32; 3]) {
+    // SCENES.md: quad a b c d becomes (a, b, c) and (a, c, d).
+    out.push(Triangle { v0: a, v1: b, v2: c });
+    out.push(Triangle { v0: a, v1: c, v2: d });
+}
+
+/// The classic Cornell box (measured data, millimetres, y up): 32 triangles in the order of
+/// SCENES.md — floor, ceiling, back, green, red walls, short block (5 quads), tall block
+/// (5 quads), area light.
+pub fn cornell_box_classic() -> Vec<Triangle> {
+    let q: [[[f32; 3]; 4]; 16] = [
+        [[552.8, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 559.2], [549.6, 0.0, 559.2]],
+        [[556.0, 548.8, 0.0], [556.0, 548.8, 559.2], [0.0, 548.8, 559.2], [0.0, 548.8, 0.0]],
+        [[549.6, 0.0, 559.2], [0.0, 0.0, 559.2], [0.0, 548.8, 559.2], [556.0, 548.8, 559.2]],
+        [[0.0, 0.0, 559.2], [0.0, 0.0, 0.0], [0.0, 548.8, 0.0], [0.0, 548.8, 559.2]],
+        [[552.8, 0.0, 0.0], [549.6, 0.0, 559.2], [556.0, 548.8, 559.2], [556.0, 548.8, 0.0]],
+        [[130.0, 165.0, 65.0], [82.0, 165.0, 225.0], [240.0, 165.0, 272.0], [290.0, 165.0, 114.0]],
+        [[290.0, 0.0, 114.0], [290.0, 165.0, 114.0], [240.0, 165.0, 272.0], [240.0, 0.0, 272.0]],
+        [[130.0, 0.0, 65.0], [130.0, 165.0, 65.0], [290.0, 165.0, 114.0], [290.0, 0.0, 114.0]],
+        [[82.0, 0.0, 225.0], [82.0, 165.0, 225.0], [130.0, 165.0, 65.0], [130.0, 0.0, 65.0]],
+        [[240.0, 0.0, 272.0], [240.0, 165.0, 272.0], [82.0, 165.0, 225.0], [82.0, 0.0, 225.0]],
+        [[423.0, 330.0, 247.0], [265.0, 330.0, 296.0], [314.0, 330.0, 456.0], [472.0, 330.0, 406.0]],
+        [[423.0, 0.0, 247.0], [423.0, 330.0, 247.0], [472.0, 330.0, 406.0], [472.0, 0.0, 406.0]],
+        [[472.0, 0.0, 406.0], [472.0, 330.0, 406.0], [314.0, 330.0, 456.0], [314.0, 0.0, 456.0]],
+        [[314.0, 0.0, 456.0], [314.0, 330.0, 456.0], [265.0, 330.0, 296.0], [265.0, 0.0, 296.0]],
+        [[265.0, 0.0, 296.0], [265.0, 330.0, 296.0], [423.0, 330.0, 247.0], [423.0, 0.0, 247.0]],
+        [[343.0, 548.7, 227.0], [343.0, 548.7, 332.0], [213.0, 548.7, 332.0], [213.0, 548.7, 227.0]],
+    ];
+    let mut out = Vec::with_capacity(32);
+    for [a, b, c, d] in q {
+        quad(&mut out, a, b, c, d);
+    }
+    out
+}
+
+/// Subdivision level of the SmallVCM spheres: an icosahedron subdivided 6 times (81,920
+/// triangles per sphere). The chord error (max distance from the true sphere, at face centres)
+/// is below 1.2·10⁻⁴ of the radius.
+pub const SVCM_SPHERE_LEVELS: u32 = 6;
+
+/// The SmallVCM box of SCENES.md (open front, z up) with the small mirror and small glass
+/// spheres of `svcm-point`: walls first (10 triangles), then the two spheres.
+pub fn svcm_point_geometry() -> Vec<Triangle> {
+    let cb: [[f32; 3]; 8] = [
+        [-1.27029, 1.30455, -1.28002],
+        [1.28975, 1.30455, -1.28002],
+        [1.28975, 1.30455, 1.28002],
+        [-1.27029, 1.30455, 1.28002],
+        [-1.27029, -1.25549, -1.28002],
+        [1.28975, -1.25549, -1.28002],
+        [1.28975, -1.25549, 1.28002],
+        [-1.27029, -1.25549, 1.28002],
+    ];
+    let idx: [[usize; 3]; 10] = [
+        [0, 4, 5],
+        [5, 1, 0],
+        [0, 1, 2],
+        [2, 3, 0],
+        [2, 6, 7],
+        [7, 3, 2],
+        [3, 7, 4],
+        [4, 0, 3],
+        [1, 5, 6],
+        [6, 2, 1],
+    ];
+    let mut out: Vec<Triangle> = idx
+        .iter()
+        .map(|i| Triangle {
+            v0: cb[i[0]],
+            v1: cb[i[1]],
+            v2: cb[i[2]],
+        })
+        .collect();
+    out.extend(icosphere(SVCM_SPHERE_LEVELS, 0.5, [-0.53885, 0.02453, -0.78002]));
+    out.extend(icosphere(SVCM_SPHERE_LEVELS, 0.5, [0.55831, 0.02453, -0.78002]));
+    out
+}
+
+/// Loads every triangle of an OBJ file (all models, polygons triangulated by `tobj`).
+///
+/// # Errors
+/// A message naming the file and what `tobj` reported, or an index outside the vertex list.
+pub fn load_obj(path: &std::path::Path) -> Result<Vec<Triangle>, String> {
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
+    let (models, _) = tobj::load_obj(path, &opts).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut out = Vec::new();
+    for m in &models {
+        let p = &m.mesh.positions;
+        let vert = |i: u32| -> Result<[f32; 3], String> {
+            let i = i as usize * 3;
+            p.get(i..i + 3).map(|s| [s[0], s[1], s[2]]).ok_or_else(|| {
+                format!(
+                    "{}: model '{}': face index {} is outside its {} vertices",
+                    path.display(),
+                    m.name,
+                    i / 3,
+                    p.len() / 3
+                )
+            })
+        };
+        for f in m.mesh.indices.chunks_exact(3) {
+            out.push(Triangle {
+                v0: vert(f[0])?,
+                v1: vert(f[1])?,
+                v2: vert(f[2])?,
+            });
+        }
+    }
+    if out.is_empty() {
+        return Err(format!("{}: no triangles", path.display()));
+    }
+    Ok(out)
+}
+
+/// Bounds of a triangle list.
+pub fn bounds(tris: &[Triangle]) -> Aabb {
+    tris.iter().fold(Aabb::EMPTY, |b, t| {
+        let tb = t.bounds();
+        b.grow(tb.min).grow(tb.max)
+    })
+}

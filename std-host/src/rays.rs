@@ -1,0 +1,109 @@
+//! Ray sets for benchmarks and tests: coherent primary rays of a pinhole camera, grouped in
+//! 4×2-pixel tiles so that 8 consecutive rays form one packet, and incoherent rays (origins
+//! uniform in a box, directions uniform on the sphere).
+
+use bdpm_core::geometry::{Aabb, Ray, RayPacket8};
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::mesh::unit_f32;
+
+/// A pinhole camera with a horizontal field of view.
+#[derive(Clone, Copy, Debug)]
+pub struct Pinhole {
+    /// Eye position.
+    pub position: [f32; 3],
+    /// Unit forward vector.
+    pub forward: [f32; 3],
+    /// Unit right vector (image +x).
+    pub right: [f32; 3],
+    /// Unit up vector (image −y).
+    pub up: [f32; 3],
+    /// Horizontal field of view in degrees.
+    pub hfov_deg: f32,
+}
+
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+fn norm(v: [f32; 3]) -> [f32; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    [v[0] / l, v[1] / l, v[2] / l]
+}
+
+impl Pinhole {
+    /// A camera at `eye` looking at `target`, with `up` as the approximate up direction.
+    pub fn look_at(eye: [f32; 3], target: [f32; 3], up: [f32; 3], hfov_deg: f32) -> Self {
+        let forward = norm(sub(target, eye));
+        let right = norm(cross(forward, up));
+        let up = cross(right, forward);
+        Self {
+            position: eye,
+            forward,
+            right,
+            up,
+            hfov_deg,
+        }
+    }
+
+    /// The ray through image position `(px, py)` in pixels (0..w, 0..h, y down).
+    pub fn ray(&self, px: f32, py: f32, w: u32, h: u32) -> Ray {
+        let tan = (self.hfov_deg.to_radians() * 0.5).tan();
+        let sx = (px / w as f32 * 2.0 - 1.0) * tan;
+        let sy = (1.0 - py / h as f32 * 2.0) * tan * h as f32 / w as f32;
+        let d = [
+            self.forward[0] + self.right[0] * sx + self.up[0] * sy,
+            self.forward[1] + self.right[1] * sx + self.up[1] * sy,
+            self.forward[2] + self.right[2] * sx + self.up[2] * sy,
+        ];
+        Ray::new(self.position, norm(d))
+    }
+
+    /// Pixel-centre rays of a `w`×`h` image in tile order: each run of 8 rays is a 4×2 tile
+    /// (`w` divisible by 4 and `h` by 2 keeps every tile full; edge tiles are clamped).
+    pub fn primary_rays(&self, w: u32, h: u32) -> Vec<Ray> {
+        let mut out = Vec::with_capacity((w * h) as usize);
+        for ty in (0..h).step_by(2) {
+            for tx in (0..w).step_by(4) {
+                for dy in 0..2 {
+                    for dx in 0..4 {
+                        let x = (tx + dx).min(w - 1);
+                        let y = (ty + dy).min(h - 1);
+                        out.push(self.ray(x as f32 + 0.5, y as f32 + 0.5, w, h));
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// `count` rays with origins uniform in `bounds` and directions uniform on the unit sphere.
+pub fn incoherent_rays(bounds: Aabb, count: usize, seed: u64) -> Vec<Ray> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    (0..count)
+        .map(|_| {
+            let o = [0, 1, 2].map(|a| bounds.min[a] + unit_f32(&mut rng) * (bounds.max[a] - bounds.min[a]));
+            let z = 1.0 - 2.0 * unit_f32(&mut rng);
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * std::f32::consts::PI * unit_f32(&mut rng);
+            Ray::new(o, [r * phi.cos(), r * phi.sin(), z])
+        })
+        .collect()
+}
+
+/// Groups rays 8 at a time into packets (the last one partially active).
+pub fn packets(rays: &[Ray]) -> Vec<RayPacket8> {
+    rays.chunks(8)
+        .map(|c| {
+            let mut p = RayPacket8::zeroed();
+            for (i, r) in c.iter().enumerate() {
+                p.set(i, r);
+            }
+            p
+        })
+        .collect()
+}
