@@ -395,7 +395,7 @@ impl WatertightRay {
 /// sign.
 #[inline(never)]
 #[cold]
-fn edges_f64(ax: f32, ay: f32, bx: f32, by: f32, cx: f32, cy: f32) -> [f32; 3] {
+pub(crate) fn edges_f64(ax: f32, ay: f32, bx: f32, by: f32, cx: f32, cy: f32) -> [f32; 3] {
     let (ax, ay, bx, by, cx, cy) = (
         ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
     );

@@ -10,7 +10,7 @@
 use std::time::{Duration, Instant};
 
 use bdpm_core::BvhError;
-use bdpm_core::bvh::{BvhNode, BvhView, StackEntry};
+use bdpm_core::bvh::{BvhNode, BvhView, StackEntry, TrianglePack8, WideBvhView, WideNode};
 use bdpm_core::geometry::Triangle;
 use obvhs::BvhBuildParams;
 use obvhs::bvh2::node::Bvh2Node;
@@ -132,5 +132,161 @@ impl Bvh {
     pub fn view(&self) -> Result<BvhView<'_>, BvhError> {
         let mut scratch = vec![StackEntry::default(); BvhView::validation_scratch_len(self.nodes.len())];
         BvhView::new(&self.nodes, &self.triangles, &self.prim_ids, &mut scratch)
+    }
+}
+
+/// The 8-wide BVH collapsed from a binary one (see `bdpm_core::bvh::WideBvhView`).
+#[derive(Clone, Debug)]
+pub struct WideBvh {
+    /// Wide nodes; node 0 is the root.
+    pub nodes: Vec<WideNode>,
+    /// Triangle packs; lane slots index `prim_ids`.
+    pub packs: Vec<TrianglePack8>,
+    /// Original triangle index of each slot (the binary BVH's leaf order).
+    pub prim_ids: Vec<u32>,
+    /// Validated depth.
+    pub max_depth: u32,
+    /// Wall time of the collapse (the binary build not included).
+    pub collapse_time: Duration,
+}
+
+/// Subtrees with at most this many triangles become one leaf (one pack).
+const WIDE_LEAF_MAX: u32 = 8;
+
+struct Collapser<'a> {
+    bvh: &'a Bvh,
+    counts: Vec<u32>,
+    nodes: Vec<WideNode>,
+    packs: Vec<TrianglePack8>,
+}
+
+fn half_area(n: &BvhNode) -> f32 {
+    let e = [0, 1, 2].map(|a| (n.max[a] - n.min[a]).max(0.0));
+    e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
+}
+
+impl Collapser<'_> {
+    fn count(&mut self, i: usize) -> u32 {
+        let n = self.bvh.nodes[i];
+        let c = if n.prim_count != 0 {
+            n.prim_count
+        } else {
+            let l = n.first_index as usize;
+            self.count(l) + self.count(l + 1)
+        };
+        self.counts[i] = c;
+        c
+    }
+
+    fn slots(&self, i: usize, out: &mut Vec<u32>) {
+        let n = self.bvh.nodes[i];
+        if n.prim_count != 0 {
+            out.extend(n.first_index..n.first_index + n.prim_count);
+        } else {
+            self.slots(n.first_index as usize, out);
+            self.slots(n.first_index as usize + 1, out);
+        }
+    }
+
+    fn leaf(&mut self, i: usize) -> (u32, u16) {
+        let mut slots = Vec::new();
+        self.slots(i, &mut slots);
+        let first = self.packs.len() as u32;
+        for chunk in slots.chunks(8) {
+            let mut p = TrianglePack8::EMPTY;
+            for (lane, &s) in chunk.iter().enumerate() {
+                let t = self.bvh.triangles[s as usize];
+                for a in 0..3 {
+                    p.v0[a][lane] = t.v0[a];
+                    p.v1[a][lane] = t.v1[a];
+                    p.v2[a][lane] = t.v2[a];
+                }
+                p.slot[lane] = s;
+            }
+            self.packs.push(p);
+        }
+        (first, (self.packs.len() as u32 - first) as u16)
+    }
+
+    /// Builds the wide node for binary node `i` (an inner node, or the root).
+    fn build(&mut self, i: usize) -> u32 {
+        let me = self.nodes.len();
+        self.nodes.push(WideNode::EMPTY);
+        let n = self.bvh.nodes[i];
+        let mut kids: Vec<usize> = if n.prim_count != 0 || self.counts[i] <= WIDE_LEAF_MAX {
+            vec![i]
+        } else {
+            vec![n.first_index as usize, n.first_index as usize + 1]
+        };
+        // Open the largest child that must stay inner until 8 slots are used.
+        while kids.len() < 8 {
+            let open = kids
+                .iter()
+                .enumerate()
+                .filter(|&(_, &k)| self.bvh.nodes[k].prim_count == 0 && self.counts[k] > WIDE_LEAF_MAX)
+                .max_by(|a, b| half_area(&self.bvh.nodes[*a.1]).total_cmp(&half_area(&self.bvh.nodes[*b.1])))
+                .map(|(j, _)| j);
+            let Some(j) = open else { break };
+            let k = kids.swap_remove(j);
+            let f = self.bvh.nodes[k].first_index as usize;
+            kids.push(f);
+            kids.push(f + 1);
+        }
+        let mut node = WideNode::EMPTY;
+        node.child_count = kids.len() as u32;
+        for (slot, &k) in kids.iter().enumerate() {
+            let b = self.bvh.nodes[k];
+            for a in 0..3 {
+                node.min[a][slot] = b.min[a];
+                node.max[a][slot] = b.max[a];
+            }
+            if b.prim_count != 0 || self.counts[k] <= WIDE_LEAF_MAX {
+                let (first, count) = self.leaf(k);
+                node.child[slot] = first;
+                node.pack_count[slot] = count;
+            } else {
+                node.child[slot] = self.build(k);
+            }
+        }
+        self.nodes[me] = node;
+        me as u32
+    }
+}
+
+impl WideBvh {
+    /// Collapses `bvh` into 8-wide nodes: each wide node takes a binary node's children and
+    /// repeatedly opens the child with the largest surface area until it has 8; subtrees of
+    /// at most 8 triangles become one leaf pack.
+    ///
+    /// # Errors
+    /// [`AccelError::Invalid`] if the core rejects the result (never expected).
+    pub fn from_bvh2(bvh: &Bvh) -> Result<Self, AccelError> {
+        let start = Instant::now();
+        let mut c = Collapser {
+            bvh,
+            counts: vec![0; bvh.nodes.len()],
+            nodes: Vec::new(),
+            packs: Vec::new(),
+        };
+        c.count(0);
+        c.build(0);
+        let mut w = WideBvh {
+            nodes: c.nodes,
+            packs: c.packs,
+            prim_ids: bvh.prim_ids.clone(),
+            max_depth: 0,
+            collapse_time: start.elapsed(),
+        };
+        w.max_depth = w.view().map_err(AccelError::Invalid)?.max_depth();
+        Ok(w)
+    }
+
+    /// Validates and returns the core view.
+    ///
+    /// # Errors
+    /// Whatever [`WideBvhView::new`] rejects.
+    pub fn view(&self) -> Result<WideBvhView<'_>, BvhError> {
+        let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(self.nodes.len())];
+        WideBvhView::new(&self.nodes, &self.packs, &self.prim_ids, &mut scratch)
     }
 }

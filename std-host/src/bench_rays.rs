@@ -5,13 +5,13 @@
 
 use std::time::{Duration, Instant};
 
-use bdpm_core::bvh::{BvhView, PacketStackEntry, StackEntry};
+use bdpm_core::bvh::{BvhView, PacketStackEntry, StackEntry, WideBvhView};
 use bdpm_core::geometry::{Ray, RayPacket8, Triangle};
 use obvhs::bvh2::Bvh2;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::RayHit;
 
-use crate::accel::{Bvh, BuildQuality, to_obvhs_triangles};
+use crate::accel::{Bvh, BuildQuality, WideBvh, to_obvhs_triangles};
 use crate::mesh;
 use crate::rays::{Pinhole, incoherent_rays, packets};
 
@@ -43,6 +43,8 @@ pub struct Setup {
     pub triangles: Vec<Triangle>,
     /// Our BVH (obvhs build, core layout).
     pub bvh: Bvh,
+    /// `bvh` collapsed to 8-wide nodes.
+    pub wide: WideBvh,
     /// obvhs's BVH2 (same build as `bvh`, kept for its own traversal).
     pub obvhs_bvh2: Bvh2,
     /// obvhs triangles in `obvhs_bvh2` leaf order.
@@ -98,6 +100,7 @@ impl Setup {
     ) -> Result<Self, String> {
         let (triangles, cam) = mesh_and_camera(choice)?;
         let bvh = Bvh::build(&triangles, quality).map_err(|e| e.to_string())?;
+        let wide = WideBvh::from_bvh2(&bvh).map_err(|e| e.to_string())?;
         let otris = to_obvhs_triangles(&triangles);
         let mut t = Duration::default();
         let obvhs_bvh2 = obvhs::bvh2::builder::build_bvh2_from_tris(&otris, quality.params(), &mut t);
@@ -114,6 +117,7 @@ impl Setup {
         Ok(Self {
             triangles,
             bvh,
+            wide,
             obvhs_bvh2,
             obvhs_bvh2_tris,
             obvhs_cwbvh,
@@ -134,6 +138,10 @@ pub enum Kernel {
     Intersect8,
     /// `BvhView::occluded1`.
     Occluded1,
+    /// `WideBvhView::intersect1` (8-wide nodes).
+    Wide1,
+    /// `WideBvhView::occluded1`.
+    WideOccluded1,
     /// `BvhView::occluded8`.
     Occluded8,
     /// obvhs `Bvh2::ray_traverse` (closest hit).
@@ -148,13 +156,15 @@ pub enum Kernel {
 
 impl Kernel {
     /// Every kernel, closest-hit ones first.
-    pub const ALL: [Kernel; 8] = [
+    pub const ALL: [Kernel; 10] = [
         Kernel::Intersect1,
         Kernel::Intersect8,
+        Kernel::Wide1,
         Kernel::ObvhsBvh2,
         Kernel::ObvhsCwBvh,
         Kernel::Occluded1,
         Kernel::Occluded8,
+        Kernel::WideOccluded1,
         Kernel::ObvhsBvh2Occluded,
         Kernel::ObvhsCwBvhOccluded,
     ];
@@ -166,6 +176,8 @@ impl Kernel {
             Kernel::Intersect8 => "bdpm intersect8",
             Kernel::Occluded1 => "bdpm occluded1",
             Kernel::Occluded8 => "bdpm occluded8",
+            Kernel::Wide1 => "bdpm wide8 intersect1",
+            Kernel::WideOccluded1 => "bdpm wide8 occluded1",
             Kernel::ObvhsBvh2 => "obvhs Bvh2 closest",
             Kernel::ObvhsBvh2Occluded => "obvhs Bvh2 occluded",
             Kernel::ObvhsCwBvh => "obvhs CwBvh closest",
@@ -180,8 +192,14 @@ fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
 
 /// Traces `range` of the ray set (whole packets: `range` is in packets) with `kernel` and
 /// returns the number of hits (or occluded rays).
-pub fn trace_range(setup: &Setup, view: &BvhView<'_>, kernel: Kernel, range: std::ops::Range<usize>) -> u64 {
-    let mut stack = vec![StackEntry::default(); view.stack_len()];
+pub fn trace_range(
+    setup: &Setup,
+    view: &BvhView<'_>,
+    wide: &WideBvhView<'_>,
+    kernel: Kernel,
+    range: std::ops::Range<usize>,
+) -> u64 {
+    let mut stack = vec![StackEntry::default(); view.stack_len().max(wide.stack_len())];
     let mut pstack = vec![PacketStackEntry::default(); view.stack_len()];
     let rays = &setup.rays[range.start * 8..(range.end * 8).min(setup.rays.len())];
     let mut hits = 0u64;
@@ -194,6 +212,16 @@ pub fn trace_range(setup: &Setup, view: &BvhView<'_>, kernel: Kernel, range: std
         Kernel::Occluded1 => {
             for r in rays {
                 hits += view.occluded1(r, &mut stack) as u64;
+            }
+        }
+        Kernel::Wide1 => {
+            for r in rays {
+                hits += wide.intersect1(r, &mut stack).is_hit() as u64;
+            }
+        }
+        Kernel::WideOccluded1 => {
+            for r in rays {
+                hits += wide.occluded1(r, &mut stack) as u64;
             }
         }
         Kernel::Intersect8 => {
@@ -269,6 +297,7 @@ pub struct KernelResult {
 /// Traces the whole set `passes` times with `threads` threads and keeps the best time.
 pub fn measure(setup: &Setup, kernel: Kernel, threads: usize, passes: usize) -> Result<KernelResult, String> {
     let view = setup.bvh.view().map_err(|e| e.to_string())?;
+    let wide = setup.wide.view().map_err(|e| e.to_string())?;
     let threads = threads.max(1);
     let n_packets = setup.packets.len();
     let chunk = n_packets.div_ceil(threads);
@@ -279,10 +308,10 @@ pub fn measure(setup: &Setup, kernel: Kernel, threads: usize, passes: usize) -> 
         hits = std::thread::scope(|s| {
             let handles: Vec<_> = (0..threads)
                 .map(|t| {
-                    let view = &view;
+                    let (view, wide) = (&view, &wide);
                     let lo = (t * chunk).min(n_packets);
                     let hi = ((t + 1) * chunk).min(n_packets);
-                    s.spawn(move || trace_range(setup, view, kernel, lo..hi))
+                    s.spawn(move || trace_range(setup, view, wide, kernel, lo..hi))
                 })
                 .collect();
             handles.into_iter().map(|h| h.join().unwrap_or(0)).sum::<u64>()

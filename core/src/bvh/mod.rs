@@ -23,8 +23,10 @@
 mod node;
 mod packet;
 mod single;
+mod wide;
 
 pub use node::{BvhNode, PacketStackEntry, StackEntry};
+pub use wide::{TrianglePack8, WideBvhView, WideNode};
 
 use crate::error::{BvhError, CapacityError};
 use crate::geometry::{Hit, HitPacket8, Ray, RayPacket8, Triangle};

@@ -135,6 +135,9 @@ fn bench_rays(
             "build_seconds": setup.bvh.build_time.as_secs_f64(),
             "cwbvh_build_seconds": setup.cwbvh_build_time.as_secs_f64(),
             "bvh_depth": setup.bvh.max_depth,
+            "wide_nodes": setup.wide.nodes.len(),
+            "wide_packs": setup.wide.packs.len(),
+            "wide_depth": setup.wide.max_depth,
             "results": results,
         });
         println!("{}", serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?);
@@ -147,6 +150,15 @@ fn bench_rays(
             setup.bvh.build_time.as_secs_f64(),
             setup.bvh.max_depth,
             setup.cwbvh_build_time.as_secs_f64()
+        );
+        let lanes: usize = setup.wide.packs.iter().map(|p| p.slot.iter().filter(|&&s| s != u32::MAX).count()).sum();
+        println!(
+            "wide8: {} nodes, {} triangle packs ({:.2} triangles per pack), depth {}, collapse {:.3} s",
+            setup.wide.nodes.len(),
+            setup.wide.packs.len(),
+            lanes as f64 / setup.wide.packs.len().max(1) as f64,
+            setup.wide.max_depth,
+            setup.wide.collapse_time.as_secs_f64()
         );
         println!("{:<24} {:>7} {:>10} {:>10}", "kernel", "threads", "Mrays/s", "hits");
         for r in &results {

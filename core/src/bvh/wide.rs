@@ -1,0 +1,485 @@
+//! An 8-wide BVH for single rays: one ray against the 8 child boxes of a node in one
+//! `f32x8` slab test, and leaves of [`TrianglePack8`]s tested one ray × 8 triangles.
+//!
+//! Why: a binary BVH spends most of an incoherent ray's time on node fetches and stack
+//! traffic for two boxes at a time; testing eight boxes per fetch cuts the node visits of a
+//! ray by about 3× and fills every SIMD lane without needing coherent rays. The host
+//! collapses a binary BVH (from obvhs) into this layout (`bdpm_host::accel::WideBvh`); the
+//! core validates it once in [`WideBvhView::new`] and traverses it.
+//!
+//! Child encoding: slots `0 .. child_count` of a node are used. A slot with
+//! `pack_count == 0` is an inner child (`child` = node index); otherwise it is a leaf of
+//! `pack_count` consecutive packs starting at pack `child`. Pack lanes whose `slot` is
+//! [`INVALID_INDEX`] are empty. Box tests, the NaN scrub and the triangle arithmetic are the
+//! same as in the binary traversal, so hits equal [`super::BvhView::intersect1`]'s.
+
+use super::single::safe_rcp;
+use super::{ROBUST_FAR, StackEntry};
+use crate::error::{BvhError, CapacityError};
+use crate::geometry::{Hit, INVALID_INDEX, Ray, edges_f64};
+use crate::simd::{bits_of, f32x8};
+
+/// A node of the 8-wide BVH: 256 bytes, align 32. Boxes are structure-of-arrays, one lane
+/// per child.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::bvh::WideNode;
+/// assert_eq!(core::mem::size_of::<WideNode>(), 256);
+/// let n = WideNode::EMPTY;
+/// assert_eq!(n.child_count, 0);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C, align(32))]
+pub struct WideNode {
+    /// Child box lower corners, x / y / z, one lane per child.
+    pub min: [[f32; 8]; 3],
+    /// Child box upper corners.
+    pub max: [[f32; 8]; 3],
+    /// Inner child: node index; leaf child: first pack index.
+    pub child: [u32; 8],
+    /// 0 for an inner child, else the number of packs of the leaf.
+    pub pack_count: [u16; 8],
+    /// Used slots (0..=8), packed at the front.
+    pub child_count: u32,
+    /// Padding to 256 bytes.
+    pub pad: [u32; 3],
+}
+
+const _: () = assert!(core::mem::size_of::<WideNode>() == 256);
+
+impl WideNode {
+    /// A node with no children.
+    pub const EMPTY: WideNode = WideNode {
+        min: [[f32::INFINITY; 8]; 3],
+        max: [[f32::NEG_INFINITY; 8]; 3],
+        child: [INVALID_INDEX; 8],
+        pack_count: [0; 8],
+        child_count: 0,
+        pad: [0; 3],
+    };
+}
+
+/// Eight triangles, structure-of-arrays, for one ray × 8 triangles. 320 bytes, align 32.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::bvh::TrianglePack8;
+/// let p = TrianglePack8::EMPTY;
+/// assert!(p.slot.iter().all(|&s| s == u32::MAX));
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C, align(32))]
+pub struct TrianglePack8 {
+    /// First vertices, x / y / z lanes.
+    pub v0: [[f32; 8]; 3],
+    /// Second vertices.
+    pub v1: [[f32; 8]; 3],
+    /// Third vertices.
+    pub v2: [[f32; 8]; 3],
+    /// Index into `prim_ids` per lane; [`INVALID_INDEX`] for an empty lane.
+    pub slot: [u32; 8],
+}
+
+const _: () = assert!(core::mem::size_of::<TrianglePack8>() == 320);
+
+impl TrianglePack8 {
+    /// A pack with all lanes empty. Empty lanes hold NaN vertices: NaN never hits, and unlike
+    /// zeros it does not send the lane down the exact-edge `f64` path.
+    pub const EMPTY: TrianglePack8 = TrianglePack8 {
+        v0: [[f32::NAN; 8]; 3],
+        v1: [[f32::NAN; 8]; 3],
+        v2: [[f32::NAN; 8]; 3],
+        slot: [INVALID_INDEX; 8],
+    };
+}
+
+/// A validated 8-wide BVH over borrowed arrays.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::bvh::{StackEntry, TrianglePack8, WideBvhView, WideNode};
+/// use bdpm_core::geometry::Ray;
+/// let mut pack = TrianglePack8::EMPTY;
+/// let tri = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]];
+/// for a in 0..3 {
+///     pack.v0[a][0] = tri[0][a];
+///     pack.v1[a][0] = tri[1][a];
+///     pack.v2[a][0] = tri[2][a];
+/// }
+/// pack.slot[0] = 0;
+/// let mut root = WideNode::EMPTY;
+/// root.child_count = 1;
+/// root.child[0] = 0;
+/// root.pack_count[0] = 1;
+/// for a in 0..3 {
+///     root.min[a][0] = -1.0;
+///     root.max[a][0] = 1.0;
+/// }
+/// let (nodes, packs, ids) = ([root], [pack], [42u32]);
+/// let mut scratch = [StackEntry::default(); 8];
+/// let bvh = WideBvhView::new(&nodes, &packs, &ids, &mut scratch).unwrap();
+/// let mut stack = vec![StackEntry::default(); bvh.stack_len()];
+/// let hit = bvh.intersect1(&Ray::new([0.0, 0.0, -1.0], [0.0, 0.0, 1.0]), &mut stack);
+/// assert_eq!((hit.prim, hit.t), (42, 1.0));
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct WideBvhView<'a> {
+    nodes: &'a [WideNode],
+    packs: &'a [TrianglePack8],
+    prim_ids: &'a [u32],
+    max_depth: u32,
+}
+
+/// Stack entry code in `StackEntry::node`: an inner node's index, or for a leaf the flag in
+/// bit 31, the pack count in bits 30..24 and the first pack in bits 23..0.
+const LEAF_FLAG: u32 = 1 << 31;
+const MAX_PACK_FIELD: u32 = 0x7f;
+const INDEX_MASK: u32 = 0x00ff_ffff;
+
+impl<'a> WideBvhView<'a> {
+    /// Scratch entries [`WideBvhView::new`] needs for `node_count` nodes.
+    #[inline]
+    pub const fn validation_scratch_len(node_count: usize) -> usize {
+        8 * node_count + 8
+    }
+
+    /// Validates once: every used slot's child index (inner) or pack range (leaf) lies in its
+    /// array, every pack lane's slot indexes `prim_ids` (or is empty), `child_count <= 8`, and
+    /// the walk visits at most `nodes.len()` inner nodes (no cycles). Node and pack indices
+    /// must fit in 24 bits and pack counts in 7 bits (the stack encoding).
+    ///
+    /// # Errors
+    /// [`BvhError::Empty`], [`BvhError::Scratch`], [`BvhError::ChildOutOfRange`],
+    /// [`BvhError::LeafOutOfRange`] or [`BvhError::Cycle`], as for
+    /// [`super::BvhView::new`].
+    pub fn new(
+        nodes: &'a [WideNode],
+        packs: &'a [TrianglePack8],
+        prim_ids: &'a [u32],
+        scratch: &mut [StackEntry],
+    ) -> Result<Self, BvhError> {
+        if nodes.is_empty() {
+            return Err(BvhError::Empty);
+        }
+        let needed = Self::validation_scratch_len(nodes.len());
+        if scratch.len() < needed {
+            return Err(BvhError::Scratch(CapacityError {
+                needed,
+                available: scratch.len(),
+            }));
+        }
+        for (i, p) in packs.iter().enumerate() {
+            for &s in &p.slot {
+                if s != INVALID_INDEX && s as usize >= prim_ids.len() {
+                    return Err(BvhError::LeafOutOfRange {
+                        node: i as u32,
+                        first: s,
+                        count: 1,
+                    });
+                }
+            }
+        }
+        let n = nodes.len() as u64;
+        let mut visits = 0u64;
+        let mut max_depth = 0u32;
+        scratch[0] = StackEntry {
+            node: 0,
+            t: f32::from_bits(0),
+        };
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let StackEntry { node: idx, t } = scratch[sp];
+            let depth = t.to_bits();
+            visits += 1;
+            if visits > n {
+                return Err(BvhError::Cycle);
+            }
+            max_depth = max_depth.max(depth);
+            let node = &nodes[idx as usize];
+            if node.child_count > 8 {
+                return Err(BvhError::ChildOutOfRange {
+                    node: idx,
+                    first_child: node.child_count,
+                });
+            }
+            for k in 0..node.child_count as usize {
+                let c = node.child[k];
+                let pc = node.pack_count[k] as u32;
+                if pc == 0 {
+                    if c as u64 >= n || c > INDEX_MASK {
+                        return Err(BvhError::ChildOutOfRange {
+                            node: idx,
+                            first_child: c,
+                        });
+                    }
+                    let Some(slot) = scratch.get_mut(sp) else {
+                        return Err(BvhError::Cycle);
+                    };
+                    *slot = StackEntry {
+                        node: c,
+                        t: f32::from_bits(depth + 1),
+                    };
+                    sp += 1;
+                } else if c as u64 + pc as u64 > packs.len() as u64 || c > INDEX_MASK || pc > MAX_PACK_FIELD {
+                    return Err(BvhError::LeafOutOfRange {
+                        node: idx,
+                        first: c,
+                        count: pc,
+                    });
+                }
+            }
+        }
+        Ok(Self {
+            nodes,
+            packs,
+            prim_ids,
+            max_depth,
+        })
+    }
+
+    /// Depth of the deepest inner node (the root is 0).
+    #[inline]
+    pub fn max_depth(&self) -> u32 {
+        self.max_depth
+    }
+
+    /// Stack entries a traversal needs: up to 7 pending siblings per level plus one node's
+    /// 8 children.
+    #[inline]
+    pub fn stack_len(&self) -> usize {
+        7 * self.max_depth as usize + 8
+    }
+
+    /// Closest hit of one ray, or [`Hit::NONE`]; invalid rays and a short stack miss.
+    #[inline]
+    pub fn intersect1(&self, ray: &Ray, stack: &mut [StackEntry]) -> Hit {
+        if stack.len() < self.stack_len() || !ray.is_valid() {
+            return Hit::NONE;
+        }
+        let r = WideRay::new(ray);
+        let (slot, t, u, v) = if r.scrub {
+            self.traverse::<true, false>(&r, ray.tmax, stack)
+        } else {
+            self.traverse::<false, false>(&r, ray.tmax, stack)
+        };
+        match self.prim_ids.get(slot as usize) {
+            Some(&prim) => Hit { t, u, v, prim },
+            None => Hit::NONE,
+        }
+    }
+
+    /// True when anything lies on the ray within `(tmin, tmax)`; invalid rays and a short
+    /// stack give `false`.
+    #[inline]
+    pub fn occluded1(&self, ray: &Ray, stack: &mut [StackEntry]) -> bool {
+        if stack.len() < self.stack_len() || !ray.is_valid() {
+            return false;
+        }
+        let r = WideRay::new(ray);
+        let (slot, ..) = if r.scrub {
+            self.traverse::<true, true>(&r, ray.tmax, stack)
+        } else {
+            self.traverse::<false, true>(&r, ray.tmax, stack)
+        };
+        slot != INVALID_INDEX
+    }
+
+    #[inline(always)]
+    fn traverse<const SCRUB: bool, const ANY_HIT: bool>(
+        &self,
+        r: &WideRay,
+        tmax: f32,
+        stack: &mut [StackEntry],
+    ) -> (u32, f32, f32, f32) {
+        let mut best = (INVALID_INDEX, f32::INFINITY, 0.0f32, 0.0f32);
+        let mut tmax = tmax;
+        let inf = f32x8::splat(f32::INFINITY);
+        let ninf = f32x8::splat(f32::NEG_INFINITY);
+        let robust = f32x8::splat(ROBUST_FAR);
+        let lane_ids = [0u8, 1, 2, 3, 4, 5, 6, 7];
+        stack[0] = StackEntry { node: 0, t: r.tmin };
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let e = stack[sp];
+            if e.t > tmax {
+                continue;
+            }
+            if e.node & LEAF_FLAG != 0 {
+                let first = (e.node & INDEX_MASK) as usize;
+                let count = ((e.node >> 24) & MAX_PACK_FIELD) as usize;
+                for pack in &self.packs[first..first + count] {
+                    if let Some((lane, t, u, v)) = intersect_pack(r, pack, tmax) {
+                        tmax = t;
+                        best = (pack.slot[lane], t, u, v);
+                        if ANY_HIT {
+                            return best;
+                        }
+                    }
+                }
+                continue;
+            }
+            let node = &self.nodes[e.node as usize];
+            // One ray against the 8 child boxes.
+            let axis = |a: usize| {
+                let mut t0 = (f32x8::new(node.min[a]) - r.origin[a]) * r.rdir[a];
+                let mut t1 = (f32x8::new(node.max[a]) - r.origin[a]) * r.rdir[a];
+                if SCRUB {
+                    t0 = t0.is_nan().select(ninf, t0);
+                    t1 = t1.is_nan().select(inf, t1);
+                }
+                (t0.fast_min(t1), t0.fast_max(t1))
+            };
+            let (nx, fx) = axis(0);
+            let (ny, fy) = axis(1);
+            let (nz, fz) = axis(2);
+            let near = r.tmin8.fast_max(nx).fast_max(ny).fast_max(nz);
+            let far = inf.fast_min(fx).fast_min(fy).fast_min(fz) * robust;
+            let used = (1u32 << node.child_count.min(8)) - 1;
+            let mut hits = bits_of(near.simd_le(far.fast_min(f32x8::splat(tmax)))) as u32 & used;
+            if hits == 0 {
+                continue;
+            }
+            let near = near.to_array();
+            // Push hit children farthest first so the nearest is popped next.
+            let mut order = lane_ids;
+            let mut n_hit = 0usize;
+            while hits != 0 {
+                let k = hits.trailing_zeros() as usize;
+                hits &= hits - 1;
+                // Insertion by distance, descending.
+                let mut j = n_hit;
+                while j > 0 && near[order[j - 1] as usize] < near[k] {
+                    order[j] = order[j - 1];
+                    j -= 1;
+                }
+                order[j] = k as u8;
+                n_hit += 1;
+            }
+            for &k in &order[..n_hit] {
+                let k = k as usize;
+                let pc = node.pack_count[k] as u32;
+                let code = if pc == 0 {
+                    node.child[k]
+                } else {
+                    LEAF_FLAG | (pc << 24) | node.child[k]
+                };
+                if let Some(slot) = stack.get_mut(sp) {
+                    *slot = StackEntry {
+                        node: code,
+                        t: near[k],
+                    };
+                    sp += 1;
+                }
+            }
+        }
+        best
+    }
+}
+
+/// One ray, prepared for 1 × 8 tests: origin, reciprocal direction, the watertight
+/// permutation and shear, all splatted.
+struct WideRay {
+    origin: [f32x8; 3],
+    rdir: [f32x8; 3],
+    tmin: f32,
+    tmin8: f32x8,
+    scrub: bool,
+    k: [usize; 3],
+    o_k: [f32x8; 3],
+    shear: [f32x8; 3],
+}
+
+impl WideRay {
+    #[inline(always)]
+    fn new(ray: &Ray) -> Self {
+        let w = crate::geometry::WatertightRay::new(ray);
+        let d = ray.dir;
+        Self {
+            origin: ray.origin.map(f32x8::splat),
+            rdir: d.map(|x| f32x8::splat(safe_rcp(x))),
+            tmin: ray.tmin,
+            tmin8: f32x8::splat(ray.tmin),
+            scrub: d[0] == 0.0 || d[1] == 0.0 || d[2] == 0.0,
+            k: w.k,
+            o_k: w.k.map(|a| f32x8::splat(ray.origin[a])),
+            shear: w.shear.map(f32x8::splat),
+        }
+    }
+}
+
+/// One ray × 8 triangles with the watertight test, lane for lane the operations of
+/// [`crate::geometry::intersect_triangle1`]. Returns the nearest hit lane.
+#[inline(always)]
+fn intersect_pack(r: &WideRay, p: &TrianglePack8, tmax: f32) -> Option<(usize, f32, f32, f32)> {
+    let [kx, ky, kz] = r.k;
+    let rel = |v: &[[f32; 8]; 3]| {
+        [
+            f32x8::new(v[kx]) - r.o_k[0],
+            f32x8::new(v[ky]) - r.o_k[1],
+            f32x8::new(v[kz]) - r.o_k[2],
+        ]
+    };
+    let a = rel(&p.v0);
+    let b = rel(&p.v1);
+    let c = rel(&p.v2);
+    let [sx, sy, sz] = r.shear;
+    let ax = a[0] - sx * a[2];
+    let ay = a[1] - sy * a[2];
+    let bx = b[0] - sx * b[2];
+    let by = b[1] - sy * b[2];
+    let cx = c[0] - sx * c[2];
+    let cy = c[1] - sy * c[2];
+    let mut u = cx * by - cy * bx;
+    let mut v = ax * cy - ay * cx;
+    let mut w = bx * ay - by * ax;
+    let zero = f32x8::splat(0.0);
+    let zero_bits = bits_of(u.simd_eq(zero) | v.simd_eq(zero) | w.simd_eq(zero));
+    if zero_bits != 0 {
+        let (mut ua, mut va, mut wa) = (u.to_array(), v.to_array(), w.to_array());
+        let (axa, aya, bxa, bya, cxa, cya) = (
+            ax.to_array(),
+            ay.to_array(),
+            bx.to_array(),
+            by.to_array(),
+            cx.to_array(),
+            cy.to_array(),
+        );
+        for i in 0..8 {
+            if zero_bits & (1 << i) != 0 {
+                [ua[i], va[i], wa[i]] = edges_f64(axa[i], aya[i], bxa[i], bya[i], cxa[i], cya[i]);
+            }
+        }
+        u = f32x8::new(ua);
+        v = f32x8::new(va);
+        w = f32x8::new(wa);
+    }
+    let neg = u.simd_lt(zero) | v.simd_lt(zero) | w.simd_lt(zero);
+    let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
+    let det = u + v + w;
+    let ok = !(neg & pos) & det.simd_ne(zero);
+    if bits_of(ok) == 0 {
+        return None;
+    }
+    let t_scaled = u * (sz * a[2]) + v * (sz * b[2]) + w * (sz * c[2]);
+    let rcp = f32x8::splat(1.0) / det;
+    let t = t_scaled * rcp;
+    let mut hits = bits_of(ok & t.simd_gt(f32x8::splat(r.tmin)) & t.simd_lt(f32x8::splat(tmax)));
+    if hits == 0 {
+        return None;
+    }
+    let ta = t.to_array();
+    let mut lane = hits.trailing_zeros() as usize;
+    hits &= hits - 1;
+    while hits != 0 {
+        let k = hits.trailing_zeros() as usize;
+        hits &= hits - 1;
+        if ta[k] < ta[lane] {
+            lane = k;
+        }
+    }
+    let (ua, va) = ((v * rcp).to_array(), (w * rcp).to_array());
+    Some((lane, ta[lane], ua[lane], va[lane]))
+}

@@ -1,0 +1,304 @@
+//! Shared helpers: seeded RNG, scenes, ray generators and the brute-force reference.
+//!
+//! The reference is a loop over every triangle with the core's own
+//! `intersect_triangle1`, keeping the smallest `t` (strict `<`, so the first triangle wins a
+//! tie). Because the BVH calls the very same function, its `t` must equal the reference
+//! **bit for bit** (tolerance: none). Its `prim` may differ only on an exact tie, which is
+//! checked by re-running the triangle function on the BVH's `prim` and demanding the same
+//! `(t, u, v)` bits.
+
+#![allow(dead_code)]
+
+use bdpm_core::bvh::{BvhView, PacketStackEntry, StackEntry};
+use bdpm_core::geometry::{Aabb, Hit, INVALID_INDEX, Ray, Triangle, WatertightRay, intersect_triangle1};
+use bdpm_host::accel::{Bvh, BuildQuality};
+use rand_core::{RngCore, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+pub type Rng = Xoshiro256PlusPlus;
+
+pub const ALL_PRESETS: [BuildQuality; 6] = [
+    BuildQuality::Fastest,
+    BuildQuality::VeryFast,
+    BuildQuality::Fast,
+    BuildQuality::Medium,
+    BuildQuality::Slow,
+    BuildQuality::VerySlow,
+];
+
+pub const PACKET_PRESETS: [BuildQuality; 3] = [BuildQuality::Fastest, BuildQuality::Medium, BuildQuality::Slow];
+
+pub fn rng(seed: u64) -> Rng {
+    Xoshiro256PlusPlus::seed_from_u64(seed)
+}
+
+/// Uniform in `[0, 1)`.
+pub fn uf(r: &mut Rng) -> f32 {
+    (r.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
+}
+
+pub fn range(r: &mut Rng, lo: f32, hi: f32) -> f32 {
+    lo + (hi - lo) * uf(r)
+}
+
+pub fn below(r: &mut Rng, n: usize) -> usize {
+    (r.next_u64() % n as u64) as usize
+}
+
+pub fn chance(r: &mut Rng, p: f32) -> bool {
+    uf(r) < p
+}
+
+pub fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+pub fn add(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+pub fn scale(a: [f32; 3], s: f32) -> [f32; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+pub fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+pub fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+pub fn normalize(v: [f32; 3]) -> [f32; 3] {
+    let l = dot(v, v).sqrt();
+    scale(v, 1.0 / l)
+}
+
+/// Uniform on the unit sphere.
+pub fn unit_dir(r: &mut Rng) -> [f32; 3] {
+    let z = 1.0 - 2.0 * uf(r);
+    let s = (1.0 - z * z).max(0.0).sqrt();
+    let phi = std::f32::consts::TAU * uf(r);
+    [s * phi.cos(), s * phi.sin(), z]
+}
+
+pub fn point_in(r: &mut Rng, b: &Aabb) -> [f32; 3] {
+    [0, 1, 2].map(|a| range(r, b.min[a], b.max[a]))
+}
+
+/// `b` grown by `f` times its extent on each side.
+pub fn expand(b: Aabb, f: f32) -> Aabb {
+    let mut out = b;
+    for a in 0..3 {
+        let e = (b.max[a] - b.min[a]) * f;
+        out.min[a] -= e;
+        out.max[a] += e;
+    }
+    out
+}
+
+/// A uniformly random point of the triangle.
+pub fn point_on(r: &mut Rng, t: &Triangle) -> [f32; 3] {
+    let (mut a, mut b) = (uf(r), uf(r));
+    if a + b > 1.0 {
+        a = 1.0 - a;
+        b = 1.0 - b;
+    }
+    add(t.v0, add(scale(sub(t.v1, t.v0), a), scale(sub(t.v2, t.v0), b)))
+}
+
+pub const AXES: [[f32; 3]; 6] = [
+    [1.0, 0.0, 0.0],
+    [-1.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0],
+    [0.0, -1.0, 0.0],
+    [0.0, 0.0, 1.0],
+    [0.0, 0.0, -1.0],
+];
+
+/// A test scene: the triangles in the caller's order and BVHs over them.
+pub struct Scene {
+    pub name: &'static str,
+    pub tris: Vec<Triangle>,
+    pub bvhs: Vec<(BuildQuality, Bvh)>,
+}
+
+impl Scene {
+    pub fn new(name: &'static str, tris: Vec<Triangle>, presets: &[BuildQuality]) -> Self {
+        let bvhs = presets
+            .iter()
+            .map(|&q| {
+                let b = Bvh::build(&tris, q).unwrap_or_else(|e| panic!("{name}: build {q:?}: {e}"));
+                (q, b)
+            })
+            .collect();
+        Self { name, tris, bvhs }
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        bdpm_host::mesh::bounds(&self.tris)
+    }
+}
+
+pub fn stack_for(view: &BvhView<'_>) -> Vec<StackEntry> {
+    vec![StackEntry::default(); view.stack_len()]
+}
+
+pub fn packet_stack_for(view: &BvhView<'_>) -> Vec<PacketStackEntry> {
+    vec![PacketStackEntry::default(); view.stack_len()]
+}
+
+/// A reference hit: `(t, u, v)` and the index of the triangle in the list searched.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RefHit {
+    pub t: f32,
+    pub u: f32,
+    pub v: f32,
+    pub prim: u32,
+}
+
+/// Brute force closest hit over `(id, triangle)` pairs: smallest `t`, strict `<`.
+pub fn brute_closest_in<'a>(tris: impl IntoIterator<Item = (u32, &'a Triangle)>, ray: &Ray) -> Option<RefHit> {
+    let wt = WatertightRay::new(ray);
+    let mut best: Option<RefHit> = None;
+    for (id, tri) in tris {
+        if let Some((t, u, v)) = intersect_triangle1(&wt, tri, ray.tmin, ray.tmax)
+            && best.is_none_or(|b| t < b.t)
+        {
+            best = Some(RefHit { t, u, v, prim: id });
+        }
+    }
+    best
+}
+
+pub fn brute_closest(tris: &[Triangle], ray: &Ray) -> Option<RefHit> {
+    brute_closest_in(tris.iter().enumerate().map(|(i, t)| (i as u32, t)), ray)
+}
+
+/// Brute force "anything in `(tmin, tmax)`".
+pub fn brute_any_in<'a>(tris: impl IntoIterator<Item = &'a Triangle>, ray: &Ray) -> bool {
+    let wt = WatertightRay::new(ray);
+    tris.into_iter()
+        .any(|t| intersect_triangle1(&wt, t, ray.tmin, ray.tmax).is_some())
+}
+
+pub fn brute_any(tris: &[Triangle], ray: &Ray) -> bool {
+    brute_any_in(tris, ray)
+}
+
+/// The triangle function on one triangle with the ray's own interval.
+pub fn tri_hit(tri: &Triangle, ray: &Ray) -> Option<(f32, f32, f32)> {
+    intersect_triangle1(&WatertightRay::new(ray), tri, ray.tmin, ray.tmax)
+}
+
+fn bits3(x: (f32, f32, f32)) -> (u32, u32, u32) {
+    (x.0.to_bits(), x.1.to_bits(), x.2.to_bits())
+}
+
+/// Asserts that `got` (a BVH result) equals the brute-force result `want`:
+/// * miss ⇔ miss, and a miss is exactly `Hit::NONE`;
+/// * `t` bit-equal (tolerance 0);
+/// * `prim` equal, or an exact tie: the triangle `got.prim` (looked up by `tri_of`) hits this
+///   ray at the same `t` bits;
+/// * in every case `(t, u, v)` of `got` are the triangle function's bits for `got.prim`, so
+///   `u, v` are bit-equal to the reference whenever `prim` is equal.
+#[track_caller]
+pub fn check_hit(want: Option<RefHit>, got: Hit, tri_of: &dyn Fn(u32) -> Option<Triangle>, ray: &Ray, ctx: &dyn Fn() -> String) {
+    match want {
+        None => {
+            assert!(
+                got == Hit::NONE,
+                "{}: expected a miss, BVH hit {got:?}\n  ray = {ray:?}",
+                ctx()
+            );
+        }
+        Some(w) => {
+            assert!(
+                got.prim != INVALID_INDEX,
+                "{}: BVH missed, brute force hit {w:?}\n  ray = {ray:?}",
+                ctx()
+            );
+            assert_eq!(
+                got.t.to_bits(),
+                w.t.to_bits(),
+                "{}: t differs: BVH {got:?} vs brute force {w:?}\n  ray = {ray:?}",
+                ctx()
+            );
+            let Some(tri) = tri_of(got.prim) else {
+                panic!("{}: BVH reported unknown prim {}\n  ray = {ray:?}", ctx(), got.prim);
+            };
+            let again = tri_hit(&tri, ray);
+            assert_eq!(
+                again.map(bits3),
+                Some(bits3((got.t, got.u, got.v))),
+                "{}: BVH hit {got:?} is not what the triangle function gives for its prim (brute force {w:?})\n  ray = {ray:?}",
+                ctx()
+            );
+            if got.prim == w.prim {
+                assert_eq!(
+                    (got.u.to_bits(), got.v.to_bits()),
+                    (w.u.to_bits(), w.v.to_bits()),
+                    "{}: same prim, different u,v\n  ray = {ray:?}",
+                    ctx()
+                );
+            }
+        }
+    }
+}
+
+/// `check_hit` with the triangles in the caller's order (prim = index).
+#[track_caller]
+pub fn check_hit_tris(tris: &[Triangle], want: Option<RefHit>, got: Hit, ray: &Ray, ctx: &dyn Fn() -> String) {
+    check_hit(want, got, &|p| tris.get(p as usize).copied(), ray, ctx);
+}
+
+/// Checks `intersect1` and `occluded1` of every BVH of `scene` against brute force for each
+/// ray; returns (rays, hits) for sanity checks on the ray set.
+pub fn check_rays_all_bvhs(scene: &Scene, rays: &[Ray], set: &str) -> (usize, usize) {
+    let views: Vec<_> = scene
+        .bvhs
+        .iter()
+        .map(|(q, b)| (*q, b.view().expect("valid BVH")))
+        .collect();
+    let mut stacks: Vec<_> = views.iter().map(|(_, v)| stack_for(v)).collect();
+    let mut hits = 0;
+    for (i, ray) in rays.iter().enumerate() {
+        let want = brute_closest(&scene.tris, ray);
+        let want_any = brute_any(&scene.tris, ray);
+        assert_eq!(want.is_some(), want_any, "reference closest/any disagree on {ray:?}");
+        hits += usize::from(want.is_some());
+        for ((q, view), stack) in views.iter().zip(stacks.iter_mut()) {
+            let ctx = || format!("{} / {set} #{i} / {q:?} intersect1", scene.name);
+            let got = view.intersect1(ray, stack);
+            check_hit_tris(&scene.tris, want, got, ray, &ctx);
+            let occ = view.occluded1(ray, stack);
+            assert_eq!(
+                occ, want_any,
+                "{} / {set} #{i} / {q:?}: occluded1 = {occ}, brute force = {want_any}\n  ray = {ray:?}",
+                scene.name
+            );
+        }
+    }
+    (rays.len(), hits)
+}
+
+/// Distinct vertices and edges (as vertex pairs) of a triangle list, compared by bits.
+pub fn vertices_and_edges(tris: &[Triangle]) -> (Vec<[f32; 3]>, Vec<([f32; 3], [f32; 3])>) {
+    use std::collections::BTreeSet;
+    let key = |p: [f32; 3]| p.map(f32::to_bits);
+    let mut vs = BTreeSet::new();
+    let mut es = BTreeSet::new();
+    for t in tris {
+        let v = [t.v0, t.v1, t.v2];
+        for i in 0..3 {
+            vs.insert(key(v[i]));
+            let (a, b) = (key(v[i]), key(v[(i + 1) % 3]));
+            es.insert(if a < b { (a, b) } else { (b, a) });
+        }
+    }
+    let un = |k: [u32; 3]| k.map(f32::from_bits);
+    (
+        vs.into_iter().map(un).collect(),
+        es.into_iter().map(|(a, b)| (un(a), un(b))).collect(),
+    )
+}
