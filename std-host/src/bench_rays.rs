@@ -130,7 +130,7 @@ impl Setup {
 }
 
 /// A traversal kernel of the comparison.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Kernel {
     /// `BvhView::intersect1` on each ray.
     Intersect1,
@@ -142,6 +142,10 @@ pub enum Kernel {
     Wide1,
     /// `WideBvhView::occluded1`.
     WideOccluded1,
+    /// `WideBvhView::intersect8` (packets over 8-wide nodes).
+    Wide8,
+    /// `WideBvhView::occluded8`.
+    WideOccluded8,
     /// `BvhView::occluded8`.
     Occluded8,
     /// obvhs `Bvh2::ray_traverse` (closest hit).
@@ -156,15 +160,17 @@ pub enum Kernel {
 
 impl Kernel {
     /// Every kernel, closest-hit ones first.
-    pub const ALL: [Kernel; 10] = [
+    pub const ALL: [Kernel; 12] = [
         Kernel::Intersect1,
         Kernel::Intersect8,
         Kernel::Wide1,
+        Kernel::Wide8,
         Kernel::ObvhsBvh2,
         Kernel::ObvhsCwBvh,
         Kernel::Occluded1,
         Kernel::Occluded8,
         Kernel::WideOccluded1,
+        Kernel::WideOccluded8,
         Kernel::ObvhsBvh2Occluded,
         Kernel::ObvhsCwBvhOccluded,
     ];
@@ -178,6 +184,8 @@ impl Kernel {
             Kernel::Occluded8 => "bdpm occluded8",
             Kernel::Wide1 => "bdpm wide8 intersect1",
             Kernel::WideOccluded1 => "bdpm wide8 occluded1",
+            Kernel::Wide8 => "bdpm wide8 intersect8",
+            Kernel::WideOccluded8 => "bdpm wide8 occluded8",
             Kernel::ObvhsBvh2 => "obvhs Bvh2 closest",
             Kernel::ObvhsBvh2Occluded => "obvhs Bvh2 occluded",
             Kernel::ObvhsCwBvh => "obvhs CwBvh closest",
@@ -200,7 +208,7 @@ pub fn trace_range(
     range: std::ops::Range<usize>,
 ) -> u64 {
     let mut stack = vec![StackEntry::default(); view.stack_len().max(wide.stack_len())];
-    let mut pstack = vec![PacketStackEntry::default(); view.stack_len()];
+    let mut pstack = vec![PacketStackEntry::default(); view.stack_len().max(wide.stack_len())];
     let rays = &setup.rays[range.start * 8..(range.end * 8).min(setup.rays.len())];
     let mut hits = 0u64;
     match kernel {
@@ -222,6 +230,17 @@ pub fn trace_range(
         Kernel::WideOccluded1 => {
             for r in rays {
                 hits += wide.occluded1(r, &mut stack) as u64;
+            }
+        }
+        Kernel::Wide8 => {
+            for p in &setup.packets[range.clone()] {
+                let h = wide.intersect8(p, &mut pstack, &mut stack);
+                hits += h.prim.iter().filter(|&&id| id != u32::MAX).count() as u64;
+            }
+        }
+        Kernel::WideOccluded8 => {
+            for p in &setup.packets[range.clone()] {
+                hits += wide.occluded8(p, &mut pstack, &mut stack).count_ones() as u64;
             }
         }
         Kernel::Intersect8 => {

@@ -32,7 +32,10 @@ use crate::error::{BvhError, CapacityError};
 use crate::geometry::{Hit, HitPacket8, Ray, RayPacket8, Triangle};
 
 /// A packet with this many active lanes or fewer finishes the current subtree lane by lane.
-pub const SWITCH_THRESHOLD: u32 = 2;
+/// Measured on the sphere mesh (primary rays, AVX build): 0 → 7.9, 1 → 7.1, 2 → 6.9,
+/// 3 → 6.6, 4 → 6.0 Mrays/s; 1 keeps packets from dragging a single live lane through a
+/// subtree with the packet loop while costing little on coherent rays.
+pub const SWITCH_THRESHOLD: u32 = 1;
 
 /// `1 + 2γ₃` with γₙ = nε/(1 − nε), ε = 2⁻²⁴ (pbrt-v4, §6.8.2): the factor that makes the
 /// floating-point slab test conservative.

@@ -13,20 +13,19 @@ use crate::bvh::BvhNode;
 use crate::geometry::{HitPacket8, INVALID_INDEX, RayPacket8, WatertightPacket8, intersect_triangle8};
 use crate::simd::{Vec3x8, bits_of, f32x8, mask_from_bits};
 
-struct TravPacket8 {
-    origin: Vec3x8,
-    rdir: Vec3x8,
-    tmin: f32x8,
-    wt: WatertightPacket8,
-    singles: [TravRay; 8],
-    valid: u8,
+/// A packet prepared for traversal (shared by the binary and the wide packet loops).
+pub(crate) struct TravPacket8 {
+    pub origin: Vec3x8,
+    pub rdir: Vec3x8,
+    pub tmin: f32x8,
+    pub wt: WatertightPacket8,
+    pub valid: u8,
 }
 
 impl TravPacket8 {
     #[inline(always)]
-    fn new(p: &RayPacket8) -> Self {
+    pub fn new(p: &RayPacket8) -> Self {
         let valid = p.valid_lanes();
-        let singles: [TravRay; 8] = core::array::from_fn(|i| TravRay::new(&p.ray(i)));
         Self {
             origin: Vec3x8::from_lanes(p.origin[0], p.origin[1], p.origin[2]),
             rdir: Vec3x8::from_lanes(
@@ -36,7 +35,6 @@ impl TravPacket8 {
             ),
             tmin: f32x8::new(p.tmin),
             wt: WatertightPacket8::new(p),
-            singles,
             valid,
         }
     }
@@ -45,6 +43,17 @@ impl TravPacket8 {
 /// The packet form of `single::slab`: entry distance per lane, `+∞` for lanes that miss.
 #[inline(always)]
 fn slab8<const SCRUB: bool>(p: &TravPacket8, n: &BvhNode, tfar: f32x8) -> f32x8 {
+    slab8_box::<SCRUB>(p, n.min, n.max, tfar)
+}
+
+/// 8 rays against one box given by its corners.
+#[inline(always)]
+pub(crate) fn slab8_box<const SCRUB: bool>(
+    p: &TravPacket8,
+    bmin: [f32; 3],
+    bmax: [f32; 3],
+    tfar: f32x8,
+) -> f32x8 {
     let inf = f32x8::splat(f32::INFINITY);
     let ninf = f32x8::splat(f32::NEG_INFINITY);
     let axis = |bmin: f32, bmax: f32, o: f32x8, rd: f32x8| {
@@ -56,9 +65,9 @@ fn slab8<const SCRUB: bool>(p: &TravPacket8, n: &BvhNode, tfar: f32x8) -> f32x8 
         }
         (t0.fast_min(t1), t0.fast_max(t1))
     };
-    let (nx, fx) = axis(n.min[0], n.max[0], p.origin.x, p.rdir.x);
-    let (ny, fy) = axis(n.min[1], n.max[1], p.origin.y, p.rdir.y);
-    let (nz, fz) = axis(n.min[2], n.max[2], p.origin.z, p.rdir.z);
+    let (nx, fx) = axis(bmin[0], bmax[0], p.origin.x, p.rdir.x);
+    let (ny, fy) = axis(bmin[1], bmax[1], p.origin.y, p.rdir.y);
+    let (nz, fz) = axis(bmin[2], bmax[2], p.origin.z, p.rdir.z);
     let near = p.tmin.fast_max(nx).fast_max(ny).fast_max(nz);
     let far = inf.fast_min(fx).fast_min(fy).fast_min(fz) * f32x8::splat(ROBUST_FAR);
     let hit = near.simd_le(far.fast_min(tfar));
@@ -66,7 +75,7 @@ fn slab8<const SCRUB: bool>(p: &TravPacket8, n: &BvhNode, tfar: f32x8) -> f32x8 
 }
 
 #[inline(always)]
-fn hmin_masked(v: f32x8) -> f32 {
+pub(crate) fn hmin_masked(v: f32x8) -> f32 {
     let a = v.to_array();
     let mut m = f32::INFINITY;
     for x in a {
@@ -87,6 +96,7 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
     single_stack: &mut [StackEntry],
 ) -> (HitPacket8, u8) {
     let p = TravPacket8::new(rays);
+    let singles: [TravRay; 8] = core::array::from_fn(|i| TravRay::new(&rays.ray(i)));
     let mut out = HitPacket8::NONE;
     let mut done = 0u8;
     let nodes = view.nodes;
@@ -113,7 +123,7 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
                     if active & (1 << i) == 0 {
                         continue;
                     }
-                    let r = &p.singles[i];
+                    let r = &singles[i];
                     let f: Found = if r.needs_scrub {
                         single::traverse::<true, ANY_HIT>(view, r, cur as u32, tf[i], single_stack)
                     } else {
@@ -261,7 +271,7 @@ pub(crate) fn occluded8(
 
 impl TravPacket8 {
     #[inline(always)]
-    fn needs_scrub(rays: &RayPacket8) -> bool {
+    pub fn needs_scrub(rays: &RayPacket8) -> bool {
         (0..8).any(|i| {
             rays.active & (1 << i) != 0
                 && (rays.dir[0][i] == 0.0 || rays.dir[1][i] == 0.0 || rays.dir[2][i] == 0.0)

@@ -13,11 +13,14 @@
 //! [`INVALID_INDEX`] are empty. Box tests, the NaN scrub and the triangle arithmetic are the
 //! same as in the binary traversal, so hits equal [`super::BvhView::intersect1`]'s.
 
+use super::packet::{TravPacket8, hmin_masked, slab8_box};
 use super::single::safe_rcp;
-use super::{ROBUST_FAR, StackEntry};
+use super::{PacketStackEntry, ROBUST_FAR, SWITCH_THRESHOLD, StackEntry};
 use crate::error::{BvhError, CapacityError};
-use crate::geometry::{Hit, INVALID_INDEX, Ray, edges_f64};
-use crate::simd::{bits_of, f32x8};
+use crate::geometry::{
+    Hit, HitPacket8, INVALID_INDEX, Ray, RayPacket8, Triangle, edges_f64, intersect_triangle8,
+};
+use crate::simd::{bits_of, f32x8, mask_from_bits};
 
 /// A node of the 8-wide BVH: 256 bytes, align 32. Boxes are structure-of-arrays, one lane
 /// per child.
@@ -286,10 +289,222 @@ impl<'a> WideBvhView<'a> {
         slot != INVALID_INDEX
     }
 
+    /// Closest hits of the active lanes of a packet (inactive or invalid lanes get
+    /// [`Hit::NONE`]); each lane equals [`Self::intersect1`] on its ray. `stack` and
+    /// `single_stack` need [`Self::stack_len`] entries each; shorter stacks give all misses.
+    #[inline]
+    pub fn intersect8(
+        &self,
+        rays: &RayPacket8,
+        stack: &mut [PacketStackEntry],
+        single_stack: &mut [StackEntry],
+    ) -> HitPacket8 {
+        if stack.len() < self.stack_len() || single_stack.len() < self.stack_len() {
+            return HitPacket8::NONE;
+        }
+        if TravPacket8::needs_scrub(rays) {
+            self.traverse8::<true, false>(rays, stack, single_stack).0
+        } else {
+            self.traverse8::<false, false>(rays, stack, single_stack).0
+        }
+    }
+
+    /// Occlusion bits of the active lanes of a packet (bit `i` set when lane `i` is
+    /// occluded); each equals [`Self::occluded1`]. Stacks as for [`Self::intersect8`].
+    #[inline]
+    pub fn occluded8(
+        &self,
+        rays: &RayPacket8,
+        stack: &mut [PacketStackEntry],
+        single_stack: &mut [StackEntry],
+    ) -> u8 {
+        if stack.len() < self.stack_len() || single_stack.len() < self.stack_len() {
+            return 0;
+        }
+        if TravPacket8::needs_scrub(rays) {
+            self.traverse8::<true, true>(rays, stack, single_stack).1
+        } else {
+            self.traverse8::<false, true>(rays, stack, single_stack).1
+        }
+    }
+
+    /// The packet loop: 8 rays × each child box of a node, 8 rays × each triangle of a
+    /// pack; finishes a subtree lane by lane once [`SWITCH_THRESHOLD`] or fewer lanes remain.
+    #[inline(always)]
+    fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
+        &self,
+        rays: &RayPacket8,
+        stack: &mut [PacketStackEntry],
+        single_stack: &mut [StackEntry],
+    ) -> (HitPacket8, u8) {
+        let p = TravPacket8::new(rays);
+        let singles: [WideRay; 8] = core::array::from_fn(|i| WideRay::new(&rays.ray(i)));
+        let mut out = HitPacket8::NONE;
+        let mut done = 0u8;
+        let inf = f32x8::splat(f32::INFINITY);
+        let ninf = f32x8::splat(f32::NEG_INFINITY);
+        let valid = mask_from_bits(p.valid);
+        let mut tfar = valid.select(f32x8::new(rays.tmax), ninf);
+        let mut bu = f32x8::splat(0.0);
+        let mut bv = f32x8::splat(0.0);
+        let mut slots = [INVALID_INDEX; 8];
+        let Some(first) = stack.first_mut() else {
+            return (out, done);
+        };
+        *first = PacketStackEntry {
+            t: valid.select(p.tmin, inf).to_array(),
+            node: 0,
+        };
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let e = stack[sp];
+            let near = f32x8::new(e.t);
+            let active = bits_of(near.simd_le(tfar));
+            if active == 0 {
+                continue;
+            }
+            if active.count_ones() <= SWITCH_THRESHOLD {
+                let tf = tfar.to_array();
+                let mut t_new = tf;
+                let (mut ua, mut va) = (bu.to_array(), bv.to_array());
+                for i in 0..8 {
+                    if active & (1 << i) == 0 {
+                        continue;
+                    }
+                    let r = &singles[i];
+                    let start = StackEntry {
+                        node: e.node,
+                        t: e.t[i],
+                    };
+                    let (slot, t, u, v) = if r.scrub {
+                        self.traverse_from::<true, ANY_HIT>(r, start, tf[i], single_stack)
+                    } else {
+                        self.traverse_from::<false, ANY_HIT>(r, start, tf[i], single_stack)
+                    };
+                    if slot != INVALID_INDEX {
+                        slots[i] = slot;
+                        if ANY_HIT {
+                            done |= 1 << i;
+                            t_new[i] = f32::NEG_INFINITY;
+                        } else {
+                            t_new[i] = t;
+                            ua[i] = u;
+                            va[i] = v;
+                        }
+                    }
+                }
+                tfar = f32x8::new(t_new);
+                bu = f32x8::new(ua);
+                bv = f32x8::new(va);
+                continue;
+            }
+            if e.node & LEAF_FLAG != 0 {
+                let first = (e.node & INDEX_MASK) as usize;
+                let count = ((e.node >> 24) & MAX_PACK_FIELD) as usize;
+                let mut lanes = active;
+                'packs: for pack in &self.packs[first..first + count] {
+                    for j in 0..8 {
+                        let slot = pack.slot[j];
+                        if slot == INVALID_INDEX {
+                            continue;
+                        }
+                        let tri = Triangle {
+                            v0: [pack.v0[0][j], pack.v0[1][j], pack.v0[2][j]],
+                            v1: [pack.v1[0][j], pack.v1[1][j], pack.v1[2][j]],
+                            v2: [pack.v2[0][j], pack.v2[1][j], pack.v2[2][j]],
+                        };
+                        let (hits, t, u, v) = intersect_triangle8(&p.wt, &tri, p.tmin, tfar, lanes);
+                        if hits == 0 {
+                            continue;
+                        }
+                        let m = mask_from_bits(hits);
+                        for (i, s) in slots.iter_mut().enumerate() {
+                            if hits & (1 << i) != 0 {
+                                *s = slot;
+                            }
+                        }
+                        if ANY_HIT {
+                            done |= hits;
+                            tfar = m.select(ninf, tfar);
+                            lanes &= !hits;
+                            if lanes == 0 {
+                                break 'packs;
+                            }
+                        } else {
+                            tfar = m.select(t, tfar);
+                            bu = m.select(u, bu);
+                            bv = m.select(v, bv);
+                        }
+                    }
+                }
+                continue;
+            }
+            let node = &self.nodes[e.node as usize];
+            let mut cand = [(0usize, f32::INFINITY); 8];
+            let mut nears = [inf; 8];
+            let mut n_hit = 0usize;
+            for k in 0..node.child_count.min(8) as usize {
+                let bmin = [node.min[0][k], node.min[1][k], node.min[2][k]];
+                let bmax = [node.max[0][k], node.max[1][k], node.max[2][k]];
+                let nk = slab8_box::<SCRUB>(&p, bmin, bmax, tfar);
+                let d = hmin_masked(nk);
+                if d == f32::INFINITY {
+                    continue;
+                }
+                // Insertion by nearest lane distance, descending.
+                let mut j = n_hit;
+                while j > 0 && cand[j - 1].1 < d {
+                    cand[j] = cand[j - 1];
+                    nears[j] = nears[j - 1];
+                    j -= 1;
+                }
+                cand[j] = (k, d);
+                nears[j] = nk;
+                n_hit += 1;
+            }
+            for j in 0..n_hit {
+                if let Some(slot) = stack.get_mut(sp) {
+                    *slot = PacketStackEntry {
+                        t: nears[j].to_array(),
+                        node: child_code(node, cand[j].0),
+                    };
+                    sp += 1;
+                }
+            }
+        }
+        if !ANY_HIT {
+            let (ta, ua, va) = (tfar.to_array(), bu.to_array(), bv.to_array());
+            for i in 0..8 {
+                if let Some(&prim) = self.prim_ids.get(slots[i] as usize) {
+                    out.t[i] = ta[i];
+                    out.u[i] = ua[i];
+                    out.v[i] = va[i];
+                    out.prim[i] = prim;
+                }
+            }
+        }
+        (out, done)
+    }
+
+    /// Traverses from the root.
     #[inline(always)]
     fn traverse<const SCRUB: bool, const ANY_HIT: bool>(
         &self,
         r: &WideRay,
+        tmax: f32,
+        stack: &mut [StackEntry],
+    ) -> (u32, f32, f32, f32) {
+        self.traverse_from::<SCRUB, ANY_HIT>(r, StackEntry { node: 0, t: r.tmin }, tmax, stack)
+    }
+
+    /// Traverses the subtree of a stack code (inner node or leaf) with `(tmin, tmax)`;
+    /// returns `(slot, t, u, v)`, slot [`INVALID_INDEX`] on a miss.
+    #[inline(always)]
+    fn traverse_from<const SCRUB: bool, const ANY_HIT: bool>(
+        &self,
+        r: &WideRay,
+        start: StackEntry,
         tmax: f32,
         stack: &mut [StackEntry],
     ) -> (u32, f32, f32, f32) {
@@ -299,7 +514,10 @@ impl<'a> WideBvhView<'a> {
         let ninf = f32x8::splat(f32::NEG_INFINITY);
         let robust = f32x8::splat(ROBUST_FAR);
         let lane_ids = [0u8, 1, 2, 3, 4, 5, 6, 7];
-        stack[0] = StackEntry { node: 0, t: r.tmin };
+        let Some(first) = stack.first_mut() else {
+            return best;
+        };
+        *first = start;
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
@@ -360,12 +578,7 @@ impl<'a> WideBvhView<'a> {
             }
             for &k in &order[..n_hit] {
                 let k = k as usize;
-                let pc = node.pack_count[k] as u32;
-                let code = if pc == 0 {
-                    node.child[k]
-                } else {
-                    LEAF_FLAG | (pc << 24) | node.child[k]
-                };
+                let code = child_code(node, k);
                 if let Some(slot) = stack.get_mut(sp) {
                     *slot = StackEntry {
                         node: code,
@@ -376,6 +589,17 @@ impl<'a> WideBvhView<'a> {
             }
         }
         best
+    }
+}
+
+/// The stack code of slot `k` of `node`.
+#[inline(always)]
+fn child_code(node: &WideNode, k: usize) -> u32 {
+    let pc = node.pack_count[k] as u32;
+    if pc == 0 {
+        node.child[k]
+    } else {
+        LEAF_FLAG | (pc << 24) | node.child[k]
     }
 }
 

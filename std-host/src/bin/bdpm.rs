@@ -53,6 +53,9 @@ enum Command {
         /// Timed passes per kernel (the best is reported).
         #[arg(long, default_value_t = 3)]
         passes: usize,
+        /// Kernels to measure, comma separated (default: all).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        kernels: Vec<Kernel>,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -77,8 +80,9 @@ fn main() -> ExitCode {
             count,
             quality,
             passes,
+            kernels,
             json,
-        } => bench_rays(&mesh, rays, &threads, side, count, quality, passes, json),
+        } => bench_rays(&mesh, rays, &threads, side, count, quality, passes, &kernels, json),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -98,8 +102,10 @@ fn bench_rays(
     count: usize,
     quality: BuildQuality,
     passes: usize,
+    kernels: &[Kernel],
     json: bool,
 ) -> Result<(), String> {
+    let kernels: Vec<Kernel> = if kernels.is_empty() { Kernel::ALL.to_vec() } else { kernels.to_vec() };
     let choice = match mesh {
         "sphere" => MeshChoice::Sphere,
         "soup" => MeshChoice::Soup,
@@ -123,7 +129,7 @@ fn bench_rays(
     let setup = Setup::new(&choice, rays, side, count, quality)?;
     let mut results = Vec::new();
     for &t in threads {
-        for k in Kernel::ALL {
+        for &k in &kernels {
             results.push(measure(&setup, k, t, passes)?);
         }
     }
