@@ -1,15 +1,32 @@
 //! Integration tests of bdpm-core's geometry and BVH kernels against brute-force references.
 //!
 //! Modules:
-//! * `bvh_vs_bruteforce` — `intersect1` / `occluded1` vs a loop over all triangles;
+//! * `support` — seeded RNG, scenes (binary and 8-wide views of every obvhs preset), the
+//!   brute-force reference and the exact comparison (`check_hit`, `check_occluded`), with its
+//!   single documented allowance for a known core defect;
+//! * `rays_gen` — ray sets: incoherent, grazing, edge-on, axis-parallel, on box faces (zero
+//!   and subnormal normal components), from vertices, at shared edges/vertices, segments;
+//! * `bvh_vs_bruteforce` — `intersect1` / `occluded1` vs a loop over all triangles, and
+//!   watertightness of closed icospheres;
 //! * `packet_vs_scalar` — `intersect8` / `occluded8` lanes vs `intersect1` / `occluded1`;
-//! * `bad_input` — invalid rays, degenerate triangles, short stacks;
+//! * `bad_input` — invalid rays, degenerate triangles, short stacks, extreme values;
 //! * `malformed_bvh` — `BvhView::new` on broken node arrays, and a seeded fuzz loop;
-//! * `hand_built` — hand-made node arrays and `max_depth`;
-//! * `no_std_link` — the `no_std` staticlib builds (and links into a C program).
+//! * `hand_built` — hand-made node arrays, `max_depth`, unreachable garbage;
+//! * `harness_self_test` — the comparison helpers do reject wrong results;
+//! * `known_bugs` — `#[ignore]`d minimal reproducers of open defects
+//!   (`cargo test -p bdpm-tests --release -- --ignored`);
+//! * `no_std_link` — the `no_std` crate builds, as a staticlib too, and links into C.
+//!
+//! `BDPM_STRICT_T=1` turns the allowance off (every comparison bit-exact).
 
+mod rays_gen;
 mod support;
 
+mod bad_input;
 mod bvh_vs_bruteforce;
-mod rays_gen;
-mod dbg;
+mod hand_built;
+mod harness_self_test;
+mod known_bugs;
+mod malformed_bvh;
+mod no_std_link;
+mod packet_vs_scalar;

@@ -67,6 +67,31 @@ pub fn axis_parallel(bounds: Aabb, n: usize, seed: u64) -> Vec<Ray> {
 /// direction's component along the face normal is exactly 0), so the slab test sees
 /// `0 · ∞`. Half the directions are axis-parallel, half random in the plane.
 pub fn box_face(nodes: &[BvhNode], n: usize, seed: u64) -> Vec<Ray> {
+    box_face_with(nodes, n, seed, |_| 0.0)
+}
+
+/// Subnormal magnitudes whose reciprocal overflows to ±∞ (so `0 · (1/d)` is NaN too).
+pub const SUBNORMALS: [f32; 6] = [
+    1e-39,
+    -1e-39,
+    1e-45,
+    -1e-45,
+    f32::MIN_POSITIVE / 2.0,
+    -2.5e-39,
+];
+
+/// As [`box_face`], but the normal component is a tiny subnormal instead of 0: the ray
+/// leaves the face plane, and `1/d` is still ±∞.
+pub fn box_face_subnormal(nodes: &[BvhNode], n: usize, seed: u64) -> Vec<Ray> {
+    box_face_with(nodes, n, seed, |i| SUBNORMALS[i % SUBNORMALS.len()])
+}
+
+fn box_face_with(
+    nodes: &[BvhNode],
+    n: usize,
+    seed: u64,
+    normal: impl Fn(usize) -> f32,
+) -> Vec<Ray> {
     let mut r = rng(seed);
     (0..n)
         .map(|i| {
@@ -74,15 +99,19 @@ pub fn box_face(nodes: &[BvhNode], n: usize, seed: u64) -> Vec<Ray> {
             let b = expand(node.bounds(), 0.1);
             let mut o = point_in(&mut r, &b);
             let a = below(&mut r, 3);
-            o[a] = if chance(&mut r, 0.5) { node.min[a] } else { node.max[a] };
-            let d = if i % 2 == 0 {
-                let mut axes: Vec<[f32; 3]> = AXES.iter().copied().filter(|d| d[a] == 0.0).collect();
+            o[a] = if chance(&mut r, 0.5) {
+                node.min[a]
+            } else {
+                node.max[a]
+            };
+            let mut d = if i % 2 == 0 {
+                let mut axes: Vec<[f32; 3]> =
+                    AXES.iter().copied().filter(|d| d[a] == 0.0).collect();
                 axes.swap_remove(below(&mut r, axes.len()))
             } else {
-                let mut d = unit_dir(&mut r);
-                d[a] = 0.0;
-                d
+                unit_dir(&mut r)
             };
+            d[a] = normal(i);
             Ray::new(o, d)
         })
         .collect()
@@ -95,7 +124,11 @@ pub fn from_vertices(tris: &[Triangle], n: usize, seed: u64) -> Vec<Ray> {
         .map(|i| {
             let t = &tris[below(&mut r, tris.len())];
             let o = [t.v0, t.v1, t.v2][below(&mut r, 3)];
-            let d = if i % 2 == 0 { AXES[below(&mut r, 6)] } else { unit_dir(&mut r) };
+            let d = if i % 2 == 0 {
+                AXES[below(&mut r, 6)]
+            } else {
+                unit_dir(&mut r)
+            };
             Ray::new(o, d)
         })
         .collect()

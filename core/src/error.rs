@@ -56,6 +56,12 @@ pub enum BvhError {
     /// The walk from the root visited more nodes than the array holds: a cycle (or shared
     /// subtrees), which a tree cannot have.
     Cycle,
+    /// A reachable node's box has a NaN bound (NaN would make the slab test's outcome depend
+    /// on operand order, so scalar and packet traversal could disagree).
+    NanBounds {
+        /// The node.
+        node: u32,
+    },
     /// The validation scratch is too short for the tree's depth.
     Scratch(CapacityError),
 }
@@ -82,6 +88,7 @@ impl fmt::Display for BvhError {
                 "{triangles} triangles but {prim_ids} primitive ids (they must be equal)"
             ),
             BvhError::Cycle => write!(f, "the BVH nodes form a cycle or share a subtree"),
+            BvhError::NanBounds { node } => write!(f, "node {node} has a NaN box bound"),
             BvhError::Scratch(e) => write!(f, "BVH validation scratch: {e}"),
         }
     }

@@ -67,7 +67,9 @@ impl Ray {
     }
 
     /// True when the ray can hit anything: finite origin and direction, a non-zero direction,
-    /// and `tmin <= tmax` with neither NaN.
+    /// and `tmin <= tmax` with neither NaN. Direction components below `f32::MIN_POSITIVE`
+    /// in magnitude (zeros and denormals) count as zero everywhere — in this test, the
+    /// triangle test and the box tests — since `1/d` of a denormal overflows.
     #[inline]
     pub fn is_valid(&self) -> bool {
         let o = self.origin;
@@ -78,7 +80,9 @@ impl Ray {
             && d[0].is_finite()
             && d[1].is_finite()
             && d[2].is_finite()
-            && (d[0] != 0.0 || d[1] != 0.0 || d[2] != 0.0)
+            && (d[0].abs() >= f32::MIN_POSITIVE
+                || d[1].abs() >= f32::MIN_POSITIVE
+                || d[2].abs() >= f32::MIN_POSITIVE)
             && self.tmin <= self.tmax
     }
 
@@ -350,6 +354,12 @@ impl Triangle {
     }
 }
 
+/// Zero for a zero or denormal component (see [`Ray::is_valid`]), else the value.
+#[inline(always)]
+pub fn flush_denormal(x: f32) -> f32 {
+    if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x }
+}
+
 /// A ray prepared for the watertight test: the axis permutation `(kx, ky, kz)` with `kz` the
 /// dominant direction axis, and the shear constants (Woop et al. 2013, §3).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -367,7 +377,7 @@ impl WatertightRay {
     /// callers mask invalid rays first).
     #[inline]
     pub fn new(ray: &Ray) -> Self {
-        let d = ray.dir;
+        let d = ray.dir.map(flush_denormal);
         let ad = [d[0].abs(), d[1].abs(), d[2].abs()];
         let kz = if ad[0] >= ad[1] && ad[0] >= ad[2] {
             0

@@ -37,6 +37,7 @@
 pub mod bvh;
 pub mod error;
 pub mod geometry;
+pub mod photon;
 pub(crate) mod simd;
 
 pub use error::{BvhError, CapacityError};

@@ -5,13 +5,17 @@
 //! tie). Because the BVH calls the very same function, its `t` must equal the reference
 //! **bit for bit** (tolerance: none). Its `prim` may differ only on an exact tie, which is
 //! checked by re-running the triangle function on the BVH's `prim` and demanding the same
-//! `(t, u, v)` bits.
+//! `(t, u, v)` bits. The one exception is the narrowly characterised allowance for a known
+//! core defect described at [`allowance_enabled`] (off with `BDPM_STRICT_T=1`).
 
 #![allow(dead_code)]
 
-use bdpm_core::bvh::{BvhView, PacketStackEntry, StackEntry};
-use bdpm_core::geometry::{Aabb, Hit, INVALID_INDEX, Ray, Triangle, WatertightRay, intersect_triangle1};
-use bdpm_host::accel::{Bvh, BuildQuality};
+use bdpm_core::bvh::{BvhView, PacketStackEntry, StackEntry, WideBvhView};
+use bdpm_core::geometry::{
+    Aabb, Hit, HitPacket8, INVALID_INDEX, Ray, RayPacket8, Triangle, WatertightRay,
+    intersect_triangle1,
+};
+use bdpm_host::accel::{BuildQuality, Bvh, WideBvh};
 use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -26,7 +30,11 @@ pub const ALL_PRESETS: [BuildQuality; 6] = [
     BuildQuality::VerySlow,
 ];
 
-pub const PACKET_PRESETS: [BuildQuality; 3] = [BuildQuality::Fastest, BuildQuality::Medium, BuildQuality::Slow];
+pub const PACKET_PRESETS: [BuildQuality; 3] = [
+    BuildQuality::Fastest,
+    BuildQuality::Medium,
+    BuildQuality::Slow,
+];
 
 pub fn rng(seed: u64) -> Rng {
     Xoshiro256PlusPlus::seed_from_u64(seed)
@@ -66,7 +74,11 @@ pub fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
 }
 
 pub fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 pub fn normalize(v: [f32; 3]) -> [f32; 3] {
@@ -104,7 +116,10 @@ pub fn point_on(r: &mut Rng, t: &Triangle) -> [f32; 3] {
         a = 1.0 - a;
         b = 1.0 - b;
     }
-    add(t.v0, add(scale(sub(t.v1, t.v0), a), scale(sub(t.v2, t.v0), b)))
+    add(
+        t.v0,
+        add(scale(sub(t.v1, t.v0), a), scale(sub(t.v2, t.v0), b)),
+    )
 }
 
 pub const AXES: [[f32; 3]; 6] = [
@@ -116,35 +131,113 @@ pub const AXES: [[f32; 3]; 6] = [
     [0.0, 0.0, -1.0],
 ];
 
-/// A test scene: the triangles in the caller's order and BVHs over them.
+/// The traversal entry points shared by the binary [`BvhView`] and the 8-wide
+/// [`WideBvhView`], so every comparison runs on both.
+pub trait Tracer {
+    fn stack_len(&self) -> usize;
+    fn intersect1(&self, ray: &Ray, stack: &mut [StackEntry]) -> Hit;
+    fn occluded1(&self, ray: &Ray, stack: &mut [StackEntry]) -> bool;
+    fn intersect8(
+        &self,
+        p: &RayPacket8,
+        ps: &mut [PacketStackEntry],
+        st: &mut [StackEntry],
+    ) -> HitPacket8;
+    fn occluded8(&self, p: &RayPacket8, ps: &mut [PacketStackEntry], st: &mut [StackEntry]) -> u8;
+}
+
+macro_rules! impl_tracer {
+    ($t:ty) => {
+        impl Tracer for $t {
+            fn stack_len(&self) -> usize {
+                <$t>::stack_len(self)
+            }
+            fn intersect1(&self, ray: &Ray, stack: &mut [StackEntry]) -> Hit {
+                <$t>::intersect1(self, ray, stack)
+            }
+            fn occluded1(&self, ray: &Ray, stack: &mut [StackEntry]) -> bool {
+                <$t>::occluded1(self, ray, stack)
+            }
+            fn intersect8(
+                &self,
+                p: &RayPacket8,
+                ps: &mut [PacketStackEntry],
+                st: &mut [StackEntry],
+            ) -> HitPacket8 {
+                <$t>::intersect8(self, p, ps, st)
+            }
+            fn occluded8(
+                &self,
+                p: &RayPacket8,
+                ps: &mut [PacketStackEntry],
+                st: &mut [StackEntry],
+            ) -> u8 {
+                <$t>::occluded8(self, p, ps, st)
+            }
+        }
+    };
+}
+impl_tracer!(BvhView<'_>);
+impl_tracer!(WideBvhView<'_>);
+
+/// A test scene: the triangles in the caller's order, BVHs over them and their 8-wide
+/// collapses.
 pub struct Scene {
     pub name: &'static str,
     pub tris: Vec<Triangle>,
     pub bvhs: Vec<(BuildQuality, Bvh)>,
+    pub wides: Vec<(BuildQuality, WideBvh)>,
 }
 
 impl Scene {
     pub fn new(name: &'static str, tris: Vec<Triangle>, presets: &[BuildQuality]) -> Self {
-        let bvhs = presets
+        let bvhs: Vec<_> = presets
             .iter()
             .map(|&q| {
                 let b = Bvh::build(&tris, q).unwrap_or_else(|e| panic!("{name}: build {q:?}: {e}"));
                 (q, b)
             })
             .collect();
-        Self { name, tris, bvhs }
+        let wides = bvhs
+            .iter()
+            .map(|(q, b)| {
+                let w = WideBvh::from_bvh2(b).unwrap_or_else(|e| panic!("{name}: wide {q:?}: {e}"));
+                (*q, w)
+            })
+            .collect();
+        Self {
+            name,
+            tris,
+            bvhs,
+            wides,
+        }
     }
 
     pub fn bounds(&self) -> Aabb {
         bdpm_host::mesh::bounds(&self.tris)
     }
+
+    /// Every view: `"{preset:?}"` (binary) and `"{preset:?}/wide"` (8-wide).
+    pub fn tracers(&self) -> Vec<(String, Box<dyn Tracer + '_>)> {
+        let mut out: Vec<(String, Box<dyn Tracer + '_>)> = Vec::new();
+        for (q, b) in &self.bvhs {
+            out.push((format!("{q:?}"), Box::new(b.view().expect("valid BVH"))));
+        }
+        for (q, w) in &self.wides {
+            out.push((
+                format!("{q:?}/wide"),
+                Box::new(w.view().expect("valid wide BVH")),
+            ));
+        }
+        out
+    }
 }
 
-pub fn stack_for(view: &BvhView<'_>) -> Vec<StackEntry> {
+pub fn stack_for<T: Tracer + ?Sized>(view: &T) -> Vec<StackEntry> {
     vec![StackEntry::default(); view.stack_len()]
 }
 
-pub fn packet_stack_for(view: &BvhView<'_>) -> Vec<PacketStackEntry> {
+pub fn packet_stack_for<T: Tracer + ?Sized>(view: &T) -> Vec<PacketStackEntry> {
     vec![PacketStackEntry::default(); view.stack_len()]
 }
 
@@ -158,7 +251,10 @@ pub struct RefHit {
 }
 
 /// Brute force closest hit over `(id, triangle)` pairs: smallest `t`, strict `<`.
-pub fn brute_closest_in<'a>(tris: impl IntoIterator<Item = (u32, &'a Triangle)>, ray: &Ray) -> Option<RefHit> {
+pub fn brute_closest_in<'a>(
+    tris: impl IntoIterator<Item = (u32, &'a Triangle)>,
+    ray: &Ray,
+) -> Option<RefHit> {
     let wt = WatertightRay::new(ray);
     let mut best: Option<RefHit> = None;
     for (id, tri) in tris {
@@ -198,14 +294,20 @@ fn bits3(x: (f32, f32, f32)) -> (u32, u32, u32) {
 /// `1 + 2γ₃`, the core's far-distance factor (`bvh::ROBUST_FAR`, crate-private there).
 const ROBUST_FAR: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
 
-/// The core's slab test on `b`, replicated operation for operation: `(near, far · ROBUST_FAR)`.
+/// The core's slab test on `b`, replicated operation for operation (zero and denormal
+/// direction components give `1/d = +∞`, `0·∞` NaNs are scrubbed): `(near, far)` before the
+/// core scales `far` by `1 + 2γ₃`.
 pub fn core_slab(ray: &Ray, b: &Aabb) -> (f32, f32) {
     let fmin = |a: f32, b: f32| if a < b { a } else { b };
     let fmax = |a: f32, b: f32| if a > b { a } else { b };
     let mut near = ray.tmin;
     let mut far = f32::INFINITY;
     for a in 0..3 {
-        let rd = if ray.dir[a] == 0.0 { f32::INFINITY } else { 1.0 / ray.dir[a] };
+        let rd = if ray.dir[a].abs() < f32::MIN_POSITIVE {
+            f32::INFINITY
+        } else {
+            1.0 / ray.dir[a]
+        };
         let mut t0 = (b.min[a] - ray.origin[a]) * rd;
         let mut t1 = (b.max[a] - ray.origin[a]) * rd;
         if t0.is_nan() {
@@ -217,18 +319,25 @@ pub fn core_slab(ray: &Ray, b: &Aabb) -> (f32, f32) {
         near = fmax(near, fmin(t0, t1));
         far = fmin(far, fmax(t0, t1));
     }
-    (near, far * ROBUST_FAR)
+    (near, far)
 }
 
-/// True when the triangle function's `t` for `tri` lies outside the interval the core's slab
-/// test computes for `tri`'s own bounding box, so a box test may cull this hit.
+/// True when the triangle function's `t` for `tri` lies outside the interval the slab test
+/// gives `tri`'s own bounding box: before its entry distance, or beyond its far distance
+/// widened by `1 + 2γ₃` *away from zero* (sign-correct, unlike the core for `far < 0`, so the
+/// negative-far defect is not excused by the allowance below).
 pub fn hit_outside_own_box(tri: &Triangle, ray: &Ray, t: f32) -> bool {
     let (near, far) = core_slab(ray, &tri.bounds());
+    let far = if far >= 0.0 {
+        far * ROBUST_FAR
+    } else {
+        far / ROBUST_FAR
+    };
     !(near <= t && t <= far)
 }
 
-/// Known core defect (reported, not fixed here; regression tests `known_bugs::*`, ignored
-/// until core is fixed): box culling is not conservative with respect to the triangle
+/// Known core defect (reported, not fixed here; reproducers `known_bugs::near_side_box_cull_*`,
+/// ignored until core is fixed): box culling is not conservative with respect to the triangle
 /// test's rounding. The slab test rounds the entry distance *exactly*-ish from the box, the
 /// watertight test rounds `t` from vertex coordinates relative to the origin (absolute error
 /// ~ ε·|v − o|/|d|), so a triangle's computed hit can lie *before* its own box's computed
@@ -277,9 +386,19 @@ fn explained_by_box_rounding(tris: &[Triangle], ray: &Ray, limit: f32) -> bool {
 /// * in every case `(t, u, v)` of `got` are the triangle function's bits for `got.prim`, so
 ///   `u, v` are bit-equal to the reference whenever `prim` is equal.
 #[track_caller]
-pub fn check_hit(tris: &[Triangle], want: Option<RefHit>, got: Hit, ray: &Ray, ctx: &dyn Fn() -> String) {
+pub fn check_hit(
+    tris: &[Triangle],
+    want: Option<RefHit>,
+    got: Hit,
+    ray: &Ray,
+    ctx: &dyn Fn() -> String,
+) {
     let Some(w) = want else {
-        assert!(got == Hit::NONE, "{}: expected a miss, BVH hit {got:?}\n  ray = {ray:?}", ctx());
+        assert!(
+            got == Hit::NONE,
+            "{}: expected a miss, BVH hit {got:?}\n  ray = {ray:?}",
+            ctx()
+        );
         return;
     };
     if got == Hit::NONE && explained_by_box_rounding(tris, ray, f32::INFINITY) {
@@ -291,7 +410,11 @@ pub fn check_hit(tris: &[Triangle], want: Option<RefHit>, got: Hit, ray: &Ray, c
         ctx()
     );
     let Some(tri) = tris.get(got.prim as usize) else {
-        panic!("{}: BVH reported unknown prim {}\n  ray = {ray:?}", ctx(), got.prim);
+        panic!(
+            "{}: BVH reported unknown prim {}\n  ray = {ray:?}",
+            ctx(),
+            got.prim
+        );
     };
     let again = tri_hit(tri, ray);
     assert_eq!(
@@ -301,7 +424,8 @@ pub fn check_hit(tris: &[Triangle], want: Option<RefHit>, got: Hit, ray: &Ray, c
         ctx()
     );
     assert!(
-        got.t.to_bits() == w.t.to_bits() || (got.t > w.t && explained_by_box_rounding(tris, ray, got.t)),
+        got.t.to_bits() == w.t.to_bits()
+            || (got.t > w.t && explained_by_box_rounding(tris, ray, got.t)),
         "{}: t differs: BVH {got:?} vs brute force {w:?}\n  ray = {ray:?}",
         ctx()
     );
@@ -319,50 +443,80 @@ pub fn check_hit(tris: &[Triangle], want: Option<RefHit>, got: Hit, ray: &Ray, c
 /// the only accepted difference is "not occluded" when every reference hit is outside its
 /// own box (the allowance above).
 #[track_caller]
-pub fn check_occluded(tris: &[Triangle], want: bool, got: bool, ray: &Ray, ctx: &dyn Fn() -> String) {
+pub fn check_occluded(
+    tris: &[Triangle],
+    want: bool,
+    got: bool,
+    ray: &Ray,
+    ctx: &dyn Fn() -> String,
+) {
     if got == want || (want && explained_by_box_rounding(tris, ray, f32::INFINITY)) {
         return;
     }
-    panic!("{}: occluded = {got}, brute force = {want}\n  ray = {ray:?}", ctx());
+    panic!(
+        "{}: occluded = {got}, brute force = {want}\n  ray = {ray:?}",
+        ctx()
+    );
 }
 
 /// Checks `intersect1` and `occluded1` of every BVH of `scene` against brute force for each
 /// ray; returns (rays, hits) for sanity checks on the ray set. The allowance may explain at
 /// most 1% of the (ray, BVH) results of a set (it is a rare rounding event, not a habit).
 pub fn check_rays_all_bvhs(scene: &Scene, rays: &[Ray], set: &str) -> (usize, usize) {
-    let views: Vec<_> = scene
-        .bvhs
-        .iter()
-        .map(|(q, b)| (*q, b.view().expect("valid BVH")))
-        .collect();
-    let mut stacks: Vec<_> = views.iter().map(|(_, v)| stack_for(v)).collect();
+    check_rays_all_bvhs_allow(scene, rays, set, 1)
+}
+
+/// As [`check_rays_all_bvhs`] with the allowance capped at `max_pct` percent of the checks
+/// (segment sets whose `tmax` sits exactly one ulp past a hit provoke it on purpose).
+pub fn check_rays_all_bvhs_allow(
+    scene: &Scene,
+    rays: &[Ray],
+    set: &str,
+    max_pct: usize,
+) -> (usize, usize) {
+    let views = scene.tracers();
+    let mut stacks: Vec<_> = views.iter().map(|(_, v)| stack_for(v.as_ref())).collect();
     let mut hits = 0;
     let used_before = allowance_used();
     for (i, ray) in rays.iter().enumerate() {
         let want = brute_closest(&scene.tris, ray);
         let want_any = brute_any(&scene.tris, ray);
-        assert_eq!(want.is_some(), want_any, "reference closest/any disagree on {ray:?}");
+        assert_eq!(
+            want.is_some(),
+            want_any,
+            "reference closest/any disagree on {ray:?}"
+        );
         hits += usize::from(want.is_some());
         for ((q, view), stack) in views.iter().zip(stacks.iter_mut()) {
-            let ctx = || format!("{} / {set} #{i} / {q:?} intersect1", scene.name);
+            let ctx = || format!("{} / {set} #{i} / {q} intersect1", scene.name);
             let got = view.intersect1(ray, stack);
             check_hit(&scene.tris, want, got, ray, &ctx);
             let occ = view.occluded1(ray, stack);
-            let ctx = || format!("{} / {set} #{i} / {q:?} occluded1", scene.name);
+            let ctx = || format!("{} / {set} #{i} / {q} occluded1", scene.name);
             check_occluded(&scene.tris, want_any, occ, ray, &ctx);
         }
     }
     let used = allowance_used() - used_before;
     let checks = 2 * rays.len() * views.len();
     if used > 0 {
-        eprintln!("{} / {set}: box-rounding allowance used {used} of {checks} checks", scene.name);
+        eprintln!(
+            "{} / {set}: box-rounding allowance used {used} of {checks} checks",
+            scene.name
+        );
     }
-    assert!(used * 100 <= checks, "{} / {set}: allowance used {used} of {checks} checks", scene.name);
+    assert!(
+        used * 100 <= checks * max_pct,
+        "{} / {set}: allowance used {used} of {checks} checks (cap {max_pct}%)",
+        scene.name
+    );
     (rays.len(), hits)
 }
 
+/// An edge as its two end points.
+pub type Edge = ([f32; 3], [f32; 3]);
+
 /// Distinct vertices and edges (as vertex pairs) of a triangle list, compared by bits.
-pub fn vertices_and_edges(tris: &[Triangle]) -> (Vec<[f32; 3]>, Vec<([f32; 3], [f32; 3])>) {
+pub fn vertices_and_edges(tris: &[Triangle]) -> (Vec<[f32; 3]>, Vec<Edge>) {
     use std::collections::BTreeSet;
     let key = |p: [f32; 3]| p.map(f32::to_bits);
     let mut vs = BTreeSet::new();
@@ -380,4 +534,39 @@ pub fn vertices_and_edges(tris: &[Triangle]) -> (Vec<[f32; 3]>, Vec<([f32; 3], [
         vs.into_iter().map(un).collect(),
         es.into_iter().map(|(a, b)| (un(a), un(b))).collect(),
     )
+}
+
+/// Rays that must never hit: NaN/±∞ in origin or direction, zero direction (both signs, and
+/// all-denormal components, which count as zero), `tmin > tmax`, NaN `tmin`/`tmax`, and the
+/// empty open interval `tmin == tmax`.
+pub fn bad_rays() -> Vec<Ray> {
+    let o = [0.25, 0.5, -3.0];
+    let d = [0.01, -0.02, 1.0];
+    let mut out = Vec::new();
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        for a in 0..3 {
+            let mut oo = o;
+            oo[a] = bad;
+            out.push(Ray::new(oo, d));
+            let mut dd = d;
+            dd[a] = bad;
+            out.push(Ray::new(o, dd));
+        }
+        out.push(Ray::new([bad; 3], d));
+        out.push(Ray::new(o, [bad; 3]));
+    }
+    out.push(Ray::new(o, [0.0, 0.0, 0.0]));
+    out.push(Ray::new(o, [-0.0, -0.0, -0.0]));
+    out.push(Ray::new(o, [0.0, -0.0, 0.0]));
+    out.push(Ray::new(o, [1e-39, -1e-40, 1e-45]));
+    out.push(Ray::segment(o, d, 5.0, 1.0));
+    out.push(Ray::segment(o, d, f32::INFINITY, 1.0));
+    out.push(Ray::segment(o, d, 0.0, f32::NEG_INFINITY));
+    out.push(Ray::segment(o, d, f32::NAN, f32::INFINITY));
+    out.push(Ray::segment(o, d, 0.0, f32::NAN));
+    out.push(Ray::segment(o, d, f32::NAN, f32::NAN));
+    // Valid by `is_valid` but an empty open interval: still never a hit.
+    out.push(Ray::segment(o, d, 3.0, 3.0));
+    out.push(Ray::segment(o, d, f32::INFINITY, f32::INFINITY));
+    out
 }

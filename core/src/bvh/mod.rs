@@ -86,7 +86,8 @@ impl<'a> BvhView<'a> {
     ///   [`Self::validation_scratch_len`]`(nodes.len())`;
     /// * [`BvhError::ChildOutOfRange`], [`BvhError::LeafOutOfRange`] — an index points
     ///   outside its array;
-    /// * [`BvhError::Cycle`] — the nodes do not form a tree.
+    /// * [`BvhError::Cycle`] — the nodes do not form a tree;
+    /// * [`BvhError::NanBounds`] — a reachable box has a NaN bound.
     pub fn new(
         nodes: &'a [BvhNode],
         tris: &'a [Triangle],
@@ -122,6 +123,9 @@ impl<'a> BvhView<'a> {
             }
             max_depth = max_depth.max(depth);
             let node = &nodes[cur as usize];
+            if node.min.iter().chain(node.max.iter()).any(|b| b.is_nan()) {
+                return Err(BvhError::NanBounds { node: cur });
+            }
             if node.prim_count != 0 {
                 if node.first_index as u64 + node.prim_count as u64 > tris.len() as u64 {
                     return Err(BvhError::LeafOutOfRange {

@@ -7,7 +7,7 @@
 //! single-ray ones: the triangle test rounds identically, and box tests are conservative in
 //! both paths (only the order in which equal-`t` ties are met can differ).
 
-use super::single::{self, Found, TravRay, safe_rcp};
+use super::single::{self, Found, TravRay, needs_scrub, safe_rcp};
 use super::{BvhView, PacketStackEntry, ROBUST_FAR, SWITCH_THRESHOLD, StackEntry};
 use crate::bvh::BvhNode;
 use crate::geometry::{HitPacket8, INVALID_INDEX, RayPacket8, WatertightPacket8, intersect_triangle8};
@@ -114,7 +114,7 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
     let mut cur_near = slab8::<SCRUB>(&p, root, tfar);
     let mut sp = 0usize;
     'outer: loop {
-        let active = bits_of(cur_near.simd_le(tfar));
+        let active = bits_of(cur_near.simd_le(tfar) & cur_near.simd_lt(inf));
         if active != 0 {
             if active.count_ones() <= SWITCH_THRESHOLD {
                 let tf = tfar.to_array();
@@ -150,8 +150,10 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
                 let node = &nodes[cur];
                 if node.prim_count == 0 {
                     let l = node.first_index as usize;
-                    let nl = slab8::<SCRUB>(&p, &nodes[l], tfar);
-                    let nr = slab8::<SCRUB>(&p, &nodes[l + 1], tfar);
+                    // Only lanes that entered this node may enter its children.
+                    let live = mask_from_bits(active).select(tfar, ninf);
+                    let nl = slab8::<SCRUB>(&p, &nodes[l], live);
+                    let nr = slab8::<SCRUB>(&p, &nodes[l + 1], live);
                     let ml = bits_of(nl.simd_lt(inf)) != 0;
                     let mr = bits_of(nr.simd_lt(inf)) != 0;
                     if ml && mr {
@@ -218,7 +220,7 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
             sp -= 1;
             let e = stack[sp];
             let near = f32x8::new(e.t);
-            if bits_of(near.simd_le(tfar)) != 0 {
+            if bits_of(near.simd_le(tfar) & near.simd_lt(inf)) != 0 {
                 cur = e.node as usize;
                 cur_near = near;
                 break;
@@ -274,7 +276,7 @@ impl TravPacket8 {
     pub fn needs_scrub(rays: &RayPacket8) -> bool {
         (0..8).any(|i| {
             rays.active & (1 << i) != 0
-                && (rays.dir[0][i] == 0.0 || rays.dir[1][i] == 0.0 || rays.dir[2][i] == 0.0)
+                && needs_scrub([rays.dir[0][i], rays.dir[1][i], rays.dir[2][i]])
         })
     }
 }

@@ -39,11 +39,20 @@ pub(crate) struct TravRay {
     pub wt: WatertightRay,
 }
 
-/// `1/d`, with both zeros mapped to `+∞` so that for a zero component the bmin-side
-/// distance is always the near one.
+/// `1/d`, with zeros and denormals (which count as zero, see `Ray::is_valid`) mapped to `+∞`,
+/// so that for a zero component the bmin-side distance is always the near one.
 #[inline(always)]
 pub(crate) fn safe_rcp(d: f32) -> f32 {
-    if d == 0.0 { f32::INFINITY } else { 1.0 / d }
+    if d.abs() < f32::MIN_POSITIVE { f32::INFINITY } else { 1.0 / d }
+}
+
+/// True when a reciprocal direction component is infinite (a zero or denormal direction
+/// component): only then can the slab test meet `0·∞ = NaN` on a valid BVH, and the
+/// NaN-scrubbing loop is needed. Every path decides it with this one function, so scalar and
+/// packet traversal scrub the same rays.
+#[inline(always)]
+pub(crate) fn needs_scrub(d: [f32; 3]) -> bool {
+    safe_rcp(d[0]).is_infinite() || safe_rcp(d[1]).is_infinite() || safe_rcp(d[2]).is_infinite()
 }
 
 impl TravRay {
@@ -54,7 +63,7 @@ impl TravRay {
             origin: ray.origin,
             rdir: [safe_rcp(d[0]), safe_rcp(d[1]), safe_rcp(d[2])],
             tmin: ray.tmin,
-            needs_scrub: d[0] == 0.0 || d[1] == 0.0 || d[2] == 0.0,
+            needs_scrub: needs_scrub(d),
             wt: WatertightRay::new(ray),
         }
     }

@@ -14,7 +14,7 @@
 //! same as in the binary traversal, so hits equal [`super::BvhView::intersect1`]'s.
 
 use super::packet::{TravPacket8, hmin_masked, slab8_box};
-use super::single::safe_rcp;
+use super::single::{needs_scrub, safe_rcp};
 use super::{PacketStackEntry, ROBUST_FAR, SWITCH_THRESHOLD, StackEntry};
 use crate::error::{BvhError, CapacityError};
 use crate::geometry::{
@@ -154,7 +154,7 @@ impl<'a> WideBvhView<'a> {
     ///
     /// # Errors
     /// [`BvhError::Empty`], [`BvhError::Scratch`], [`BvhError::ChildOutOfRange`],
-    /// [`BvhError::LeafOutOfRange`] or [`BvhError::Cycle`], as for
+    /// [`BvhError::LeafOutOfRange`], [`BvhError::Cycle`] or [`BvhError::NanBounds`], as for
     /// [`super::BvhView::new`].
     pub fn new(
         nodes: &'a [WideNode],
@@ -208,6 +208,9 @@ impl<'a> WideBvhView<'a> {
                 });
             }
             for k in 0..node.child_count as usize {
+                if (0..3).any(|a| node.min[a][k].is_nan() || node.max[a][k].is_nan()) {
+                    return Err(BvhError::NanBounds { node: idx });
+                }
                 let c = node.child[k];
                 let pc = node.pack_count[k] as u32;
                 if pc == 0 {
@@ -360,7 +363,7 @@ impl<'a> WideBvhView<'a> {
             sp -= 1;
             let e = stack[sp];
             let near = f32x8::new(e.t);
-            let active = bits_of(near.simd_le(tfar));
+            let active = bits_of(near.simd_le(tfar) & near.simd_lt(inf));
             if active == 0 {
                 continue;
             }
@@ -441,13 +444,15 @@ impl<'a> WideBvhView<'a> {
                 continue;
             }
             let node = &self.nodes[e.node as usize];
+            // Only lanes that entered this node may enter its children.
+            let live = mask_from_bits(active).select(tfar, ninf);
             let mut cand = [(0usize, f32::INFINITY); 8];
             let mut nears = [inf; 8];
             let mut n_hit = 0usize;
             for k in 0..node.child_count.min(8) as usize {
                 let bmin = [node.min[0][k], node.min[1][k], node.min[2][k]];
                 let bmax = [node.max[0][k], node.max[1][k], node.max[2][k]];
-                let nk = slab8_box::<SCRUB>(&p, bmin, bmax, tfar);
+                let nk = slab8_box::<SCRUB>(&p, bmin, bmax, live);
                 let d = hmin_masked(nk);
                 if d == f32::INFINITY {
                     continue;
@@ -556,7 +561,8 @@ impl<'a> WideBvhView<'a> {
             let near = r.tmin8.fast_max(nx).fast_max(ny).fast_max(nz);
             let far = inf.fast_min(fx).fast_min(fy).fast_min(fz) * robust;
             let used = (1u32 << node.child_count.min(8)) - 1;
-            let mut hits = bits_of(near.simd_le(far.fast_min(f32x8::splat(tmax)))) as u32 & used;
+            // `near = +∞` is a miss, as in the binary and packet paths.
+            let mut hits = bits_of(near.simd_le(far.fast_min(f32x8::splat(tmax))) & near.simd_lt(inf)) as u32 & used;
             if hits == 0 {
                 continue;
             }
@@ -626,7 +632,7 @@ impl WideRay {
             rdir: d.map(|x| f32x8::splat(safe_rcp(x))),
             tmin: ray.tmin,
             tmin8: f32x8::splat(ray.tmin),
-            scrub: d[0] == 0.0 || d[1] == 0.0 || d[2] == 0.0,
+            scrub: needs_scrub(d),
             k: w.k,
             o_k: w.k.map(|a| f32x8::splat(ray.origin[a])),
             shear: w.shear.map(f32x8::splat),

@@ -1,6 +1,7 @@
-//! Link check: `bdpm-core` used from a `#![no_std]` staticlib with its own panic handler, no
-//! `std`, no `alloc`. `cargo build -p bdpm-no-std-check` must succeed; the integration test
-//! `no_std_link::staticlib_builds` runs exactly that.
+//! Link check: `bdpm-core` used from a `#![no_std]` crate with its own panic handler, no
+//! `std`, no `alloc`. `cargo build -p bdpm-no-std-check` builds it as an rlib; the
+//! integration test `no_std_link::staticlib_builds_and_links` also builds it as a staticlib
+//! (`cargo rustc --crate-type staticlib -- -C panic=abort`) and links it into a C program.
 #![no_std]
 
 use bdpm_core::bvh::{BvhNode, BvhView, PacketStackEntry, StackEntry};

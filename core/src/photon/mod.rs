@@ -1,0 +1,130 @@
+//! Photons and the hashed grid that finds them.
+//!
+//! [`Photon`] holds what the estimators and the MIS weights of `math.md` §6 need of a stored
+//! light-path vertex: where it landed, the normal there, the propagation direction and
+//! origin of its last segment (the "third vertex" y of the weights), its power, its kind and
+//! how many scatterings came before it, and the index of its origin vertex and its light
+//! path (for the BDF at y and for leave-one-out sums, `math_errata.md` Appendix B).
+//! [`HashGrid`] is the radius-query structure over a photon slice (SmallVCM's hash grid,
+//! with exactly-once bucket visits).
+
+mod grid;
+
+pub use grid::{GridBuffers, GridError, GridRequirements, HashGrid, KindMask, MAX_PHOTONS, QueryFilter};
+
+/// How a photon reached its position (`math.md` §6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum PhotonKind {
+    /// No scattering yet: straight from the light.
+    Direct = 0,
+    /// Only specular scatterings so far.
+    Caustic = 1,
+    /// At least one non-specular scattering.
+    Diffuse = 2,
+}
+
+impl PhotonKind {
+    /// From the stored byte; unknown values read as `Diffuse`.
+    #[inline]
+    pub fn from_u8(v: u8) -> Self {
+        match v {
+            0 => PhotonKind::Direct,
+            1 => PhotonKind::Caustic,
+            _ => PhotonKind::Diffuse,
+        }
+    }
+}
+
+/// No origin vertex (the segment started on a light, or the origin was not stored).
+pub const NO_VERTEX: u32 = u32::MAX;
+
+/// A stored photon: 72 bytes, `Pod`. Byte layout (little endian):
+///
+/// | bytes | field |
+/// |---|---|
+/// | 0..12 | `position` x (hit point) |
+/// | 12..24 | `normal` — geometric normal at x |
+/// | 24..36 | `direction` — unit propagation direction of the last segment, unit(x − y) |
+/// | 36..48 | `power` — RGB, W (per-path convention) |
+/// | 48..60 | `origin` y — start of the last segment (previous vertex, or the light point) |
+/// | 60..64 | `path` — light-path index within its pass |
+/// | 64..68 | `origin_vertex` — index of y's stored record, or [`NO_VERTEX`] |
+/// | 68 | `kind` ([`PhotonKind`]) |
+/// | 69 | `bounces` — scatterings before x |
+/// | 70..72 | `flags` — bit 0: the origin is specular |
+///
+/// # Examples
+/// ```
+/// use bdpm_core::photon::{Photon, PhotonKind};
+/// let p = Photon::new([0.0; 3], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0, 0.0, 1.0], PhotonKind::Direct);
+/// assert_eq!(p.kind(), PhotonKind::Direct);
+/// assert_eq!(core::mem::size_of::<Photon>(), 72);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct Photon {
+    /// Hit position x.
+    pub position: [f32; 3],
+    /// Geometric normal at x.
+    pub normal: [f32; 3],
+    /// Unit propagation direction of the last segment.
+    pub direction: [f32; 3],
+    /// RGB power.
+    pub power: [f32; 3],
+    /// Origin y of the last segment.
+    pub origin: [f32; 3],
+    /// Light-path index.
+    pub path: u32,
+    /// Index of the origin vertex's record, or [`NO_VERTEX`].
+    pub origin_vertex: u32,
+    /// [`PhotonKind`] as a byte.
+    pub kind: u8,
+    /// Scatterings before x.
+    pub bounces: u8,
+    /// Bit 0: the origin vertex is specular.
+    pub flags: u16,
+}
+
+const _: () = assert!(core::mem::size_of::<Photon>() == 72);
+
+/// `flags` bit: the photon's origin vertex is specular (Rule S, `math_errata.md` item 5).
+pub const FLAG_SPECULAR_ORIGIN: u16 = 1;
+
+impl Photon {
+    /// A photon with path 0, no origin vertex, 0 bounces and no flags.
+    #[inline]
+    pub fn new(
+        position: [f32; 3],
+        normal: [f32; 3],
+        direction: [f32; 3],
+        power: [f32; 3],
+        origin: [f32; 3],
+        kind: PhotonKind,
+    ) -> Self {
+        Self {
+            position,
+            normal,
+            direction,
+            power,
+            origin,
+            path: 0,
+            origin_vertex: NO_VERTEX,
+            kind: kind as u8,
+            bounces: 0,
+            flags: 0,
+        }
+    }
+
+    /// Its kind.
+    #[inline]
+    pub fn kind(&self) -> PhotonKind {
+        PhotonKind::from_u8(self.kind)
+    }
+
+    /// True when every position component is finite (the grid stores only these).
+    #[inline]
+    pub fn has_finite_position(&self) -> bool {
+        self.position.iter().all(|c| c.is_finite())
+    }
+}
