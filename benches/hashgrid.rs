@@ -17,8 +17,8 @@ use std::time::Duration;
 use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
 use bdpm_host::mesh::cornell_box_classic;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
+use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -32,7 +32,11 @@ fn cornell_photons(n: usize, seed: u64) -> (Vec<Photon>, f32) {
     let area = |t: &bdpm_core::geometry::Triangle| {
         let e1 = [0, 1, 2].map(|a| t.v1[a] - t.v0[a]);
         let e2 = [0, 1, 2].map(|a| t.v2[a] - t.v0[a]);
-        let c = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+        let c = [
+            e1[1] * e2[2] - e1[2] * e2[1],
+            e1[2] * e2[0] - e1[0] * e2[2],
+            e1[0] * e2[1] - e1[1] * e2[0],
+        ];
         0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
     };
     let areas: Vec<f32> = tris.iter().map(area).collect();
@@ -47,14 +51,24 @@ fn cornell_photons(n: usize, seed: u64) -> (Vec<Photon>, f32) {
     let photons = (0..n)
         .map(|_| {
             let pick = u(&mut rng);
-            let k = cdf.iter().position(|&c| pick <= c).unwrap_or(tris.len() - 1);
+            let k = cdf
+                .iter()
+                .position(|&c| pick <= c)
+                .unwrap_or(tris.len() - 1);
             let t = tris[k];
             let (mut a, mut b) = (u(&mut rng), u(&mut rng));
             if a + b > 1.0 {
                 (a, b) = (1.0 - a, 1.0 - b);
             }
             let p = [0, 1, 2].map(|i| t.v0[i] + a * (t.v1[i] - t.v0[i]) + b * (t.v2[i] - t.v0[i]));
-            Photon::new(p, [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [1.0; 3], p, PhotonKind::Diffuse)
+            Photon::new(
+                p,
+                [0.0, 1.0, 0.0],
+                [0.0, -1.0, 0.0],
+                [1.0; 3],
+                p,
+                PhotonKind::Diffuse,
+            )
         })
         .collect();
     (photons, total)
@@ -83,7 +97,13 @@ impl Owned {
         HashGrid::build(
             photons,
             r,
-            GridBuffers { cell_end: &mut self.cells, x: &mut self.x, y: &mut self.y, z: &mut self.z, index: &mut self.idx },
+            GridBuffers {
+                cell_end: &mut self.cells,
+                x: &mut self.x,
+                y: &mut self.y,
+                z: &mut self.z,
+                index: &mut self.idx,
+            },
         )
         .unwrap_or_else(|e| panic!("{e}"))
     }
@@ -93,17 +113,26 @@ impl Owned {
 }
 
 fn build(c: &mut Criterion) {
-    let max: usize = std::env::var("BDPM_BENCH_MAX_PHOTONS").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000_000);
+    let max: usize = std::env::var("BDPM_BENCH_MAX_PHOTONS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10_000_000);
     let mut g = c.benchmark_group("hashgrid/build");
     g.sample_size(10);
     g.warm_up_time(Duration::from_millis(300));
     g.measurement_time(Duration::from_secs(4));
-    for n in [100_000usize, 1_000_000, 10_000_000].into_iter().filter(|&n| n <= max) {
+    for n in [100_000usize, 1_000_000, 10_000_000]
+        .into_iter()
+        .filter(|&n| n <= max)
+    {
         let (photons, area) = cornell_photons(n, 1);
         let r = (100.0 * area / (n as f32 * std::f32::consts::PI)).sqrt();
         let points: Vec<[f32; 3]> = photons.iter().map(|p| p.position).collect();
         let mut owned = Owned::new(n);
-        eprintln!("hashgrid: {n} photons, {:.1} bytes per photon besides the photons (72 B each)", owned.bytes_per_photon());
+        eprintln!(
+            "hashgrid: {n} photons, {:.1} bytes per photon besides the photons (72 B each)",
+            owned.bytes_per_photon()
+        );
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::new("bdpm HashGrid", n), &n, |b, _| {
             b.iter(|| black_box(owned.build(&photons, r).stored()))
@@ -121,7 +150,9 @@ fn query(c: &mut Criterion) {
     let points: Vec<[f32; 3]> = photons.iter().map(|p| p.position).collect();
     let kd = ImmutableKdTree::<f32, u32, 3, 32>::new_from_slice(&points);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-    let queries: Vec<[f32; 3]> = (0..4096).map(|_| points[(rng.next_u32() as usize) % n]).collect();
+    let queries: Vec<[f32; 3]> = (0..4096)
+        .map(|_| points[(rng.next_u32() as usize) % n])
+        .collect();
     let mut owned = Owned::new(n);
     for occ in [10.0f32, 100.0, 1000.0] {
         let r = (occ * area / (n as f32 * std::f32::consts::PI)).sqrt();
@@ -131,14 +162,20 @@ fn query(c: &mut Criterion) {
         for q in &queries {
             let mut ours: Vec<u32> = Vec::new();
             grid.query(*q, r, &QueryFilter::ALL, |i, _| ours.push(i));
-            let mut theirs: Vec<u32> =
-                kd.within_unsorted_exclusive::<SquaredEuclidean>(q, r * r, true).iter().map(|nb| nb.item).collect();
+            let mut theirs: Vec<u32> = kd
+                .within_unsorted_exclusive::<SquaredEuclidean>(q, r * r, true)
+                .iter()
+                .map(|nb| nb.item)
+                .collect();
             ours.sort_unstable();
             theirs.sort_unstable();
             assert_eq!(ours, theirs, "result sets differ at {q:?}");
             found += ours.len();
         }
-        eprintln!("hashgrid query occ {occ}: r = {r:.3} mm, mean found {:.1}", found as f64 / queries.len() as f64);
+        eprintln!(
+            "hashgrid query occ {occ}: r = {r:.3} mm, mean found {:.1}",
+            found as f64 / queries.len() as f64
+        );
         let mut g = c.benchmark_group(format!("hashgrid/query/occ{occ}"));
         g.sample_size(10);
         g.warm_up_time(Duration::from_millis(300));
@@ -171,7 +208,12 @@ fn query(c: &mut Criterion) {
     let r = (10.0 * area / (small.len() as f32 * std::f32::consts::PI)).sqrt();
     let mut owned = Owned::new(small.len());
     let grid = owned.build(&small, r);
-    let qs: Vec<[f32; 3]> = small.iter().step_by(390).map(|p| p.position).take(256).collect();
+    let qs: Vec<[f32; 3]> = small
+        .iter()
+        .step_by(390)
+        .map(|p| p.position)
+        .take(256)
+        .collect();
     let mut g = c.benchmark_group("hashgrid/query/small-occ10");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(3));

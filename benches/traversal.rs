@@ -12,18 +12,23 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use bdpm_host::accel::{Bvh, BuildQuality, WideBvh, to_obvhs_triangles};
+use bdpm_host::accel::{BuildQuality, Bvh, WideBvh, to_obvhs_triangles};
 use bdpm_host::bench_rays::{Kernel, MeshChoice, RayKind, Setup, mesh_and_camera, trace_range};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
 const INCOHERENT_RAYS: usize = 1 << 18;
 
 fn meshes() -> Vec<(&'static str, MeshChoice)> {
-    let wanted = std::env::var("BDPM_BENCH_MESHES").unwrap_or_else(|_| "sphere,soup,cornell".into());
-    [("sphere", MeshChoice::Sphere), ("soup", MeshChoice::Soup), ("cornell", MeshChoice::Cornell)]
-        .into_iter()
-        .filter(|(n, _)| wanted.split(',').any(|w| w == *n))
-        .collect()
+    let wanted =
+        std::env::var("BDPM_BENCH_MESHES").unwrap_or_else(|_| "sphere,soup,cornell".into());
+    [
+        ("sphere", MeshChoice::Sphere),
+        ("soup", MeshChoice::Soup),
+        ("cornell", MeshChoice::Cornell),
+    ]
+    .into_iter()
+    .filter(|(n, _)| wanted.split(',').any(|w| w == *n))
+    .collect()
 }
 
 fn traversal(c: &mut Criterion) {
@@ -44,7 +49,9 @@ fn traversal(c: &mut Criterion) {
             g.measurement_time(Duration::from_secs(3));
             for k in Kernel::ALL {
                 g.bench_function(k.name(), |b| {
-                    b.iter(|| black_box(trace_range(&setup, &view, &wide, k, 0..setup.packets.len())))
+                    b.iter(|| {
+                        black_box(trace_range(&setup, &view, &wide, k, 0..setup.packets.len()))
+                    })
                 });
             }
             g.finish();
@@ -72,9 +79,13 @@ fn build(c: &mut Criterion) {
             b.iter(|| {
                 let mut t = Duration::default();
                 black_box(
-                    obvhs::cwbvh::builder::build_cwbvh_from_tris(&otris, BuildQuality::Medium.params(), &mut t)
-                        .nodes
-                        .len(),
+                    obvhs::cwbvh::builder::build_cwbvh_from_tris(
+                        &otris,
+                        BuildQuality::Medium.params(),
+                        &mut t,
+                    )
+                    .nodes
+                    .len(),
                 )
             })
         });

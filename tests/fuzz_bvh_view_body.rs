@@ -3,7 +3,9 @@
 //! 8-wide BVHs with arbitrary (often invalid) indices and boxes, validates them, and on the
 //! views that validate checks traversal against brute force over the reachable triangles.
 
-use bdpm_core::bvh::{BvhNode, BvhView, PacketStackEntry, StackEntry, TrianglePack8, WideBvhView, WideNode};
+use bdpm_core::bvh::{
+    BvhNode, BvhView, PacketStackEntry, StackEntry, TrianglePack8, WideBvhView, WideNode,
+};
 use bdpm_core::geometry::{Ray, RayPacket8, Triangle, WatertightRay, intersect_triangle1};
 
 struct Bytes<'a> {
@@ -59,7 +61,13 @@ fn reachable_binary(nodes: &[BvhNode], i: usize, depth: u32, out: &mut Vec<usize
     }
 }
 
-fn reachable_wide(nodes: &[WideNode], packs: &[TrianglePack8], i: usize, depth: u32, out: &mut Vec<(u32, Triangle)>) {
+fn reachable_wide(
+    nodes: &[WideNode],
+    packs: &[TrianglePack8],
+    i: usize,
+    depth: u32,
+    out: &mut Vec<(u32, Triangle)>,
+) {
     if depth > 64 {
         return;
     }
@@ -90,13 +98,22 @@ fn rays(b: &mut Bytes<'_>) -> Vec<Ray> {
         .map(|_| {
             let o = b.vec3();
             let d = b.vec3();
-            let tmax = if b.u8() % 4 == 0 { b.coord().abs() } else { f32::INFINITY };
+            let tmax = if b.u8() % 4 == 0 {
+                b.coord().abs()
+            } else {
+                f32::INFINITY
+            };
             Ray::segment(o, d, 0.0, tmax)
         })
         .collect()
 }
 
-fn same(a: Option<(f32, u32)>, h: bdpm_core::geometry::Hit, tris_by_id: &[(u32, Triangle)], ray: &Ray) -> bool {
+fn same(
+    a: Option<(f32, u32)>,
+    h: bdpm_core::geometry::Hit,
+    tris_by_id: &[(u32, Triangle)],
+    ray: &Ray,
+) -> bool {
     match a {
         None => !h.is_hit(),
         Some((t, id)) => {
@@ -126,7 +143,11 @@ pub fn check(data: &[u8]) {
             let hi = b.vec3();
             let kind = b.u8();
             let idx = b.u8() as u32 % (m.max(n) as u32 + 3);
-            let count = if kind % 2 == 0 { 0 } else { 1 + (b.u8() % 4) as u32 };
+            let count = if kind % 2 == 0 {
+                0
+            } else {
+                1 + (b.u8() % 4) as u32
+            };
             let mut node = BvhNode::inner(bdpm_core::geometry::Aabb { min: lo, max: hi }, idx);
             node.prim_count = count;
             if kind == 255 {
@@ -166,10 +187,17 @@ pub fn check(data: &[u8]) {
             let occ = view.occluded1(r, &mut stack);
             assert_eq!(occ, h.is_hit(), "occluded1 disagrees with intersect1");
             if boxes_ok {
-                if !same(brute(r, &reach), h, &reach, r) && std::env::var("BDPM_FUZZ_DEBUG").is_ok() {
-                    eprintln!("nodes {nodes:?}\ntris {tris:?}\nray {r:?}\nbvh {h:?} brute {:?}", brute(r, &reach));
+                if !same(brute(r, &reach), h, &reach, r) && std::env::var("BDPM_FUZZ_DEBUG").is_ok()
+                {
+                    eprintln!(
+                        "nodes {nodes:?}\ntris {tris:?}\nray {r:?}\nbvh {h:?} brute {:?}",
+                        brute(r, &reach)
+                    );
                 }
-                assert!(same(brute(r, &reach), h, &reach, r), "binary BVH differs from brute force");
+                assert!(
+                    same(brute(r, &reach), h, &reach, r),
+                    "binary BVH differs from brute force"
+                );
             }
         }
         let mut p = RayPacket8::zeroed();
@@ -182,11 +210,27 @@ pub fn check(data: &[u8]) {
             let h1 = view.intersect1(r, &mut stack);
             // With boxes that do not contain their triangles, which of two hits is found
             // depends on the visiting order, so lane t is compared only on consistent boxes.
-            if boxes_ok &&  h8.hit(i).t.to_bits() != h1.t.to_bits() && std::env::var("BDPM_FUZZ_DEBUG").is_ok() { eprintln!("nodes {nodes:?}\ntris {tris:?}\nray {r:?}\nh8 {:?} h1 {h1:?}", h8.hit(i)); }
-            if boxes_ok {
-                assert_eq!(h8.hit(i).t.to_bits(), h1.t.to_bits(), "packet lane t differs");
+            if boxes_ok
+                && h8.hit(i).t.to_bits() != h1.t.to_bits()
+                && std::env::var("BDPM_FUZZ_DEBUG").is_ok()
+            {
+                eprintln!(
+                    "nodes {nodes:?}\ntris {tris:?}\nray {r:?}\nh8 {:?} h1 {h1:?}",
+                    h8.hit(i)
+                );
             }
-            assert_eq!(o8 & (1 << i) != 0, view.occluded1(r, &mut stack), "packet occlusion differs");
+            if boxes_ok {
+                assert_eq!(
+                    h8.hit(i).t.to_bits(),
+                    h1.t.to_bits(),
+                    "packet lane t differs"
+                );
+            }
+            assert_eq!(
+                o8 & (1 << i) != 0,
+                view.occluded1(r, &mut stack),
+                "packet occlusion differs"
+            );
         }
     }
     // --- wide ---
@@ -251,14 +295,27 @@ pub fn check(data: &[u8]) {
             let occ = view.occluded1(r, &mut stack);
             assert_eq!(occ, h.is_hit(), "wide occluded1 disagrees with intersect1");
             if boxes_ok {
-                assert!(same(brute(r, &reach), h, &reach, r), "wide BVH differs from brute force");
+                assert!(
+                    same(brute(r, &reach), h, &reach, r),
+                    "wide BVH differs from brute force"
+                );
             }
             if i < 8 {
-                if boxes_ok && h8.hit(i).t.to_bits() != h.t.to_bits() && std::env::var("BDPM_FUZZ_DEBUG").is_ok() {
-                    eprintln!("wnodes {wnodes:?}\npacks {packs:?}\nlane {i} ray {r:?}\nh8 {:?} h1 {h:?}\npacket {p:?}", h8.hit(i));
+                if boxes_ok
+                    && h8.hit(i).t.to_bits() != h.t.to_bits()
+                    && std::env::var("BDPM_FUZZ_DEBUG").is_ok()
+                {
+                    eprintln!(
+                        "wnodes {wnodes:?}\npacks {packs:?}\nlane {i} ray {r:?}\nh8 {:?} h1 {h:?}\npacket {p:?}",
+                        h8.hit(i)
+                    );
                 }
                 if boxes_ok {
-                    assert_eq!(h8.hit(i).t.to_bits(), h.t.to_bits(), "wide packet lane t differs");
+                    assert_eq!(
+                        h8.hit(i).t.to_bits(),
+                        h.t.to_bits(),
+                        "wide packet lane t differs"
+                    );
                 }
                 assert_eq!(o8 & (1 << i) != 0, occ, "wide packet occlusion differs");
             }
@@ -307,8 +364,11 @@ fn wide_boxes_contain(nodes: &[WideNode], packs: &[TrianglePack8], i: usize, dep
             one.pack_count[0] = n.pack_count[k];
             reachable_wide(&[one], packs, 0, 0, &mut reach);
         }
-        reach.iter().all(|(_, t)| [t.v0, t.v1, t.v2].iter().all(|&p| contains(lo, hi, p)))
-            && (n.pack_count[k] != 0 || wide_boxes_contain(nodes, packs, n.child[k] as usize, depth + 1))
+        reach
+            .iter()
+            .all(|(_, t)| [t.v0, t.v1, t.v2].iter().all(|&p| contains(lo, hi, p)))
+            && (n.pack_count[k] != 0
+                || wide_boxes_contain(nodes, packs, n.child[k] as usize, depth + 1))
     })
 }
 
@@ -319,7 +379,12 @@ fn grow(b: &mut ([f32; 3], [f32; 3]), p: [f32; 3]) {
     }
 }
 
-fn refit_binary(nodes: &mut [BvhNode], tris: &[Triangle], i: usize, depth: u32) -> ([f32; 3], [f32; 3]) {
+fn refit_binary(
+    nodes: &mut [BvhNode],
+    tris: &[Triangle],
+    i: usize,
+    depth: u32,
+) -> ([f32; 3], [f32; 3]) {
     let mut bx = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     if depth > 64 {
         return bx;
@@ -344,7 +409,12 @@ fn refit_binary(nodes: &mut [BvhNode], tris: &[Triangle], i: usize, depth: u32) 
     bx
 }
 
-fn refit_wide(nodes: &mut [WideNode], packs: &[TrianglePack8], i: usize, depth: u32) -> ([f32; 3], [f32; 3]) {
+fn refit_wide(
+    nodes: &mut [WideNode],
+    packs: &[TrianglePack8],
+    i: usize,
+    depth: u32,
+) -> ([f32; 3], [f32; 3]) {
     let mut all = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     if depth > 64 {
         return all;

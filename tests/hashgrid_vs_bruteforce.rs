@@ -5,7 +5,9 @@
 //! is the documented one, `dx·dx + dy·dy + dz·dz <= r·r` in `f32`, so the comparison is exact.
 
 use bdpm_core::CapacityError;
-use bdpm_core::photon::{GridBuffers, GridError, HashGrid, KindMask, Photon, PhotonKind, QueryFilter};
+use bdpm_core::photon::{
+    GridBuffers, GridError, HashGrid, KindMask, Photon, PhotonKind, QueryFilter,
+};
 use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -47,7 +49,14 @@ fn u(rng: &mut impl RngCore) -> f32 {
 }
 
 fn photon(p: [f32; 3], kind: PhotonKind, normal: [f32; 3]) -> Photon {
-    Photon::new(p, normal, [0.0, 0.0, -1.0], [1.0; 3], [p[0], p[1], p[2] + 1.0], kind)
+    Photon::new(
+        p,
+        normal,
+        [0.0, 0.0, -1.0],
+        [1.0; 3],
+        [p[0], p[1], p[2] + 1.0],
+        kind,
+    )
 }
 
 fn brute(photons: &[Photon], q: [f32; 3], r: f32, f: &QueryFilter) -> Vec<u32> {
@@ -75,10 +84,16 @@ fn check(grid: &HashGrid<'_>, photons: &[Photon], q: [f32; 3], r: f32, f: &Query
     grid.query(q, r, f, |i, _| simd.push(i));
     let mut scalar = Vec::new();
     grid.query_scalar(q, r, f, |i, _| scalar.push(i));
-    assert_eq!(simd, scalar, "packet and scalar query differ at {q:?} r={r}");
+    assert_eq!(
+        simd, scalar,
+        "packet and scalar query differ at {q:?} r={r}"
+    );
     simd.sort_unstable();
     let want = brute(photons, q, r, f);
-    assert_eq!(simd, want, "grid query differs from brute force at {q:?} r={r}");
+    assert_eq!(
+        simd, want,
+        "grid query differs from brute force at {q:?} r={r}"
+    );
     simd.len()
 }
 
@@ -87,7 +102,11 @@ fn uniform(n: usize, seed: u64) -> Vec<Photon> {
     (0..n)
         .map(|i| {
             let kind = PhotonKind::from_u8((i % 3) as u8);
-            photon([u(&mut rng), u(&mut rng), u(&mut rng)], kind, [0.0, 0.0, 1.0])
+            photon(
+                [u(&mut rng), u(&mut rng), u(&mut rng)],
+                kind,
+                [0.0, 0.0, 1.0],
+            )
         })
         .collect()
 }
@@ -118,8 +137,15 @@ fn random_queries(n: usize, seed: u64, lo: f32, hi: f32) -> Vec<[f32; 3]> {
 #[test]
 fn uniform_photons_match_brute_force() {
     let photons = uniform(4000, 1);
-    let found = run_set(&photons, &[0.01, 0.05, 0.2], &random_queries(300, 2, -0.1, 1.1));
-    assert!(found > 10_000, "too few photons found ({found}) for the test to mean anything");
+    let found = run_set(
+        &photons,
+        &[0.01, 0.05, 0.2],
+        &random_queries(300, 2, -0.1, 1.1),
+    );
+    assert!(
+        found > 10_000,
+        "too few photons found ({found}) for the test to mean anything"
+    );
 }
 
 #[test]
@@ -127,12 +153,24 @@ fn clustered_planar_and_single_point_sets() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
     // Everything inside one cell.
     let cluster: Vec<Photon> = (0..2000)
-        .map(|_| photon([0.5 + 1e-3 * u(&mut rng), 0.5 + 1e-3 * u(&mut rng), 0.5], PhotonKind::Diffuse, [0.0, 0.0, 1.0]))
+        .map(|_| {
+            photon(
+                [0.5 + 1e-3 * u(&mut rng), 0.5 + 1e-3 * u(&mut rng), 0.5],
+                PhotonKind::Diffuse,
+                [0.0, 0.0, 1.0],
+            )
+        })
         .collect();
     run_set(&cluster, &[0.01, 0.1], &random_queries(100, 4, 0.49, 0.51));
     // A plane.
     let plane: Vec<Photon> = (0..3000)
-        .map(|_| photon([u(&mut rng), u(&mut rng), 0.25], PhotonKind::Diffuse, [0.0, 0.0, 1.0]))
+        .map(|_| {
+            photon(
+                [u(&mut rng), u(&mut rng), 0.25],
+                PhotonKind::Diffuse,
+                [0.0, 0.0, 1.0],
+            )
+        })
         .collect();
     let mut qs = random_queries(100, 5, 0.0, 1.0);
     for q in &mut qs {
@@ -140,9 +178,18 @@ fn clustered_planar_and_single_point_sets() {
     }
     run_set(&plane, &[0.02, 0.1], &qs);
     // All at one point; queries at that point and around it.
-    let point: Vec<Photon> = (0..500).map(|_| photon([0.3, 0.3, 0.3], PhotonKind::Caustic, [0.0, 0.0, 1.0])).collect();
-    let found = run_set(&point, &[0.0, 0.05], &[[0.3, 0.3, 0.3], [0.3, 0.3, 0.35], [0.36, 0.3, 0.3]]);
-    assert!(found >= 500 * 3, "the single-point set must be found ({found})");
+    let point: Vec<Photon> = (0..500)
+        .map(|_| photon([0.3, 0.3, 0.3], PhotonKind::Caustic, [0.0, 0.0, 1.0]))
+        .collect();
+    let found = run_set(
+        &point,
+        &[0.0, 0.05],
+        &[[0.3, 0.3, 0.3], [0.3, 0.3, 0.35], [0.36, 0.3, 0.3]],
+    );
+    assert!(
+        found >= 500 * 3,
+        "the single-point set must be found ({found})"
+    );
 }
 
 #[test]
@@ -158,7 +205,11 @@ fn queries_on_cell_faces_edges_and_corners() {
         for j in 0..=8 {
             let (a, bb) = (i as f32 * c, j as f32 * c);
             // Corner, edge midpoint and face centre of the cell lattice.
-            for q in [[a, bb, 2.0 * c], [a + 0.5 * c, bb, 3.0 * c], [a + 0.5 * c, bb + 0.5 * c, 4.0 * c]] {
+            for q in [
+                [a, bb, 2.0 * c],
+                [a + 0.5 * c, bb, 3.0 * c],
+                [a + 0.5 * c, bb + 0.5 * c, 4.0 * c],
+            ] {
                 n += check(&grid, &photons, q, r, &QueryFilter::ALL);
             }
         }
@@ -181,7 +232,10 @@ fn forced_bucket_collisions_are_visited_once() {
 #[test]
 fn non_finite_photons_are_excluded_and_counted() {
     let mut photons = uniform(1000, 9);
-    for (i, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY].into_iter().enumerate() {
+    for (i, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]
+        .into_iter()
+        .enumerate()
+    {
         photons[i * 10].position[i] = bad;
     }
     let req = HashGrid::requirements(photons.len());
@@ -196,7 +250,9 @@ fn non_finite_photons_are_excluded_and_counted() {
     let mut n = 0;
     grid.query([f32::NAN, 0.5, 0.5], 0.1, &QueryFilter::ALL, |_, _| n += 1);
     grid.query([0.5, 0.5, 0.5], f32::NAN, &QueryFilter::ALL, |_, _| n += 1);
-    grid.query([f32::INFINITY, 0.5, 0.5], 0.1, &QueryFilter::ALL, |_, _| n += 1);
+    grid.query([f32::INFINITY, 0.5, 0.5], 0.1, &QueryFilter::ALL, |_, _| {
+        n += 1
+    });
     assert_eq!(n, 0);
 }
 
@@ -210,17 +266,29 @@ fn degenerate_radii_and_sizes() {
     let one = vec![photon([0.2, 0.2, 0.2], PhotonKind::Direct, [0.0, 0.0, 1.0])];
     let mut b = Bufs::new(1, 1, 0.0);
     let grid = b.grid(&one, 0.1).unwrap();
-    assert_eq!(check(&grid, &one, [0.25, 0.2, 0.2], 0.1, &QueryFilter::ALL), 1);
-    assert_eq!(check(&grid, &one, [0.35, 0.2, 0.2], 0.1, &QueryFilter::ALL), 0);
+    assert_eq!(
+        check(&grid, &one, [0.25, 0.2, 0.2], 0.1, &QueryFilter::ALL),
+        1
+    );
+    assert_eq!(
+        check(&grid, &one, [0.35, 0.2, 0.2], 0.1, &QueryFilter::ALL),
+        0
+    );
     // Radius 0 finds exactly coincident photons; a radius larger than the scene finds all.
     let photons = uniform(800, 11);
     let req = HashGrid::requirements(photons.len());
     let mut b = Bufs::new(req.slots, req.table_len, 0.0);
     let grid = b.grid(&photons, 0.0).unwrap();
-    assert_eq!(check(&grid, &photons, photons[5].position, 0.0, &QueryFilter::ALL), 1);
+    assert_eq!(
+        check(&grid, &photons, photons[5].position, 0.0, &QueryFilter::ALL),
+        1
+    );
     let mut b = Bufs::new(req.slots, req.table_len, 0.0);
     let grid = b.grid(&photons, 100.0).unwrap();
-    assert_eq!(check(&grid, &photons, [0.5; 3], 100.0, &QueryFilter::ALL), 800);
+    assert_eq!(
+        check(&grid, &photons, [0.5; 3], 100.0, &QueryFilter::ALL),
+        800
+    );
     // Huge coordinates stay exact (saturated cells, distance test decides).
     let far: Vec<Photon> = [1e30f32, -1e30, 3e9, -3e9]
         .iter()
@@ -243,7 +311,10 @@ fn bad_buffers_and_radii_are_errors() {
     let mut b = Bufs::new(9, 16, 0.0);
     assert_eq!(
         b.grid(&photons, 0.1).err(),
-        Some(GridError::Capacity(CapacityError { needed: 10, available: 9 }))
+        Some(GridError::Capacity(CapacityError {
+            needed: 10,
+            available: 9
+        }))
     );
     let mut b = Bufs::new(10, 16, 0.0);
     assert_eq!(b.grid(&photons, -1.0).err(), Some(GridError::Radius));
@@ -253,15 +324,29 @@ fn bad_buffers_and_radii_are_errors() {
 
 #[test]
 fn collect_form_never_truncates_silently() {
-    let photons: Vec<Photon> = (0..20).map(|i| photon([0.5 + i as f32 * 1e-4, 0.5, 0.5], PhotonKind::Diffuse, [0.0, 0.0, 1.0])).collect();
+    let photons: Vec<Photon> = (0..20)
+        .map(|i| {
+            photon(
+                [0.5 + i as f32 * 1e-4, 0.5, 0.5],
+                PhotonKind::Diffuse,
+                [0.0, 0.0, 1.0],
+            )
+        })
+        .collect();
     let mut b = Bufs::new(20, 32, 0.0);
     let grid = b.grid(&photons, 0.1).unwrap();
     let mut out = vec![0u32; 20];
-    assert_eq!(grid.query_collect([0.5; 3], 0.1, &QueryFilter::ALL, &mut out), Ok(20));
+    assert_eq!(
+        grid.query_collect([0.5; 3], 0.1, &QueryFilter::ALL, &mut out),
+        Ok(20)
+    );
     let mut short = vec![0u32; 19];
     assert_eq!(
         grid.query_collect([0.5; 3], 0.1, &QueryFilter::ALL, &mut short),
-        Err(CapacityError { needed: 20, available: 19 })
+        Err(CapacityError {
+            needed: 20,
+            available: 19
+        })
     );
 }
 
@@ -270,18 +355,38 @@ fn kind_and_normal_filters_match_brute_force() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(13);
     let photons: Vec<Photon> = (0..3000)
         .map(|i| {
-            let n = if i % 2 == 0 { [0.0, 0.0, 1.0] } else { [0.0, 0.0, -1.0] };
-            photon([u(&mut rng), u(&mut rng), u(&mut rng)], PhotonKind::from_u8((i % 3) as u8), n)
+            let n = if i % 2 == 0 {
+                [0.0, 0.0, 1.0]
+            } else {
+                [0.0, 0.0, -1.0]
+            };
+            photon(
+                [u(&mut rng), u(&mut rng), u(&mut rng)],
+                PhotonKind::from_u8((i % 3) as u8),
+                n,
+            )
         })
         .collect();
     let req = HashGrid::requirements(photons.len());
     let mut b = Bufs::new(req.slots, req.table_len, 0.0);
     let grid = b.grid(&photons, 0.1).unwrap();
     let filters = [
-        QueryFilter { kinds: KindMask::only(PhotonKind::Diffuse), normal: None },
-        QueryFilter { kinds: KindMask(0b011), normal: None },
-        QueryFilter { kinds: KindMask::ALL, normal: Some(([0.0, 0.0, 1.0], 0.0)) },
-        QueryFilter { kinds: KindMask::only(PhotonKind::Caustic), normal: Some(([0.0, 0.0, -1.0], 0.5)) },
+        QueryFilter {
+            kinds: KindMask::only(PhotonKind::Diffuse),
+            normal: None,
+        },
+        QueryFilter {
+            kinds: KindMask(0b011),
+            normal: None,
+        },
+        QueryFilter {
+            kinds: KindMask::ALL,
+            normal: Some(([0.0, 0.0, 1.0], 0.0)),
+        },
+        QueryFilter {
+            kinds: KindMask::only(PhotonKind::Caustic),
+            normal: Some(([0.0, 0.0, -1.0], 0.5)),
+        },
     ];
     for q in random_queries(80, 14, 0.0, 1.0) {
         for f in &filters {
@@ -308,7 +413,11 @@ fn build_is_deterministic_and_ignores_dirty_buffers() {
     let mut start = 0usize;
     for &end in &clean.cells {
         let slice = &clean.idx[start..end as usize];
-        assert!(slice.windows(2).all(|w| w[0] < w[1]), "bucket not in photon order");
+        let mask = (1u32 << 30) - 1; // the top two bits of a slot word hold the kind
+        assert!(
+            slice.windows(2).all(|w| w[0] & mask < w[1] & mask),
+            "bucket not in photon order"
+        );
         start = end as usize;
     }
 }

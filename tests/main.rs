@@ -15,7 +15,9 @@
 //! * `harness_self_test` — the comparison helpers do reject wrong results;
 //! * `known_bugs` — `#[ignore]`d minimal reproducers of open defects
 //!   (`cargo test -p bdpm-tests --release -- --ignored`);
-//! * `no_std_link` — the `no_std` crate builds, as a staticlib too, and links into C.
+//! * `no_std_link` — the `no_std` crate builds, as a staticlib too, and links into C;
+//! * `hashgrid_vs_bruteforce` — photon grid queries vs a scan of every photon (multisets);
+//! * `fuzz_replay` — the committed fuzz corpora replayed through the fuzz targets' bodies.
 //!
 //! `BDPM_STRICT_T=1` turns the allowance off (every comparison bit-exact).
 
@@ -24,7 +26,9 @@ mod support;
 
 mod bad_input;
 mod bvh_vs_bruteforce;
+mod fuzz_replay;
 mod hand_built;
+mod hashgrid_vs_bruteforce;
 mod harness_self_test;
 mod known_bugs;
 mod malformed_bvh;

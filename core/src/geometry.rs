@@ -304,9 +304,9 @@ impl Aabb {
     #[inline]
     pub fn grow(self, p: [f32; 3]) -> Self {
         let mut b = self;
-        for a in 0..3 {
-            b.min[a] = b.min[a].min(p[a]);
-            b.max[a] = b.max[a].max(p[a]);
+        for (a, &c) in p.iter().enumerate() {
+            b.min[a] = b.min[a].min(c);
+            b.max[a] = b.max[a].max(c);
         }
         b
     }
@@ -347,6 +347,26 @@ pub struct Triangle {
 }
 
 impl Triangle {
+    /// True when `cross(v1 − v0, v2 − v0)` evaluates to exactly zero in `f32` (coincident or
+    /// exactly collinear vertices). Degenerate triangles never hit: the sheared edge
+    /// functions of such a triangle can round to a common sign for rays along its line.
+    #[inline]
+    pub fn is_degenerate(&self) -> bool {
+        let e1 = [
+            self.v1[0] - self.v0[0],
+            self.v1[1] - self.v0[1],
+            self.v1[2] - self.v0[2],
+        ];
+        let e2 = [
+            self.v2[0] - self.v0[0],
+            self.v2[1] - self.v0[1],
+            self.v2[2] - self.v0[2],
+        ];
+        e1[1] * e2[2] - e1[2] * e2[1] == 0.0
+            && e1[2] * e2[0] - e1[0] * e2[2] == 0.0
+            && e1[0] * e2[1] - e1[1] * e2[0] == 0.0
+    }
+
     /// Its bounding box.
     #[inline]
     pub fn bounds(&self) -> Aabb {
@@ -450,7 +470,7 @@ pub fn intersect_triangle1(
         return None;
     }
     let det = u + v + w;
-    if det == 0.0 {
+    if det == 0.0 || tri.is_degenerate() {
         return None;
     }
     let az = sz * a[2];
@@ -570,7 +590,7 @@ pub(crate) fn intersect_triangle8(
     let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
     let det = u + v + w;
     let ok = !(neg & pos) & det.simd_ne(zero) & mask_from_bits(mask);
-    if bits_of(ok) == 0 {
+    if bits_of(ok) == 0 || tri.is_degenerate() {
         return (0, zero, zero, zero);
     }
     let az = sz * a[2];

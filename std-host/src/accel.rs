@@ -88,7 +88,9 @@ pub enum AccelError {
 impl std::fmt::Display for AccelError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            AccelError::NoTriangles => write!(f, "cannot build a BVH over zero triangles"),
+            AccelError::NoTriangles => {
+                write!(f, "cannot build a BVH: no triangle with finite coordinates")
+            }
             AccelError::Invalid(e) => write!(f, "BVH rejected by the core: {e}"),
         }
     }
@@ -97,22 +99,41 @@ impl std::fmt::Display for AccelError {
 impl std::error::Error for AccelError {}
 
 impl Bvh {
-    /// Builds with obvhs's `build_bvh2_from_tris` and the given preset.
+    /// Builds with obvhs's `build_bvh2_from_tris` and the given preset. Triangles with a
+    /// non-finite coordinate are left out (they cannot be hit); hits report original indices.
     ///
     /// # Errors
-    /// [`AccelError::NoTriangles`] for an empty mesh; [`AccelError::Invalid`] if the core's
-    /// validation rejects the result.
+    /// [`AccelError::NoTriangles`] when no triangle has finite coordinates;
+    /// [`AccelError::Invalid`] if the core's validation rejects the result.
     pub fn build(tris: &[Triangle], quality: BuildQuality) -> Result<Self, AccelError> {
-        if tris.is_empty() {
+        let start = Instant::now();
+        // Triangles with a NaN/∞ coordinate can never be hit, and obvhs's builder indexes out
+        // of bounds on them: leave them out, keeping the original indices in `prim_ids`.
+        let finite: Vec<u32> = (0..tris.len() as u32)
+            .filter(|&i| {
+                let t = &tris[i as usize];
+                t.v0.iter().chain(&t.v1).chain(&t.v2).all(|c| c.is_finite())
+            })
+            .collect();
+        if finite.is_empty() {
             return Err(AccelError::NoTriangles);
         }
-        let start = Instant::now();
-        let otris = to_obvhs_triangles(tris);
+        let kept: Vec<Triangle> = finite.iter().map(|&i| tris[i as usize]).collect();
+        let otris = to_obvhs_triangles(&kept);
         let mut core_time = Duration::default();
-        let bvh2 = obvhs::bvh2::builder::build_bvh2_from_tris(&otris, quality.params(), &mut core_time);
+        let bvh2 =
+            obvhs::bvh2::builder::build_bvh2_from_tris(&otris, quality.params(), &mut core_time);
         let nodes: Vec<BvhNode> = bytemuck::allocation::cast_vec(bvh2.nodes);
-        let prim_ids = bvh2.primitive_indices;
-        let triangles: Vec<Triangle> = prim_ids.iter().map(|&i| tris[i as usize]).collect();
+        let triangles: Vec<Triangle> = bvh2
+            .primitive_indices
+            .iter()
+            .map(|&i| kept[i as usize])
+            .collect();
+        let prim_ids: Vec<u32> = bvh2
+            .primitive_indices
+            .iter()
+            .map(|&i| finite[i as usize])
+            .collect();
         let build_time = start.elapsed();
         let mut bvh = Bvh {
             nodes,
@@ -130,7 +151,8 @@ impl Bvh {
     /// # Errors
     /// Whatever [`BvhView::new`] rejects.
     pub fn view(&self) -> Result<BvhView<'_>, BvhError> {
-        let mut scratch = vec![StackEntry::default(); BvhView::validation_scratch_len(self.nodes.len())];
+        let mut scratch =
+            vec![StackEntry::default(); BvhView::validation_scratch_len(self.nodes.len())];
         BvhView::new(&self.nodes, &self.triangles, &self.prim_ids, &mut scratch)
     }
 }
@@ -223,8 +245,12 @@ impl Collapser<'_> {
             let open = kids
                 .iter()
                 .enumerate()
-                .filter(|&(_, &k)| self.bvh.nodes[k].prim_count == 0 && self.counts[k] > WIDE_LEAF_MAX)
-                .max_by(|a, b| half_area(&self.bvh.nodes[*a.1]).total_cmp(&half_area(&self.bvh.nodes[*b.1])))
+                .filter(|&(_, &k)| {
+                    self.bvh.nodes[k].prim_count == 0 && self.counts[k] > WIDE_LEAF_MAX
+                })
+                .max_by(|a, b| {
+                    half_area(&self.bvh.nodes[*a.1]).total_cmp(&half_area(&self.bvh.nodes[*b.1]))
+                })
                 .map(|(j, _)| j);
             let Some(j) = open else { break };
             let k = kids.swap_remove(j);
@@ -286,7 +312,8 @@ impl WideBvh {
     /// # Errors
     /// Whatever [`WideBvhView::new`] rejects.
     pub fn view(&self) -> Result<WideBvhView<'_>, BvhError> {
-        let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(self.nodes.len())];
+        let mut scratch =
+            vec![StackEntry::default(); WideBvhView::validation_scratch_len(self.nodes.len())];
         WideBvhView::new(&self.nodes, &self.packs, &self.prim_ids, &mut scratch)
     }
 }

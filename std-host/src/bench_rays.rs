@@ -11,7 +11,7 @@ use obvhs::bvh2::Bvh2;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::RayHit;
 
-use crate::accel::{Bvh, BuildQuality, WideBvh, to_obvhs_triangles};
+use crate::accel::{BuildQuality, Bvh, WideBvh, to_obvhs_triangles};
 use crate::mesh;
 use crate::rays::{Pinhole, incoherent_rays, packets};
 
@@ -74,7 +74,12 @@ pub fn mesh_and_camera(choice: &MeshChoice) -> Result<(Vec<Triangle>, Pinhole), 
         ),
         MeshChoice::Cornell => (
             mesh::cornell_box_classic(),
-            Pinhole::look_at([278.0, 273.0, -800.0], [278.0, 273.0, -799.0], [0.0, 1.0, 0.0], 39.3077),
+            Pinhole::look_at(
+                [278.0, 273.0, -800.0],
+                [278.0, 273.0, -799.0],
+                [0.0, 1.0, 0.0],
+                39.3077,
+            ),
         ),
         MeshChoice::Obj(path) => {
             let tris = mesh::load_obj(path)?;
@@ -103,12 +108,22 @@ impl Setup {
         let wide = WideBvh::from_bvh2(&bvh).map_err(|e| e.to_string())?;
         let otris = to_obvhs_triangles(&triangles);
         let mut t = Duration::default();
-        let obvhs_bvh2 = obvhs::bvh2::builder::build_bvh2_from_tris(&otris, quality.params(), &mut t);
-        let obvhs_bvh2_tris = obvhs_bvh2.primitive_indices.iter().map(|&i| otris[i as usize]).collect();
+        let obvhs_bvh2 =
+            obvhs::bvh2::builder::build_bvh2_from_tris(&otris, quality.params(), &mut t);
+        let obvhs_bvh2_tris = obvhs_bvh2
+            .primitive_indices
+            .iter()
+            .map(|&i| otris[i as usize])
+            .collect();
         let start = Instant::now();
-        let obvhs_cwbvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(&otris, quality.params(), &mut t);
+        let obvhs_cwbvh =
+            obvhs::cwbvh::builder::build_cwbvh_from_tris(&otris, quality.params(), &mut t);
         let cwbvh_build_time = start.elapsed();
-        let obvhs_cwbvh_tris = obvhs_cwbvh.primitive_indices.iter().map(|&i| otris[i as usize]).collect();
+        let obvhs_cwbvh_tris = obvhs_cwbvh
+            .primitive_indices
+            .iter()
+            .map(|&i| otris[i as usize])
+            .collect();
         let rays = match kind {
             RayKind::Primary => cam.primary_rays(side, side),
             RayKind::Incoherent => incoherent_rays(mesh::bounds(&triangles), incoherent_count, 7),
@@ -314,7 +329,12 @@ pub struct KernelResult {
 }
 
 /// Traces the whole set `passes` times with `threads` threads and keeps the best time.
-pub fn measure(setup: &Setup, kernel: Kernel, threads: usize, passes: usize) -> Result<KernelResult, String> {
+pub fn measure(
+    setup: &Setup,
+    kernel: Kernel,
+    threads: usize,
+    passes: usize,
+) -> Result<KernelResult, String> {
     let view = setup.bvh.view().map_err(|e| e.to_string())?;
     let wide = setup.wide.view().map_err(|e| e.to_string())?;
     let threads = threads.max(1);
@@ -333,7 +353,10 @@ pub fn measure(setup: &Setup, kernel: Kernel, threads: usize, passes: usize) -> 
                     s.spawn(move || trace_range(setup, view, wide, kernel, lo..hi))
                 })
                 .collect();
-            handles.into_iter().map(|h| h.join().unwrap_or(0)).sum::<u64>()
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or(0))
+                .sum::<u64>()
         });
         best = best.min(start.elapsed().as_secs_f64());
     }

@@ -19,7 +19,10 @@ impl std::fmt::Display for ImageError {
 impl std::error::Error for ImageError {}
 
 fn temp_sibling(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
@@ -40,7 +43,11 @@ fn atomic_write(
 
 /// Linear RGB to an sRGB-encoded byte (clamped).
 pub fn srgb8(x: f32) -> u8 {
-    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
+    let x = if x.is_finite() {
+        x.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let s = if x <= 0.003_130_8 {
         12.92 * x
     } else {

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use bdpm_core::bvh::{PacketStackEntry, StackEntry};
 
-use crate::accel::{Bvh, BuildQuality};
+use crate::accel::{BuildQuality, Bvh};
 use crate::image_io::{write_exr, write_png};
 use crate::mesh;
 use crate::rays::{Pinhole, packets};
@@ -36,7 +36,12 @@ pub fn scene(s: PreviewScene) -> (Vec<bdpm_core::geometry::Triangle>, Pinhole) {
         ),
         PreviewScene::Cornell => (
             mesh::cornell_box_classic(),
-            Pinhole::look_at([278.0, 273.0, -800.0], [278.0, 273.0, -799.0], [0.0, 1.0, 0.0], 39.3077),
+            Pinhole::look_at(
+                [278.0, 273.0, -800.0],
+                [278.0, 273.0, -799.0],
+                [0.0, 1.0, 0.0],
+                39.3077,
+            ),
         ),
     }
 }

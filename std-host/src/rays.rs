@@ -27,7 +27,11 @@ fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 fn norm(v: [f32; 3]) -> [f32; 3] {
     let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -86,7 +90,8 @@ pub fn incoherent_rays(bounds: Aabb, count: usize, seed: u64) -> Vec<Ray> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     (0..count)
         .map(|_| {
-            let o = [0, 1, 2].map(|a| bounds.min[a] + unit_f32(&mut rng) * (bounds.max[a] - bounds.min[a]));
+            let o = [0, 1, 2]
+                .map(|a| bounds.min[a] + unit_f32(&mut rng) * (bounds.max[a] - bounds.min[a]));
             let z = 1.0 - 2.0 * unit_f32(&mut rng);
             let r = (1.0 - z * z).max(0.0).sqrt();
             let phi = 2.0 * std::f32::consts::PI * unit_f32(&mut rng);

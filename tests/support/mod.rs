@@ -3,10 +3,9 @@
 //! The reference is a loop over every triangle with the core's own
 //! `intersect_triangle1`, keeping the smallest `t` (strict `<`, so the first triangle wins a
 //! tie). Because the BVH calls the very same function, its `t` must equal the reference
-//! **bit for bit** (tolerance: none). Its `prim` may differ only on an exact tie, which is
-//! checked by re-running the triangle function on the BVH's `prim` and demanding the same
-//! `(t, u, v)` bits. The one exception is the narrowly characterised allowance for a known
-//! core defect described at [`allowance_enabled`] (off with `BDPM_STRICT_T=1`).
+//! **bit for bit** (tolerance: none, no exceptions). Its `prim` may differ only on an exact
+//! tie, which is checked by re-running the triangle function on the BVH's `prim` and
+//! demanding the same `(t, u, v)` bits.
 
 #![allow(dead_code)]
 
@@ -291,97 +290,10 @@ fn bits3(x: (f32, f32, f32)) -> (u32, u32, u32) {
     (x.0.to_bits(), x.1.to_bits(), x.2.to_bits())
 }
 
-/// `1 + 2γ₃`, the core's far-distance factor (`bvh::ROBUST_FAR`, crate-private there).
-const ROBUST_FAR: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
-
-/// The core's slab test on `b`, replicated operation for operation (zero and denormal
-/// direction components give `1/d = +∞`, `0·∞` NaNs are scrubbed): `(near, far)` before the
-/// core scales `far` by `1 + 2γ₃`.
-pub fn core_slab(ray: &Ray, b: &Aabb) -> (f32, f32) {
-    let fmin = |a: f32, b: f32| if a < b { a } else { b };
-    let fmax = |a: f32, b: f32| if a > b { a } else { b };
-    let mut near = ray.tmin;
-    let mut far = f32::INFINITY;
-    for a in 0..3 {
-        let rd = if ray.dir[a].abs() < f32::MIN_POSITIVE {
-            f32::INFINITY
-        } else {
-            1.0 / ray.dir[a]
-        };
-        let mut t0 = (b.min[a] - ray.origin[a]) * rd;
-        let mut t1 = (b.max[a] - ray.origin[a]) * rd;
-        if t0.is_nan() {
-            t0 = f32::NEG_INFINITY;
-        }
-        if t1.is_nan() {
-            t1 = f32::INFINITY;
-        }
-        near = fmax(near, fmin(t0, t1));
-        far = fmin(far, fmax(t0, t1));
-    }
-    (near, far)
-}
-
-/// True when the triangle function's `t` for `tri` lies outside the interval the slab test
-/// gives `tri`'s own bounding box: before its entry distance, or beyond its far distance
-/// widened by `1 + 2γ₃` *away from zero* (sign-correct, unlike the core for `far < 0`, so the
-/// negative-far defect is not excused by the allowance below).
-pub fn hit_outside_own_box(tri: &Triangle, ray: &Ray, t: f32) -> bool {
-    let (near, far) = core_slab(ray, &tri.bounds());
-    let far = if far >= 0.0 {
-        far * ROBUST_FAR
-    } else {
-        far / ROBUST_FAR
-    };
-    !(near <= t && t <= far)
-}
-
-/// Known core defect (reported, not fixed here; reproducers `known_bugs::near_side_box_cull_*`,
-/// ignored until core is fixed): box culling is not conservative with respect to the triangle
-/// test's rounding. The slab test rounds the entry distance *exactly*-ish from the box, the
-/// watertight test rounds `t` from vertex coordinates relative to the origin (absolute error
-/// ~ ε·|v − o|/|d|), so a triangle's computed hit can lie *before* its own box's computed
-/// entry distance (or after its far distance). After a hit at `t₁`, a box with entry `> t₁`
-/// is culled and the nearer hit `t₀ < t₁` inside it is lost.
-///
-/// The allowance accepts a BVH result that differs from brute force **only** when that is
-/// the explanation: the BVH's hit is a genuine hit of its prim (bit-checked), not nearer than
-/// the reference, and *every* triangle whose reference hit is nearer than the BVH's (all of
-/// them, for a BVH miss) is a hit outside its own box ([`hit_outside_own_box`]). Any other
-/// difference still fails. Set `BDPM_STRICT_T=1` to disable the allowance (bit-exact only).
-pub fn allowance_enabled() -> bool {
-    std::env::var_os("BDPM_STRICT_T").is_none()
-}
-
-thread_local! {
-    /// How often this test thread used the allowance (each test runs on its own thread).
-    pub static ALLOWANCE_USED: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
-}
-
-/// Allowance uses so far on this test's thread.
-pub fn allowance_used() -> usize {
-    ALLOWANCE_USED.with(|c| c.get())
-}
-
-/// The allowance test: all reference hits with `t < limit` are outside their own boxes.
-fn explained_by_box_rounding(tris: &[Triangle], ray: &Ray, limit: f32) -> bool {
-    if !allowance_enabled() {
-        return false;
-    }
-    let ok = tris.iter().all(|tri| match tri_hit(tri, ray) {
-        Some((t, _, _)) if t < limit => hit_outside_own_box(tri, ray, t),
-        _ => true,
-    });
-    if ok {
-        ALLOWANCE_USED.with(|c| c.set(c.get() + 1));
-    }
-    ok
-}
-
 /// Asserts that `got` (a BVH result) equals the brute-force result `want` over `tris`
 /// (indexed by prim id):
 /// * miss ⇔ miss, and a miss is exactly `Hit::NONE`;
-/// * `t` bit-equal (tolerance 0, except the documented allowance above);
+/// * `t` bit-equal (tolerance 0);
 /// * `prim` equal, or an exact tie: the triangle `got.prim` hits this ray at the same `t`;
 /// * in every case `(t, u, v)` of `got` are the triangle function's bits for `got.prim`, so
 ///   `u, v` are bit-equal to the reference whenever `prim` is equal.
@@ -401,9 +313,6 @@ pub fn check_hit(
         );
         return;
     };
-    if got == Hit::NONE && explained_by_box_rounding(tris, ray, f32::INFINITY) {
-        return;
-    }
     assert!(
         got.prim != INVALID_INDEX,
         "{}: BVH missed, brute force hit {w:?}\n  ray = {ray:?}",
@@ -424,8 +333,7 @@ pub fn check_hit(
         ctx()
     );
     assert!(
-        got.t.to_bits() == w.t.to_bits()
-            || (got.t > w.t && explained_by_box_rounding(tris, ray, got.t)),
+        got.t.to_bits() == w.t.to_bits(),
         "{}: t differs: BVH {got:?} vs brute force {w:?}\n  ray = {ray:?}",
         ctx()
     );
@@ -439,9 +347,8 @@ pub fn check_hit(
     }
 }
 
-/// `occluded1` (or a lane of `occluded8`) against the reference "any hit in (tmin, tmax)";
-/// the only accepted difference is "not occluded" when every reference hit is outside its
-/// own box (the allowance above).
+/// `occluded1` (or a lane of `occluded8`) against the reference "any hit in (tmin, tmax)",
+/// exactly.
 #[track_caller]
 pub fn check_occluded(
     tris: &[Triangle],
@@ -450,7 +357,7 @@ pub fn check_occluded(
     ray: &Ray,
     ctx: &dyn Fn() -> String,
 ) {
-    if got == want || (want && explained_by_box_rounding(tris, ray, f32::INFINITY)) {
+    if got == want {
         return;
     }
     panic!(
@@ -460,24 +367,11 @@ pub fn check_occluded(
 }
 
 /// Checks `intersect1` and `occluded1` of every BVH of `scene` against brute force for each
-/// ray; returns (rays, hits) for sanity checks on the ray set. The allowance may explain at
-/// most 1% of the (ray, BVH) results of a set (it is a rare rounding event, not a habit).
+/// ray, bit for bit; returns (rays, hits) for sanity checks on the ray set.
 pub fn check_rays_all_bvhs(scene: &Scene, rays: &[Ray], set: &str) -> (usize, usize) {
-    check_rays_all_bvhs_allow(scene, rays, set, 1)
-}
-
-/// As [`check_rays_all_bvhs`] with the allowance capped at `max_pct` percent of the checks
-/// (segment sets whose `tmax` sits exactly one ulp past a hit provoke it on purpose).
-pub fn check_rays_all_bvhs_allow(
-    scene: &Scene,
-    rays: &[Ray],
-    set: &str,
-    max_pct: usize,
-) -> (usize, usize) {
     let views = scene.tracers();
     let mut stacks: Vec<_> = views.iter().map(|(_, v)| stack_for(v.as_ref())).collect();
     let mut hits = 0;
-    let used_before = allowance_used();
     for (i, ray) in rays.iter().enumerate() {
         let want = brute_closest(&scene.tris, ray);
         let want_any = brute_any(&scene.tris, ray);
@@ -496,19 +390,6 @@ pub fn check_rays_all_bvhs_allow(
             check_occluded(&scene.tris, want_any, occ, ray, &ctx);
         }
     }
-    let used = allowance_used() - used_before;
-    let checks = 2 * rays.len() * views.len();
-    if used > 0 {
-        eprintln!(
-            "{} / {set}: box-rounding allowance used {used} of {checks} checks",
-            scene.name
-        );
-    }
-    assert!(
-        used * 100 <= checks * max_pct,
-        "{} / {set}: allowance used {used} of {checks} checks (cap {max_pct}%)",
-        scene.name
-    );
     (rays.len(), hits)
 }
 

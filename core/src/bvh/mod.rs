@@ -37,9 +37,39 @@ use crate::geometry::{Hit, HitPacket8, Ray, RayPacket8, Triangle};
 /// subtree with the packet loop while costing little on coherent rays.
 pub const SWITCH_THRESHOLD: u32 = 1;
 
-/// `1 + 2γ₃` with γₙ = nε/(1 − nε), ε = 2⁻²⁴ (pbrt-v4, §6.8.2): the factor that makes the
-/// floating-point slab test conservative.
-pub(crate) const ROBUST_FAR: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
+/// `2γ₃` with γₙ = nε/(1 − nε), ε = 2⁻²⁴ (pbrt-v4, §6.8.2): the far distance of a slab test
+/// is widened by this fraction of its magnitude, away from zero, so that the box test is
+/// conservative for its own rounding (Ize 2013).
+pub(crate) const FAR_WIDEN: f32 = 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
+
+/// The triangle test's `t` can be off by a few ulps of the coordinates' magnitude (over
+/// `|d|`): boxes are entered when within this many machine epsilons of those magnitudes of
+/// the current interval, so no box holding a triangle whose *computed* `t` is inside the
+/// interval is culled — traversal returns exactly what a brute-force scan with the same
+/// triangle test returns.
+const T_SLACK_EPSILONS: f32 = 32.0;
+
+/// The per-ray `t` slack: `T_SLACK_EPSILONS · ε · (max|o| + scale) / max|d|`, `scale` being
+/// the largest box coordinate magnitude of the tree.
+#[inline(always)]
+pub(crate) fn t_slack(origin: [f32; 3], dir: [f32; 3], scale: f32) -> f32 {
+    let om = origin[0].abs().max(origin[1].abs()).max(origin[2].abs());
+    let dm = dir[0].abs().max(dir[1].abs()).max(dir[2].abs());
+    T_SLACK_EPSILONS * f32::EPSILON * (om + scale) / dm
+}
+
+/// Largest magnitude of any coordinate of a box (NaN-free boxes).
+#[inline]
+pub(crate) fn box_scale(min: [f32; 3], max: [f32; 3]) -> f32 {
+    let mut s = 0.0f32;
+    for v in min.iter().chain(max.iter()) {
+        let a = v.abs();
+        if a > s {
+            s = a;
+        }
+    }
+    s
+}
 
 /// A validated BVH over borrowed arrays.
 ///
@@ -62,6 +92,7 @@ pub struct BvhView<'a> {
     tris: &'a [Triangle],
     prim_ids: &'a [u32],
     max_depth: u32,
+    scale: f32,
 }
 
 impl<'a> BvhView<'a> {
@@ -116,6 +147,7 @@ impl<'a> BvhView<'a> {
         let mut cur = 0u32;
         let mut depth = 0u32;
         let mut max_depth = 0u32;
+        let mut scale = 0.0f32;
         loop {
             visits += 1;
             if visits > n {
@@ -126,6 +158,7 @@ impl<'a> BvhView<'a> {
             if node.min.iter().chain(node.max.iter()).any(|b| b.is_nan()) {
                 return Err(BvhError::NanBounds { node: cur });
             }
+            scale = scale.max(box_scale(node.min, node.max));
             if node.prim_count != 0 {
                 if node.first_index as u64 + node.prim_count as u64 > tris.len() as u64 {
                     return Err(BvhError::LeafOutOfRange {
@@ -165,7 +198,14 @@ impl<'a> BvhView<'a> {
             tris,
             prim_ids,
             max_depth,
+            scale,
         })
+    }
+
+    /// The largest box coordinate magnitude (sets the traversal's `t` slack).
+    #[inline]
+    pub fn coordinate_scale(&self) -> f32 {
+        self.scale
     }
 
     /// Depth of the deepest leaf (the root is depth 0).
@@ -205,7 +245,7 @@ impl<'a> BvhView<'a> {
         if stack.len() < self.stack_len() || !ray.is_valid() {
             return Hit::NONE;
         }
-        let r = single::TravRay::new(ray);
+        let r = single::TravRay::new(ray, self.scale);
         let found = if r.needs_scrub {
             single::traverse::<true, false>(self, &r, 0, ray.tmax, stack)
         } else {
@@ -221,7 +261,7 @@ impl<'a> BvhView<'a> {
         if stack.len() < self.stack_len() || !ray.is_valid() {
             return false;
         }
-        let r = single::TravRay::new(ray);
+        let r = single::TravRay::new(ray, self.scale);
         let found = if r.needs_scrub {
             single::traverse::<true, true>(self, &r, 0, ray.tmax, stack)
         } else {

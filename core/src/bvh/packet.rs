@@ -8,9 +8,11 @@
 //! both paths (only the order in which equal-`t` ties are met can differ).
 
 use super::single::{self, Found, TravRay, needs_scrub, safe_rcp};
-use super::{BvhView, PacketStackEntry, ROBUST_FAR, SWITCH_THRESHOLD, StackEntry};
+use super::{BvhView, FAR_WIDEN, PacketStackEntry, SWITCH_THRESHOLD, StackEntry, t_slack};
 use crate::bvh::BvhNode;
-use crate::geometry::{HitPacket8, INVALID_INDEX, RayPacket8, WatertightPacket8, intersect_triangle8};
+use crate::geometry::{
+    HitPacket8, INVALID_INDEX, RayPacket8, WatertightPacket8, intersect_triangle8,
+};
 use crate::simd::{Vec3x8, bits_of, f32x8, mask_from_bits};
 
 /// A packet prepared for traversal (shared by the binary and the wide packet loops).
@@ -18,15 +20,22 @@ pub(crate) struct TravPacket8 {
     pub origin: Vec3x8,
     pub rdir: Vec3x8,
     pub tmin: f32x8,
+    /// Per-lane `t` slack of the box tests.
+    pub slack: f32x8,
     pub wt: WatertightPacket8,
     pub valid: u8,
 }
 
 impl TravPacket8 {
     #[inline(always)]
-    pub fn new(p: &RayPacket8) -> Self {
+    pub fn new(p: &RayPacket8, scale: f32) -> Self {
         let valid = p.valid_lanes();
+        let slack: [f32; 8] = core::array::from_fn(|i| {
+            let r = p.ray(i);
+            t_slack(r.origin, r.dir, scale)
+        });
         Self {
+            slack: f32x8::new(slack),
             origin: Vec3x8::from_lanes(p.origin[0], p.origin[1], p.origin[2]),
             rdir: Vec3x8::from_lanes(
                 p.dir[0].map(safe_rcp),
@@ -69,8 +78,9 @@ pub(crate) fn slab8_box<const SCRUB: bool>(
     let (ny, fy) = axis(bmin[1], bmax[1], p.origin.y, p.rdir.y);
     let (nz, fz) = axis(bmin[2], bmax[2], p.origin.z, p.rdir.z);
     let near = p.tmin.fast_max(nx).fast_max(ny).fast_max(nz);
-    let far = inf.fast_min(fx).fast_min(fy).fast_min(fz) * f32x8::splat(ROBUST_FAR);
-    let hit = near.simd_le(far.fast_min(tfar));
+    let far = inf.fast_min(fx).fast_min(fy).fast_min(fz);
+    let far = far + far.abs() * f32x8::splat(FAR_WIDEN);
+    let hit = near.simd_le(far.fast_min(tfar) + p.slack);
     hit.select(near, inf)
 }
 
@@ -95,8 +105,8 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
     stack: &mut [PacketStackEntry],
     single_stack: &mut [StackEntry],
 ) -> (HitPacket8, u8) {
-    let p = TravPacket8::new(rays);
-    let singles: [TravRay; 8] = core::array::from_fn(|i| TravRay::new(&rays.ray(i)));
+    let p = TravPacket8::new(rays, view.scale);
+    let singles: [TravRay; 8] = core::array::from_fn(|i| TravRay::new(&rays.ray(i), view.scale));
     let mut out = HitPacket8::NONE;
     let mut done = 0u8;
     let nodes = view.nodes;
@@ -114,7 +124,7 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
     let mut cur_near = slab8::<SCRUB>(&p, root, tfar);
     let mut sp = 0usize;
     'outer: loop {
-        let active = bits_of(cur_near.simd_le(tfar) & cur_near.simd_lt(inf));
+        let active = bits_of(cur_near.simd_le(tfar + p.slack) & cur_near.simd_lt(inf));
         if active != 0 {
             if active.count_ones() <= SWITCH_THRESHOLD {
                 let tf = tfar.to_array();
@@ -220,7 +230,7 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
             sp -= 1;
             let e = stack[sp];
             let near = f32x8::new(e.t);
-            if bits_of(near.simd_le(tfar) & near.simd_lt(inf)) != 0 {
+            if bits_of(near.simd_le(tfar + p.slack) & near.simd_lt(inf)) != 0 {
                 cur = e.node as usize;
                 cur_near = near;
                 break;

@@ -6,7 +6,7 @@
 //! component, so `0·∞` NaNs must be replaced in the slab test) and `ANY_HIT` (stop at the
 //! first hit, for shadow rays).
 
-use super::{BvhView, ROBUST_FAR, StackEntry};
+use super::{BvhView, FAR_WIDEN, StackEntry, t_slack};
 use crate::bvh::BvhNode;
 use crate::geometry::{INVALID_INDEX, Ray, WatertightRay, intersect_triangle1};
 
@@ -35,6 +35,8 @@ pub(crate) struct TravRay {
     pub origin: [f32; 3],
     pub rdir: [f32; 3],
     pub tmin: f32,
+    /// `t` slack of the box tests (see `t_slack`).
+    pub slack: f32,
     pub needs_scrub: bool,
     pub wt: WatertightRay,
 }
@@ -43,7 +45,11 @@ pub(crate) struct TravRay {
 /// so that for a zero component the bmin-side distance is always the near one.
 #[inline(always)]
 pub(crate) fn safe_rcp(d: f32) -> f32 {
-    if d.abs() < f32::MIN_POSITIVE { f32::INFINITY } else { 1.0 / d }
+    if d.abs() < f32::MIN_POSITIVE {
+        f32::INFINITY
+    } else {
+        1.0 / d
+    }
 }
 
 /// True when a reciprocal direction component is infinite (a zero or denormal direction
@@ -57,12 +63,13 @@ pub(crate) fn needs_scrub(d: [f32; 3]) -> bool {
 
 impl TravRay {
     #[inline(always)]
-    pub fn new(ray: &Ray) -> Self {
+    pub fn new(ray: &Ray, scale: f32) -> Self {
         let d = ray.dir;
         Self {
             origin: ray.origin,
             rdir: [safe_rcp(d[0]), safe_rcp(d[1]), safe_rcp(d[2])],
             tmin: ray.tmin,
+            slack: t_slack(ray.origin, d, scale),
             needs_scrub: needs_scrub(d),
             wt: WatertightRay::new(ray),
         }
@@ -79,8 +86,8 @@ fn fmax(a: f32, b: f32) -> f32 {
     if a > b { a } else { b }
 }
 
-/// Robust slab test: returns the entry distance when the ray's `[tmin, tmax]` overlaps the
-/// box, else `+∞`. With `SCRUB`, a `0·∞ = NaN` (ray in a face plane with a zero direction
+/// Robust slab test: returns the entry distance when the ray's `[tmin, tmax]`, widened by the
+/// ray's `t` slack, overlaps the box, else `+∞`. With `SCRUB`, a `0·∞ = NaN` (ray in a face plane with a zero direction
 /// component) becomes `−∞` on the near side and `+∞` on the far side: that axis then does
 /// not constrain the interval, i.e. the closed box contains rays that lie in its faces.
 #[inline(always)]
@@ -101,8 +108,8 @@ pub(crate) fn slab<const SCRUB: bool>(r: &TravRay, n: &BvhNode, tmax: f32) -> f3
         near = fmax(near, fmin(t0, t1));
         far = fmin(far, fmax(t0, t1));
     }
-    far *= ROBUST_FAR;
-    if near <= fmin(far, tmax) {
+    far += far.abs() * FAR_WIDEN;
+    if near <= fmin(far, tmax) + r.slack {
         near
     } else {
         f32::INFINITY
@@ -140,7 +147,11 @@ pub(crate) fn traverse<const SCRUB: bool, const ANY_HIT: bool>(
             let hit_l = tl != f32::INFINITY;
             let hit_r = tr != f32::INFINITY;
             if hit_l && hit_r {
-                let (near, far, tfar) = if tl <= tr { (l, l + 1, tr) } else { (l + 1, l, tl) };
+                let (near, far, tfar) = if tl <= tr {
+                    (l, l + 1, tr)
+                } else {
+                    (l + 1, l, tl)
+                };
                 if let Some(e) = stack.get_mut(sp) {
                     *e = StackEntry {
                         node: far as u32,
@@ -182,7 +193,7 @@ pub(crate) fn traverse<const SCRUB: bool, const ANY_HIT: bool>(
             }
             sp -= 1;
             let e = stack[sp];
-            if e.t <= tmax {
+            if e.t <= tmax + r.slack {
                 cur = e.node as usize;
                 break;
             }

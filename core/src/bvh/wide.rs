@@ -15,7 +15,7 @@
 
 use super::packet::{TravPacket8, hmin_masked, slab8_box};
 use super::single::{needs_scrub, safe_rcp};
-use super::{PacketStackEntry, ROBUST_FAR, SWITCH_THRESHOLD, StackEntry};
+use super::{FAR_WIDEN, PacketStackEntry, SWITCH_THRESHOLD, StackEntry, box_scale, t_slack};
 use crate::error::{BvhError, CapacityError};
 use crate::geometry::{
     Hit, HitPacket8, INVALID_INDEX, Ray, RayPacket8, Triangle, edges_f64, intersect_triangle8,
@@ -132,6 +132,7 @@ pub struct WideBvhView<'a> {
     packs: &'a [TrianglePack8],
     prim_ids: &'a [u32],
     max_depth: u32,
+    scale: f32,
 }
 
 /// Stack entry code in `StackEntry::node`: an inner node's index, or for a leaf the flag in
@@ -186,6 +187,7 @@ impl<'a> WideBvhView<'a> {
         let n = nodes.len() as u64;
         let mut visits = 0u64;
         let mut max_depth = 0u32;
+        let mut scale = 0.0f32;
         scratch[0] = StackEntry {
             node: 0,
             t: f32::from_bits(0),
@@ -211,6 +213,9 @@ impl<'a> WideBvhView<'a> {
                 if (0..3).any(|a| node.min[a][k].is_nan() || node.max[a][k].is_nan()) {
                     return Err(BvhError::NanBounds { node: idx });
                 }
+                let lo = [node.min[0][k], node.min[1][k], node.min[2][k]];
+                let hi = [node.max[0][k], node.max[1][k], node.max[2][k]];
+                scale = scale.max(box_scale(lo, hi));
                 let c = node.child[k];
                 let pc = node.pack_count[k] as u32;
                 if pc == 0 {
@@ -228,7 +233,10 @@ impl<'a> WideBvhView<'a> {
                         t: f32::from_bits(depth + 1),
                     };
                     sp += 1;
-                } else if c as u64 + pc as u64 > packs.len() as u64 || c > INDEX_MASK || pc > MAX_PACK_FIELD {
+                } else if c as u64 + pc as u64 > packs.len() as u64
+                    || c > INDEX_MASK
+                    || pc > MAX_PACK_FIELD
+                {
                     return Err(BvhError::LeafOutOfRange {
                         node: idx,
                         first: c,
@@ -242,7 +250,14 @@ impl<'a> WideBvhView<'a> {
             packs,
             prim_ids,
             max_depth,
+            scale,
         })
+    }
+
+    /// The largest box coordinate magnitude (sets the traversal's `t` slack).
+    #[inline]
+    pub fn coordinate_scale(&self) -> f32 {
+        self.scale
     }
 
     /// Depth of the deepest inner node (the root is 0).
@@ -264,7 +279,7 @@ impl<'a> WideBvhView<'a> {
         if stack.len() < self.stack_len() || !ray.is_valid() {
             return Hit::NONE;
         }
-        let r = WideRay::new(ray);
+        let r = WideRay::new(ray, self.scale);
         let (slot, t, u, v) = if r.scrub {
             self.traverse::<true, false>(&r, ray.tmax, stack)
         } else {
@@ -283,7 +298,7 @@ impl<'a> WideBvhView<'a> {
         if stack.len() < self.stack_len() || !ray.is_valid() {
             return false;
         }
-        let r = WideRay::new(ray);
+        let r = WideRay::new(ray, self.scale);
         let (slot, ..) = if r.scrub {
             self.traverse::<true, true>(&r, ray.tmax, stack)
         } else {
@@ -340,8 +355,9 @@ impl<'a> WideBvhView<'a> {
         stack: &mut [PacketStackEntry],
         single_stack: &mut [StackEntry],
     ) -> (HitPacket8, u8) {
-        let p = TravPacket8::new(rays);
-        let singles: [WideRay; 8] = core::array::from_fn(|i| WideRay::new(&rays.ray(i)));
+        let p = TravPacket8::new(rays, self.scale);
+        let singles: [WideRay; 8] =
+            core::array::from_fn(|i| WideRay::new(&rays.ray(i), self.scale));
         let mut out = HitPacket8::NONE;
         let mut done = 0u8;
         let inf = f32x8::splat(f32::INFINITY);
@@ -363,7 +379,7 @@ impl<'a> WideBvhView<'a> {
             sp -= 1;
             let e = stack[sp];
             let near = f32x8::new(e.t);
-            let active = bits_of(near.simd_le(tfar) & near.simd_lt(inf));
+            let active = bits_of(near.simd_le(tfar + p.slack) & near.simd_lt(inf));
             if active == 0 {
                 continue;
             }
@@ -517,7 +533,8 @@ impl<'a> WideBvhView<'a> {
         let mut tmax = tmax;
         let inf = f32x8::splat(f32::INFINITY);
         let ninf = f32x8::splat(f32::NEG_INFINITY);
-        let robust = f32x8::splat(ROBUST_FAR);
+        let widen = f32x8::splat(FAR_WIDEN);
+        let slack = r.slack;
         let lane_ids = [0u8, 1, 2, 3, 4, 5, 6, 7];
         let Some(first) = stack.first_mut() else {
             return best;
@@ -527,7 +544,7 @@ impl<'a> WideBvhView<'a> {
         while sp > 0 {
             sp -= 1;
             let e = stack[sp];
-            if e.t > tmax {
+            if e.t > tmax + slack {
                 continue;
             }
             if e.node & LEAF_FLAG != 0 {
@@ -559,10 +576,12 @@ impl<'a> WideBvhView<'a> {
             let (ny, fy) = axis(1);
             let (nz, fz) = axis(2);
             let near = r.tmin8.fast_max(nx).fast_max(ny).fast_max(nz);
-            let far = inf.fast_min(fx).fast_min(fy).fast_min(fz) * robust;
+            let far = inf.fast_min(fx).fast_min(fy).fast_min(fz);
+            let far = far + far.abs() * widen;
             let used = (1u32 << node.child_count.min(8)) - 1;
             // `near = +∞` is a miss, as in the binary and packet paths.
-            let mut hits = bits_of(near.simd_le(far.fast_min(f32x8::splat(tmax))) & near.simd_lt(inf)) as u32 & used;
+            let lim = far.fast_min(f32x8::splat(tmax)) + f32x8::splat(slack);
+            let mut hits = bits_of(near.simd_le(lim) & near.simd_lt(inf)) as u32 & used;
             if hits == 0 {
                 continue;
             }
@@ -616,6 +635,7 @@ struct WideRay {
     rdir: [f32x8; 3],
     tmin: f32,
     tmin8: f32x8,
+    slack: f32,
     scrub: bool,
     k: [usize; 3],
     o_k: [f32x8; 3],
@@ -624,7 +644,7 @@ struct WideRay {
 
 impl WideRay {
     #[inline(always)]
-    fn new(ray: &Ray) -> Self {
+    fn new(ray: &Ray, scale: f32) -> Self {
         let w = crate::geometry::WatertightRay::new(ray);
         let d = ray.dir;
         Self {
@@ -632,6 +652,7 @@ impl WideRay {
             rdir: d.map(|x| f32x8::splat(safe_rcp(x))),
             tmin: ray.tmin,
             tmin8: f32x8::splat(ray.tmin),
+            slack: t_slack(ray.origin, d, scale),
             scrub: needs_scrub(d),
             k: w.k,
             o_k: w.k.map(|a| f32x8::splat(ray.origin[a])),
@@ -689,10 +710,19 @@ fn intersect_pack(r: &WideRay, p: &TrianglePack8, tmax: f32) -> Option<(usize, f
     let neg = u.simd_lt(zero) | v.simd_lt(zero) | w.simd_lt(zero);
     let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
     let det = u + v + w;
-    let ok = !(neg & pos) & det.simd_ne(zero);
+    let mut ok = !(neg & pos) & det.simd_ne(zero);
     if bits_of(ok) == 0 {
         return None;
     }
+    // `Triangle::is_degenerate`, lane by lane (same operations, same order).
+    let ld = |v: &[[f32; 8]; 3]| [f32x8::new(v[0]), f32x8::new(v[1]), f32x8::new(v[2])];
+    let (p0, p1, p2) = (ld(&p.v0), ld(&p.v1), ld(&p.v2));
+    let e1 = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
+    let e2 = [p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]];
+    let degenerate = (e1[1] * e2[2] - e1[2] * e2[1]).simd_eq(zero)
+        & (e1[2] * e2[0] - e1[0] * e2[2]).simd_eq(zero)
+        & (e1[0] * e2[1] - e1[1] * e2[0]).simd_eq(zero);
+    ok &= !degenerate;
     let t_scaled = u * (sz * a[2]) + v * (sz * b[2]) + w * (sz * c[2]);
     let rcp = f32x8::splat(1.0) / det;
     let t = t_scaled * rcp;

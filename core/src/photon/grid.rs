@@ -206,7 +206,11 @@ impl<'a> HashGrid<'a> {
     /// [`GridError::Radius`] for a NaN or negative radius; [`GridError::TableLength`] when
     /// `cell_end.len()` is not a power of two; [`GridError::Capacity`] when `x`, `y`, `z` or
     /// `index` is shorter than `photons.len()`, or there are more than [`MAX_PHOTONS`].
-    pub fn build(photons: &'a [Photon], radius: f32, bufs: GridBuffers<'a>) -> Result<Self, GridError> {
+    pub fn build(
+        photons: &'a [Photon],
+        radius: f32,
+        bufs: GridBuffers<'a>,
+    ) -> Result<Self, GridError> {
         if radius.is_nan() || radius < 0.0 {
             return Err(GridError::Radius);
         }
@@ -215,7 +219,12 @@ impl<'a> HashGrid<'a> {
             return Err(GridError::TableLength(table));
         }
         let n = photons.len();
-        let shortest = bufs.x.len().min(bufs.y.len()).min(bufs.z.len()).min(bufs.index.len());
+        let shortest = bufs
+            .x
+            .len()
+            .min(bufs.y.len())
+            .min(bufs.z.len())
+            .min(bufs.index.len());
         if n > MAX_PHOTONS {
             return Err(GridError::Capacity(CapacityError {
                 needed: n,
@@ -237,11 +246,17 @@ impl<'a> HashGrid<'a> {
                 hi[a] = hi[a].max(p.position[a]);
             }
         }
-        let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, |m, e| if e > m { e } else { m });
+        let extent = (0..3)
+            .map(|a| hi[a] - lo[a])
+            .fold(0.0f32, |m, e| if e > m { e } else { m });
         let mut cell_size = 2.0 * radius * CELL_MARGIN;
         let floor_size = extent * (1.0 / 1_048_576.0);
         if !(cell_size >= floor_size && cell_size >= f32::MIN_POSITIVE) {
-            cell_size = if floor_size >= f32::MIN_POSITIVE { floor_size } else { 1.0 };
+            cell_size = if floor_size >= f32::MIN_POSITIVE {
+                floor_size
+            } else {
+                1.0
+            };
         }
         if !cell_size.is_finite() {
             cell_size = f32::MAX;
@@ -334,7 +349,11 @@ impl<'a> HashGrid<'a> {
 
     #[inline(always)]
     fn bucket_range(&self, b: usize) -> (usize, usize) {
-        let start = if b == 0 { 0 } else { self.cell_end[b - 1] as usize };
+        let start = if b == 0 {
+            0
+        } else {
+            self.cell_end[b - 1] as usize
+        };
         (start, self.cell_end[b] as usize)
     }
 
@@ -378,7 +397,8 @@ impl<'a> HashGrid<'a> {
             // `floor(p/size)` that put photons into it, so pruning stays conservative.
             let c0 = c as f32 * self.cell_size;
             let c1 = c0 + self.cell_size;
-            let slack = (c0.abs() + c1.abs()) * (1.0 / 1_048_576.0) + self.cell_size * (1.0 / 65_536.0);
+            let slack =
+                (c0.abs() + c1.abs()) * (1.0 / 1_048_576.0) + self.cell_size * (1.0 / 65_536.0);
             let (c0, c1) = (c0 - slack, c1 + slack);
             let d = if q[a] < c0 {
                 c0 - q[a]
@@ -430,8 +450,14 @@ impl<'a> HashGrid<'a> {
     /// The kind filter reads the grid's own slot data; only a normal filter reads the photon
     /// records themselves.
     #[inline]
-    pub fn query(&self, q: [f32; 3], r: f32, filter: &QueryFilter, mut visit: impl FnMut(u32, f32)) {
-        if !(r >= 0.0) || q.iter().any(|c| c.is_nan()) {
+    pub fn query(
+        &self,
+        q: [f32; 3],
+        r: f32,
+        filter: &QueryFilter,
+        mut visit: impl FnMut(u32, f32),
+    ) {
+        if r.is_nan() || r < 0.0 || q.iter().any(|c| c.is_nan()) {
             return;
         }
         let r2 = r * r;
@@ -449,7 +475,15 @@ impl<'a> HashGrid<'a> {
 
     /// Distance tests over slots `s..e`, 8 at a time.
     #[inline(always)]
-    fn scan8(&self, s: usize, e: usize, q: [f32; 3], r2: f32, filter: &QueryFilter, visit: &mut impl FnMut(u32, f32)) {
+    fn scan8(
+        &self,
+        s: usize,
+        e: usize,
+        q: [f32; 3],
+        r2: f32,
+        filter: &QueryFilter,
+        visit: &mut impl FnMut(u32, f32),
+    ) {
         let (qx, qy, qz) = (f32x8::splat(q[0]), f32x8::splat(q[1]), f32x8::splat(q[2]));
         let r2v = f32x8::splat(r2);
         let mut k = s;
@@ -481,8 +515,14 @@ impl<'a> HashGrid<'a> {
 
     /// The scalar reference of [`Self::query`]: the same buckets and predicate, one photon at
     /// a time. Tests compare the two.
-    pub fn query_scalar(&self, q: [f32; 3], r: f32, filter: &QueryFilter, mut visit: impl FnMut(u32, f32)) {
-        if !(r >= 0.0) || q.iter().any(|c| c.is_nan()) {
+    pub fn query_scalar(
+        &self,
+        q: [f32; 3],
+        r: f32,
+        filter: &QueryFilter,
+        mut visit: impl FnMut(u32, f32),
+    ) {
+        if r.is_nan() || r < 0.0 || q.iter().any(|c| c.is_nan()) {
             return;
         }
         let r2 = r * r;
@@ -492,10 +532,10 @@ impl<'a> HashGrid<'a> {
                 let dy = self.y[k] - q[1];
                 let dz = self.z[k] - q[2];
                 let d2 = dx * dx + dy * dy + dz * dz;
-                if d2 <= r2 {
-                    if let Some(idx) = self.accept(self.index[k], filter) {
-                        visit(idx, d2);
-                    }
+                if d2 <= r2
+                    && let Some(idx) = self.accept(self.index[k], filter)
+                {
+                    visit(idx, d2);
                 }
             }
         };
@@ -517,7 +557,13 @@ impl<'a> HashGrid<'a> {
     /// # Errors
     /// `CapacityError { needed, available }` when `out` is too short; `out` then holds the
     /// first `available` indices, and `needed` is the full count (never a silent truncation).
-    pub fn query_collect(&self, q: [f32; 3], r: f32, filter: &QueryFilter, out: &mut [u32]) -> Result<usize, CapacityError> {
+    pub fn query_collect(
+        &self,
+        q: [f32; 3],
+        r: f32,
+        filter: &QueryFilter,
+        out: &mut [u32],
+    ) -> Result<usize, CapacityError> {
         let mut n = 0usize;
         self.query(q, r, filter, |i, _| {
             if let Some(slot) = out.get_mut(n) {

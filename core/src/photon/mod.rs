@@ -10,7 +10,9 @@
 
 mod grid;
 
-pub use grid::{GridBuffers, GridError, GridRequirements, HashGrid, KindMask, MAX_PHOTONS, QueryFilter};
+pub use grid::{
+    GridBuffers, GridError, GridRequirements, HashGrid, KindMask, MAX_PHOTONS, QueryFilter,
+};
 
 /// How a photon reached its position (`math.md` §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

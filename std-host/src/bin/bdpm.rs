@@ -9,7 +9,11 @@ use bdpm_host::preview::{self, PreviewScene};
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "bdpm", version, about = "Bidirectional photon mapping with variance-optimal BDD/BDD+1 MIS weights")]
+#[command(
+    name = "bdpm",
+    version,
+    about = "Bidirectional photon mapping with variance-optimal BDD/BDD+1 MIS weights"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -82,7 +86,9 @@ fn main() -> ExitCode {
             passes,
             kernels,
             json,
-        } => bench_rays(&mesh, rays, &threads, side, count, quality, passes, &kernels, json),
+        } => bench_rays(
+            &mesh, rays, &threads, side, count, quality, passes, &kernels, json,
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -105,7 +111,11 @@ fn bench_rays(
     kernels: &[Kernel],
     json: bool,
 ) -> Result<(), String> {
-    let kernels: Vec<Kernel> = if kernels.is_empty() { Kernel::ALL.to_vec() } else { kernels.to_vec() };
+    let kernels: Vec<Kernel> = if kernels.is_empty() {
+        Kernel::ALL.to_vec()
+    } else {
+        kernels.to_vec()
+    };
     let choice = match mesh {
         "sphere" => MeshChoice::Sphere,
         "soup" => MeshChoice::Soup,
@@ -146,7 +156,10 @@ fn bench_rays(
             "wide_depth": setup.wide.max_depth,
             "results": results,
         });
-        println!("{}", serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
+        );
     } else {
         println!(
             "mesh {mesh}: {} triangles, {} {:?} rays; BVH2 build {:.3} s (depth {}), CWBVH build {:.3} s",
@@ -157,7 +170,12 @@ fn bench_rays(
             setup.bvh.max_depth,
             setup.cwbvh_build_time.as_secs_f64()
         );
-        let lanes: usize = setup.wide.packs.iter().map(|p| p.slot.iter().filter(|&&s| s != u32::MAX).count()).sum();
+        let lanes: usize = setup
+            .wide
+            .packs
+            .iter()
+            .map(|p| p.slot.iter().filter(|&&s| s != u32::MAX).count())
+            .sum();
         println!(
             "wide8: {} nodes, {} triangle packs ({:.2} triangles per pack), depth {}, collapse {:.3} s",
             setup.wide.nodes.len(),
@@ -166,9 +184,15 @@ fn bench_rays(
             setup.wide.max_depth,
             setup.wide.collapse_time.as_secs_f64()
         );
-        println!("{:<24} {:>7} {:>10} {:>10}", "kernel", "threads", "Mrays/s", "hits");
+        println!(
+            "{:<24} {:>7} {:>10} {:>10}",
+            "kernel", "threads", "Mrays/s", "hits"
+        );
         for r in &results {
-            println!("{:<24} {:>7} {:>10.2} {:>10}", r.kernel, r.threads, r.mrays_per_s, r.hits);
+            println!(
+                "{:<24} {:>7} {:>10.2} {:>10}",
+                r.kernel, r.threads, r.mrays_per_s, r.hits
+            );
         }
     }
     Ok(())
