@@ -151,7 +151,7 @@ fn extreme_finite_rays_match_brute_force() {
             rays.push(Ray::segment(o, d, -f32::MAX, f32::MAX));
         }
     }
-    check_rays_all_bvhs_allow(&s, &rays, "extreme", 100);
+    check_rays_all_bvhs(&s, &rays, "extreme");
     for (_, view) in s.tracers() {
         let mut st = stack_for(view.as_ref());
         let mut ps = packet_stack_for(view.as_ref());
@@ -163,8 +163,8 @@ fn extreme_finite_rays_match_brute_force() {
 }
 
 /// Degenerate triangles: a point, a repeated vertex, NaN and ±∞ components; with
-/// `collinear`, also exactly collinear distinct vertices (several arrangements), which the
-/// core currently hits (`known_bugs::collinear_triangles_are_hit`).
+/// `collinear`, also exactly collinear distinct vertices (several arrangements; the core
+/// used to hit those, see `regressions::collinear_triangles_are_never_hit`).
 pub fn degenerate_triangles(collinear: bool) -> Vec<Triangle> {
     let t = |v0: [f32; 3], v1: [f32; 3], v2: [f32; 3]| Triangle { v0, v1, v2 };
     let n = f32::NAN;
@@ -246,7 +246,7 @@ pub fn rays_at(tri: &Triangle, r: &mut Rng, n: usize) -> Vec<Ray> {
 fn degenerate_triangles_never_hit() {
     let mut r = rng(900);
     let mut bad = Vec::new();
-    for (k, tri) in degenerate_triangles(false).iter().enumerate() {
+    for (k, tri) in degenerate_triangles(true).iter().enumerate() {
         let rays = rays_at(tri, &mut r, 3000);
         let n = rays.len();
         let hits: Vec<_> = rays
@@ -272,7 +272,7 @@ fn degenerate_triangles_never_hit() {
 /// BVH. Hits only ever come from good triangles and equal brute force.
 #[test]
 fn bvh_over_degenerate_triangles() {
-    let degen = degenerate_triangles(false);
+    let degen = degenerate_triangles(true);
     let good = mesh::random_soup(6, 0.3, 901);
     let mut finite: Vec<Triangle> = degen
         .iter()
@@ -325,13 +325,9 @@ fn bvh_over_degenerate_triangles() {
         check_hit(&all, want, view.intersect1(ray, &mut st), ray, &|| {
             "hand-built degenerate".into()
         });
-        check_occluded(
-            &all,
-            want.is_some(),
-            view.occluded1(ray, &mut st),
-            ray,
-            &|| "hand-built".into(),
-        );
+        check_occluded(want.is_some(), view.occluded1(ray, &mut st), ray, &|| {
+            "hand-built".into()
+        });
     }
     for p in bdpm_host::rays::packets(&rays) {
         let h = view.intersect8(&p, &mut ps, &mut st);
@@ -412,6 +408,6 @@ fn subnormal_direction_component_is_scrubbed() {
     let ray = Ray::new([0.0, 0.0, 0.0], [1.0, 1e-39, 1e-39]);
     assert!(ray.is_valid());
     assert_eq!(tri_hit(&tri, &ray).map(|h| h.0), Some(5.0));
-    let bad = crate::known_bugs::one_leaf_disagreements(tri, &ray);
+    let bad = crate::regressions::one_leaf_disagreements(tri, &ray);
     assert!(bad.is_empty(), "{bad:#?}");
 }

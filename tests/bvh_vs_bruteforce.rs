@@ -4,9 +4,8 @@
 //! `prim_ids`).
 //!
 //! Tolerance: none. `t` must be bit-equal, `prim` equal or an exact tie (see
-//! `support::check_hit`), `occluded1` equal to "any triangle hits in (tmin, tmax)" — except
-//! the documented, narrowly characterised allowance for the known box-rounding defect, which
-//! may explain at most 1% of a set's results (5% for segments ending one ulp past a hit).
+//! `support::check_hit`), `occluded1` equal to "any triangle hits in (tmin, tmax)", for every
+//! ray of every set — including segments whose `tmax` sits exactly one ulp past a hit.
 
 use std::collections::HashMap;
 
@@ -56,7 +55,7 @@ fn generic_sets(scene: &Scene, reach: f32, n: usize, seed: u64) {
 
     let mut base = inc[..n / 4].to_vec();
     base.extend_from_slice(&graze[..n / 4]);
-    check_rays_all_bvhs_allow(scene, &segments(tris, &base, seed + 7), "segments", 5);
+    check_rays_all_bvhs(scene, &segments(tris, &base, seed + 7), "segments");
 }
 
 #[test]

@@ -98,7 +98,7 @@ fn rays(b: &mut Bytes<'_>) -> Vec<Ray> {
         .map(|_| {
             let o = b.vec3();
             let d = b.vec3();
-            let tmax = if b.u8() % 4 == 0 {
+            let tmax = if b.u8().is_multiple_of(4) {
                 b.coord().abs()
             } else {
                 f32::INFINITY
@@ -143,7 +143,7 @@ pub fn check(data: &[u8]) {
             let hi = b.vec3();
             let kind = b.u8();
             let idx = b.u8() as u32 % (m.max(n) as u32 + 3);
-            let count = if kind % 2 == 0 {
+            let count = if kind.is_multiple_of(2) {
                 0
             } else {
                 1 + (b.u8() % 4) as u32
@@ -166,7 +166,7 @@ pub fn check(data: &[u8]) {
     let ids: Vec<u32> = (0..m as u32).collect();
     let mut scratch = vec![StackEntry::default(); BvhView::validation_scratch_len(n)];
     let rs = rays(&mut b);
-    let refit = b.u8() % 2 == 0;
+    let refit = b.u8().is_multiple_of(2);
     let mut nodes = nodes;
     if refit && BvhView::new(&nodes, &tris, &ids, &mut scratch).is_ok() {
         // Make the boxes consistent (each contains its subtree) so the brute-force
@@ -258,7 +258,7 @@ pub fn check(data: &[u8]) {
             let mut p = TrianglePack8::EMPTY;
             for j in 0..8 {
                 let s = b.u8();
-                if s % 3 == 0 {
+                if s.is_multiple_of(3) {
                     continue;
                 }
                 p.slot[j] = (s % 40) as u32;
@@ -275,7 +275,7 @@ pub fn check(data: &[u8]) {
     let wids: Vec<u32> = (0..32).collect();
     let mut wscratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(wn)];
     let mut wnodes = wnodes;
-    if b.u8() % 2 == 0 && WideBvhView::new(&wnodes, &packs, &wids, &mut wscratch).is_ok() {
+    if b.u8().is_multiple_of(2) && WideBvhView::new(&wnodes, &packs, &wids, &mut wscratch).is_ok() {
         refit_wide(&mut wnodes, &packs, 0, 0);
     }
     if let Ok(view) = WideBvhView::new(&wnodes, &packs, &wids, &mut wscratch) {
@@ -373,9 +373,9 @@ fn wide_boxes_contain(nodes: &[WideNode], packs: &[TrianglePack8], i: usize, dep
 }
 
 fn grow(b: &mut ([f32; 3], [f32; 3]), p: [f32; 3]) {
-    for a in 0..3 {
-        b.0[a] = b.0[a].min(p[a]);
-        b.1[a] = b.1[a].max(p[a]);
+    for (a, &c) in p.iter().enumerate() {
+        b.0[a] = b.0[a].min(c);
+        b.1[a] = b.1[a].max(c);
     }
 }
 

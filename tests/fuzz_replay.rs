@@ -4,6 +4,8 @@
 
 #[path = "fuzz_bvh_view_body.rs"]
 mod bvh_view_body;
+#[path = "fuzz_hashgrid_body.rs"]
+mod hashgrid_body;
 
 use std::path::PathBuf;
 
@@ -50,5 +52,31 @@ fn bvh_view_random_inputs() {
         let len = (next() % 1200) as usize;
         let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
         bvh_view_body::check(&bytes);
+    }
+}
+
+#[test]
+fn hashgrid_corpus_replays() {
+    let files = corpus("hashgrid");
+    assert!(!files.is_empty(), "the hashgrid corpus is empty");
+    for (path, bytes) in files {
+        let r = std::panic::catch_unwind(|| hashgrid_body::check(&bytes));
+        assert!(r.is_ok(), "fuzz regression: {}", path.display());
+    }
+}
+
+#[test]
+fn hashgrid_random_inputs() {
+    let mut s = 0x1234_5678_9ABC_DEF1u64;
+    let mut next = || {
+        s ^= s >> 12;
+        s ^= s << 25;
+        s ^= s >> 27;
+        s.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    };
+    for _ in 0..3000 {
+        let len = (next() % 700) as usize;
+        let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
+        hashgrid_body::check(&bytes);
     }
 }

@@ -1,5 +1,5 @@
 //! Node arrays built by hand with `BvhNode::inner` / `BvhNode::leaf`: traversal equals brute
-//! force (tolerance: none beyond `support`'s documented allowance), `max_depth` and
+//! force (tolerance: none, see `support::check_hit`), `max_depth` and
 //! `stack_len` are exact, and the advertised validation scratch suffices for the deepest tree.
 
 use bdpm_core::bvh::{BvhNode, BvhView, StackEntry};
@@ -58,13 +58,7 @@ fn check_view(view: &BvhView<'_>, orig: &[Triangle], rays: &[Ray], what: &str) -
         hits += usize::from(want.is_some());
         let ctx = || format!("{what} ray #{i}");
         check_hit(orig, want, view.intersect1(ray, &mut st), ray, &ctx);
-        check_occluded(
-            orig,
-            want.is_some(),
-            view.occluded1(ray, &mut st),
-            ray,
-            &ctx,
-        );
+        check_occluded(want.is_some(), view.occluded1(ray, &mut st), ray, &ctx);
     }
     for (pi, p) in bdpm_host::rays::packets(rays).iter().enumerate() {
         let h = view.intersect8(p, &mut ps, &mut st);
@@ -77,7 +71,7 @@ fn check_view(view: &BvhView<'_>, orig: &[Triangle], rays: &[Ray], what: &str) -
             let want = brute_closest(orig, &ray);
             let ctx = || format!("{what} packet #{pi} lane {i}");
             check_hit(orig, want, h.hit(i), &ray, &ctx);
-            check_occluded(orig, want.is_some(), o & (1 << i) != 0, &ray, &ctx);
+            check_occluded(want.is_some(), o & (1 << i) != 0, &ray, &ctx);
         }
     }
     hits

@@ -56,9 +56,9 @@ fn checkers_reject_wrong_results() {
         &ctx
     )));
     assert!(fails(|| check_hit(&tris, None, good, &ray, &ctx)));
-    assert!(fails(|| check_occluded(&tris, true, false, &ray, &ctx)));
-    assert!(fails(|| check_occluded(&tris, false, true, &ray, &ctx)));
-    // The farther triangle reported instead of the nearer one: its boxes do not explain it.
+    assert!(fails(|| check_occluded(true, false, &ray, &ctx)));
+    assert!(fails(|| check_occluded(false, true, &ray, &ctx)));
+    // The farther triangle reported instead of the nearer one (a genuine hit, not the closest).
     let far = Ray::new([0.1, 0.0, 0.0], [0.0, 0.0, 1.0]);
     let wrong = Hit {
         t: 2.0,

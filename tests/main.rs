@@ -2,8 +2,8 @@
 //!
 //! Modules:
 //! * `support` — seeded RNG, scenes (binary and 8-wide views of every obvhs preset), the
-//!   brute-force reference and the exact comparison (`check_hit`, `check_occluded`), with its
-//!   single documented allowance for a known core defect;
+//!   brute-force reference and the exact comparison (`check_hit`, `check_occluded`; bit for
+//!   bit, no tolerance and no exceptions);
 //! * `rays_gen` — ray sets: incoherent, grazing, edge-on, axis-parallel, on box faces (zero
 //!   and subnormal normal components), from vertices, at shared edges/vertices, segments;
 //! * `bvh_vs_bruteforce` — `intersect1` / `occluded1` vs a loop over all triangles, and
@@ -13,13 +13,11 @@
 //! * `malformed_bvh` — `BvhView::new` on broken node arrays, and a seeded fuzz loop;
 //! * `hand_built` — hand-made node arrays, `max_depth`, unreachable garbage;
 //! * `harness_self_test` — the comparison helpers do reject wrong results;
-//! * `known_bugs` — `#[ignore]`d minimal reproducers of open defects
-//!   (`cargo test -p bdpm-tests --release -- --ignored`);
+//! * `regressions` — minimal reproducers of defects this suite found, now fixed (box-culling
+//!   rounding, negative far distances, zero-area triangles, non-finite input to the host build);
 //! * `no_std_link` — the `no_std` crate builds, as a staticlib too, and links into C;
 //! * `hashgrid_vs_bruteforce` — photon grid queries vs a scan of every photon (multisets);
 //! * `fuzz_replay` — the committed fuzz corpora replayed through the fuzz targets' bodies.
-//!
-//! `BDPM_STRICT_T=1` turns the allowance off (every comparison bit-exact).
 
 mod rays_gen;
 mod support;
@@ -28,9 +26,9 @@ mod bad_input;
 mod bvh_vs_bruteforce;
 mod fuzz_replay;
 mod hand_built;
-mod hashgrid_vs_bruteforce;
 mod harness_self_test;
-mod known_bugs;
+mod hashgrid_vs_bruteforce;
 mod malformed_bvh;
 mod no_std_link;
 mod packet_vs_scalar;
+mod regressions;

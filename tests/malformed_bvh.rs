@@ -301,13 +301,7 @@ fn trace_matches(view: &BvhView<'_>, ref_tris: &[Triangle], rays: &[Ray], what: 
         let want = brute_closest(ref_tris, ray);
         let ctx = || format!("{what}: ray #{i}");
         check_hit(ref_tris, want, view.intersect1(ray, &mut st), ray, &ctx);
-        check_occluded(
-            ref_tris,
-            want.is_some(),
-            view.occluded1(ray, &mut st),
-            ray,
-            &ctx,
-        );
+        check_occluded(want.is_some(), view.occluded1(ray, &mut st), ray, &ctx);
     }
     for chunk in rays.chunks(8) {
         let mut lanes = [chunk[0]; 8];
@@ -319,7 +313,7 @@ fn trace_matches(view: &BvhView<'_>, ref_tris: &[Triangle], rays: &[Ray], what: 
             let want = brute_closest(ref_tris, ray);
             let ctx = || format!("{what}: packet lane {i}");
             check_hit(ref_tris, want, h.hit(i), ray, &ctx);
-            check_occluded(ref_tris, want.is_some(), o & (1 << i) != 0, ray, &ctx);
+            check_occluded(want.is_some(), o & (1 << i) != 0, ray, &ctx);
         }
     }
 }

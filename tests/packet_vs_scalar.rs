@@ -1,14 +1,15 @@
-//! `intersect8` / `occluded8` against `intersect1` / `occluded1` lane by lane.
+//! `intersect8` / `occluded8` against `intersect1` / `occluded1` and brute force, lane by lane.
 //!
-//! Tolerance: none. For every active valid lane, `t` is bit-equal to `intersect1` on that
-//! lane's ray, `prim` equal (then `u, v` bit-equal) or an exact tie at the same `t` (the
-//! lane's `(t, u, v)` are re-derived bit-exactly from its prim); inactive or invalid lanes are
-//! exactly `Hit::NONE` and their occlusion bit is 0; occlusion bit i equals `occluded1`.
-//! The single exception is the box-rounding allowance of `support` (the two traversals visit
-//! boxes in different orders, so the defect can strike one and not the other): then *both*
-//! results must pass the brute-force check with that allowance.
+//! Tolerance: none, no exceptions. For every active valid lane, `intersect8`'s hit and
+//! `intersect1`'s hit on that lane's ray both pass `support::check_hit` against brute force
+//! (so `t` is bit-equal to the reference and to each other), their `prim`s are equal (then the
+//! whole hit is bit-equal) or an exact tie at the same `t` (each lane's `(t, u, v)` re-derived
+//! bit-exactly from its prim); occlusion bit i equals `occluded1` and brute force. Inactive or
+//! invalid lanes are exactly `Hit::NONE` and their occlusion bit is 0.
 
-use bdpm_core::geometry::{HitPacket8, Ray, RayPacket8};
+use std::collections::HashMap;
+
+use bdpm_core::geometry::{Hit, HitPacket8, Ray, RayPacket8};
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::mesh;
 use bdpm_host::rays::{Pinhole, packets};
@@ -43,94 +44,99 @@ fn packet_variants(rays: &[Ray], seed: u64) -> Vec<RayPacket8> {
 
 /// Checks every view of `scene` on `pkts`; returns (valid active lanes, lanes whose scalar
 /// ray hit), summed over the views.
-fn check_packets(scene: &Scene, pkts: &[RayPacket8], set: &str, max_pct: usize) -> (usize, usize) {
+fn check_packets(scene: &Scene, pkts: &[RayPacket8], set: &str) -> (usize, usize) {
+    // The brute-force reference (closest, any) of every valid active lane, computed once for
+    // all views and once per distinct ray (the variants repeat rays); `None` for inactive or
+    // invalid lanes.
+    type LaneRef = Option<(Option<RefHit>, bool)>;
+    let mut memo: HashMap<[u32; 8], (Option<RefHit>, bool)> = HashMap::new();
+    let refs: Vec<[LaneRef; 8]> = pkts
+        .iter()
+        .map(|p| {
+            std::array::from_fn(|i| {
+                let ray = p.ray(i);
+                (p.active & (1 << i) != 0 && ray.is_valid()).then(|| {
+                    let key = [
+                        ray.origin[0],
+                        ray.origin[1],
+                        ray.origin[2],
+                        ray.dir[0],
+                        ray.dir[1],
+                        ray.dir[2],
+                        ray.tmin,
+                        ray.tmax,
+                    ]
+                    .map(f32::to_bits);
+                    // "Any hit in (tmin, tmax)" is exactly "a closest hit exists" (the
+                    // reference functions agree; `check_rays_all_bvhs` asserts it).
+                    *memo.entry(key).or_insert_with(|| {
+                        let want = brute_closest(&scene.tris, &ray);
+                        (want, want.is_some())
+                    })
+                })
+            })
+        })
+        .collect();
+    let mut lanes = 0usize;
     let mut lanes_hit = 0usize;
-    let mut checks = 0usize;
-    let used_before = allowance_used();
     for (q, view) in scene.tracers() {
         let mut stack = stack_for(view.as_ref());
         let mut pstack = packet_stack_for(view.as_ref());
-        for (pi, p) in pkts.iter().enumerate() {
+        for (pi, (p, refs)) in pkts.iter().zip(&refs).enumerate() {
             let hits: HitPacket8 = view.intersect8(p, &mut pstack, &mut stack);
             let occ = view.occluded8(p, &mut pstack, &mut stack);
             let valid = p.valid_lanes();
-            for i in 0..8 {
+            for (i, reference) in refs.iter().enumerate() {
                 let ray = p.ray(i);
                 let lane = hits.hit(i);
+                let lane_occ = occ & (1 << i) != 0;
                 let ctx = || {
                     format!(
                         "{} / {set} / {q} packet #{pi} lane {i} (active {:#x})",
                         scene.name, p.active
                     )
                 };
-                if p.active & (1 << i) == 0 || !ray.is_valid() {
+                let Some((want, want_any)) = *reference else {
                     assert_eq!(valid & (1 << i), 0, "{}: valid_lanes", ctx());
                     assert!(
-                        lane == bdpm_core::geometry::Hit::NONE,
+                        lane == Hit::NONE,
                         "{}: inactive/invalid lane hit {lane:?}",
                         ctx()
                     );
-                    assert_eq!(
-                        occ & (1 << i),
-                        0,
-                        "{}: inactive/invalid lane occluded",
-                        ctx()
-                    );
+                    assert!(!lane_occ, "{}: inactive/invalid lane occluded", ctx());
                     continue;
-                }
-                checks += 2;
+                };
+                assert_ne!(valid & (1 << i), 0, "{}: valid_lanes", ctx());
+                lanes += 1;
                 let single = view.intersect1(&ray, &mut stack);
                 let single_occ = view.occluded1(&ray, &mut stack);
                 lanes_hit += usize::from(single.is_hit());
-                let lane_occ = occ & (1 << i) != 0;
-                if lane.t.to_bits() == single.t.to_bits() && lane.is_hit() == single.is_hit() {
-                    if lane.is_hit() {
-                        let again = tri_hit(&scene.tris[lane.prim as usize], &ray);
-                        assert_eq!(
-                            again.map(|h| (h.0.to_bits(), h.1.to_bits(), h.2.to_bits())),
-                            Some((lane.t.to_bits(), lane.u.to_bits(), lane.v.to_bits())),
-                            "{}: lane {lane:?} is not its prim's hit (scalar {single:?})\n  ray = {ray:?}",
-                            ctx()
-                        );
-                        if lane.prim == single.prim {
-                            assert_eq!(
-                                lane,
-                                single,
-                                "{}: same prim, different u,v\n  ray = {ray:?}",
-                                ctx()
-                            );
-                        }
-                    }
-                } else {
-                    // Only the documented allowance can separate them; both must be explained.
-                    let want = brute_closest(&scene.tris, &ray);
-                    check_hit(&scene.tris, want, lane, &ray, &|| {
-                        format!("{} (packet; scalar {single:?})", ctx())
-                    });
-                    check_hit(&scene.tris, want, single, &ray, &|| {
-                        format!("{} (scalar; packet {lane:?})", ctx())
-                    });
+                check_hit(&scene.tris, want, single, &ray, &|| {
+                    format!("{} intersect1 (packet lane {lane:?})", ctx())
+                });
+                check_hit(&scene.tris, want, lane, &ray, &|| {
+                    format!("{} intersect8 (scalar {single:?})", ctx())
+                });
+                // Both are bit-exact against the reference, hence against each other; with the
+                // same prim they are the same hit.
+                assert_eq!(lane.t.to_bits(), single.t.to_bits(), "{}", ctx());
+                if lane.prim == single.prim {
+                    assert!(
+                        [lane.t, lane.u, lane.v].map(f32::to_bits)
+                            == [single.t, single.u, single.v].map(f32::to_bits),
+                        "{}: intersect8 {lane:?} vs intersect1 {single:?}\n  ray = {ray:?}",
+                        ctx()
+                    );
                 }
-                if lane_occ != single_occ {
-                    let want = brute_any(&scene.tris, &ray);
-                    check_occluded(&scene.tris, want, lane_occ, &ray, &|| {
-                        format!("{} occluded8", ctx())
-                    });
-                    check_occluded(&scene.tris, want, single_occ, &ray, &|| {
-                        format!("{} occluded1", ctx())
-                    });
-                }
+                check_occluded(want_any, single_occ, &ray, &|| {
+                    format!("{} occluded1", ctx())
+                });
+                check_occluded(want_any, lane_occ, &ray, &|| format!("{} occluded8", ctx()));
             }
         }
     }
-    let used = allowance_used() - used_before;
-    assert!(
-        used * 100 <= checks.max(1) * max_pct,
-        "{} / {set}: allowance used {used} of {checks} lane checks",
-        scene.name
-    );
-    assert!(checks > 0, "{} / {set}: no active lanes", scene.name);
-    (checks / 2, lanes_hit)
+    assert!(lanes > 0, "{} / {set}: no active lanes", scene.name);
+    (lanes, lanes_hit)
 }
 
 fn generic_packet_sets(scene: &Scene, reach: f32, n: usize, seed: u64) {
@@ -156,10 +162,10 @@ fn generic_packet_sets(scene: &Scene, reach: f32, n: usize, seed: u64) {
         ),
     ];
     for (name, rays) in &sets {
-        check_packets(scene, &packet_variants(rays, seed + 10), name, 1);
+        check_packets(scene, &packet_variants(rays, seed + 10), name);
     }
     let segs = segments(tris, &sets[0].1[..n / 4], seed + 7);
-    check_packets(scene, &packet_variants(&segs, seed + 11), "segments", 5);
+    check_packets(scene, &packet_variants(&segs, seed + 11), "segments");
     // Packets whose lanes mix general directions with zero components (the scrub variant of
     // the packet slab runs for the whole packet).
     let mut r = rng(seed + 12);
@@ -179,7 +185,6 @@ fn generic_packet_sets(scene: &Scene, reach: f32, n: usize, seed: u64) {
         scene,
         &packet_variants(&mixed, seed + 13),
         "mixed zero components",
-        1,
     );
 }
 
@@ -192,19 +197,19 @@ fn sphere_packets() {
     let s = scene("icosphere(4)", mesh::icosphere(4, 1.0, [0.1, -0.2, 0.3]));
     let cam = Pinhole::look_at([0.3, 0.4, 3.2], [0.1, -0.2, 0.3], [0.0, 1.0, 0.0], 45.0);
     let primary = cam.primary_rays(64, 48);
-    let (lanes, hit) = check_packets(&s, &packets(&primary), "primary", 1);
+    let (lanes, hit) = check_packets(&s, &packets(&primary), "primary");
     assert!(
         hit * 5 > lanes,
         "sphere fills too little of the image: {hit}/{lanes}"
     );
-    check_packets(&s, &packet_variants(&primary, 1), "primary variants", 1);
+    check_packets(&s, &packet_variants(&primary, 1), "primary variants");
     // From the centre at shared vertices and edges: every valid lane hits.
     let inside = bdpm_core::geometry::Aabb {
         min: [0.1, -0.2, 0.3],
         max: [0.1, -0.2, 0.3],
     };
     let rays = at_shared_features(&s.tris, inside, 2000, 2);
-    check_packets(&s, &packets(&rays), "centre->shared", 1);
+    check_packets(&s, &packets(&rays), "centre->shared");
     generic_packet_sets(&s, 1.0, 1600, 10);
 }
 
@@ -218,12 +223,12 @@ fn cornell_packets() {
         39.3,
     );
     let primary = cam.primary_rays(64, 64);
-    let (lanes, hit) = check_packets(&s, &packets(&primary), "primary", 1);
+    let (lanes, hit) = check_packets(&s, &packets(&primary), "primary");
     assert!(
         hit * 10 > lanes * 9,
         "the Cornell box fills the image: {hit}/{lanes}"
     );
-    check_packets(&s, &packet_variants(&primary, 3), "primary variants", 1);
+    check_packets(&s, &packet_variants(&primary, 3), "primary variants");
     // An axis-aligned camera inside the box: centre-row/column rays have zero components.
     let mut axis = Vec::new();
     for (i, d) in AXES.iter().enumerate() {
@@ -232,7 +237,7 @@ fn cornell_packets() {
             axis.push(Ray::new(o, *d));
         }
     }
-    check_packets(&s, &packets(&axis), "axis packets", 1);
+    check_packets(&s, &packets(&axis), "axis packets");
     generic_packet_sets(&s, 600.0, 2400, 20);
 }
 
@@ -241,7 +246,7 @@ fn soup_packets() {
     let s = scene("soup(2000, 0.03)", mesh::random_soup(2000, 0.03, 21));
     let cam = Pinhole::look_at([0.5, 0.5, -1.5], [0.5, 0.5, 0.5], [0.0, 1.0, 0.0], 50.0);
     let primary = cam.primary_rays(48, 32);
-    check_packets(&s, &packet_variants(&primary, 4), "primary variants", 1);
+    check_packets(&s, &packet_variants(&primary, 4), "primary variants");
     generic_packet_sets(&s, 1.0, 1600, 30);
 }
 
@@ -262,5 +267,5 @@ fn sparse_packets_switch_to_single() {
         let b = below(&mut r, 8);
         p.active = (1 << a) | if chance(&mut r, 0.5) { 1 << b } else { 0 };
     }
-    check_packets(&s, &pkts, "1-2 active lanes", 1);
+    check_packets(&s, &pkts, "1-2 active lanes");
 }

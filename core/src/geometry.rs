@@ -495,6 +495,10 @@ pub(crate) struct WatertightPacket8 {
     /// Origin in the permuted frame.
     pub o_k: [f32x8; 3],
     pub shear: [f32x8; 3],
+    /// The permutation when every active, valid lane has the same one (coherent packets):
+    /// vertices are then splatted per component instead of picked per lane. Same values,
+    /// so the same bits.
+    pub uniform: Option<[usize; 3]>,
 }
 
 #[inline(always)]
@@ -510,8 +514,18 @@ impl WatertightPacket8 {
         let mut ok = [[0.0f32; 8]; 3];
         let mut sh = [[0.0f32; 8]; 3];
         let ones = f32::from_bits(u32::MAX);
+        let live = p.valid_lanes();
+        let mut uniform: Option<[usize; 3]> = None;
+        let mut mixed = false;
         for i in 0..8 {
             let w = WatertightRay::new(&p.ray(i));
+            if live & (1 << i) != 0 {
+                match uniform {
+                    None => uniform = Some(w.k),
+                    Some(k) if k != w.k => mixed = true,
+                    _ => {}
+                }
+            }
             for j in 0..3 {
                 if w.k[j] == 0 {
                     kxs[j][i] = ones;
@@ -528,6 +542,7 @@ impl WatertightPacket8 {
             k_is_y: kys.map(f32x8::new),
             o_k: ok.map(f32x8::new),
             shear: sh.map(f32x8::new),
+            uniform: if mixed { None } else { uniform },
         }
     }
 }
@@ -544,6 +559,13 @@ pub(crate) fn intersect_triangle8(
     mask: u8,
 ) -> (u8, f32x8, f32x8, f32x8) {
     let vert = |v: [f32; 3]| -> [f32x8; 3] {
+        if let Some([kx, ky, kz]) = ray.uniform {
+            return [
+                f32x8::splat(v[kx]) - ray.o_k[0],
+                f32x8::splat(v[ky]) - ray.o_k[1],
+                f32x8::splat(v[kz]) - ray.o_k[2],
+            ];
+        }
         let (x, y, z) = (f32x8::splat(v[0]), f32x8::splat(v[1]), f32x8::splat(v[2]));
         [
             pick(ray.k_is_x[0], ray.k_is_y[0], x, y, z) - ray.o_k[0],

@@ -30,6 +30,7 @@
 //! | `glam` | `From` conversions between [`geometry::Vec3f`] style arrays and `glam::Vec3` |
 //! | `debug-checks` | internal invariant checks (for fuzz builds); changes no result |
 #![cfg_attr(not(test), no_std)]
+#![forbid(unsafe_code)]
 #![deny(missing_docs)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 #![warn(missing_debug_implementations, missing_copy_implementations)]

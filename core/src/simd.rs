@@ -3,6 +3,7 @@
 //! No `mul_add` anywhere: packet code must round exactly like the scalar reference.
 
 pub(crate) use wide::f32x8;
+use wide::i32x8;
 
 /// Eight 3-vectors, one per lane.
 #[derive(Clone, Copy, Debug)]
@@ -23,18 +24,13 @@ impl Vec3x8 {
     }
 }
 
-/// Lane mask from a `u8` bit set (bit i = lane i).
+/// Lane mask from a `u8` bit set (bit i = lane i): splat, AND with the lane bits, compare —
+/// three vector operations instead of a loop through memory.
 #[inline(always)]
 pub(crate) fn mask_from_bits(bits: u8) -> f32x8 {
-    let mut lanes = [0.0f32; 8];
-    let mut i = 0;
-    while i < 8 {
-        if bits & (1 << i) != 0 {
-            lanes[i] = f32::from_bits(u32::MAX);
-        }
-        i += 1;
-    }
-    f32x8::new(lanes)
+    let lane_bits = i32x8::new([1, 2, 4, 8, 16, 32, 64, 128]);
+    let set = (i32x8::splat(bits as i32) & lane_bits).simd_eq(lane_bits);
+    bytemuck::cast(set)
 }
 
 /// `u8` bit set of a lane mask.

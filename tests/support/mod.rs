@@ -350,13 +350,7 @@ pub fn check_hit(
 /// `occluded1` (or a lane of `occluded8`) against the reference "any hit in (tmin, tmax)",
 /// exactly.
 #[track_caller]
-pub fn check_occluded(
-    tris: &[Triangle],
-    want: bool,
-    got: bool,
-    ray: &Ray,
-    ctx: &dyn Fn() -> String,
-) {
+pub fn check_occluded(want: bool, got: bool, ray: &Ray, ctx: &dyn Fn() -> String) {
     if got == want {
         return;
     }
@@ -387,7 +381,7 @@ pub fn check_rays_all_bvhs(scene: &Scene, rays: &[Ray], set: &str) -> (usize, us
             check_hit(&scene.tris, want, got, ray, &ctx);
             let occ = view.occluded1(ray, stack);
             let ctx = || format!("{} / {set} #{i} / {q} occluded1", scene.name);
-            check_occluded(&scene.tris, want_any, occ, ray, &ctx);
+            check_occluded(want_any, occ, ray, &ctx);
         }
     }
     (rays.len(), hits)

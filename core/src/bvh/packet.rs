@@ -164,10 +164,20 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
                     let live = mask_from_bits(active).select(tfar, ninf);
                     let nl = slab8::<SCRUB>(&p, &nodes[l], live);
                     let nr = slab8::<SCRUB>(&p, &nodes[l + 1], live);
-                    let ml = bits_of(nl.simd_lt(inf)) != 0;
-                    let mr = bits_of(nr.simd_lt(inf)) != 0;
+                    let bl = bits_of(nl.simd_lt(inf));
+                    let br = bits_of(nr.simd_lt(inf));
+                    let (ml, mr) = (bl != 0, br != 0);
                     if ml && mr {
-                        let (first, fnear, second, snear) = if hmin_masked(nl) <= hmin_masked(nr) {
+                        // Majority vote of the lanes that hit both: the child nearer for more
+                        // of them goes first (cheaper than a horizontal minimum).
+                        let both = bl & br;
+                        let left_nearer = (bits_of(nl.simd_le(nr)) & both).count_ones();
+                        let left_first = if both == 0 {
+                            bl.count_ones() >= br.count_ones()
+                        } else {
+                            2 * left_nearer >= both.count_ones()
+                        };
+                        let (first, fnear, second, snear) = if left_first {
                             (l, nl, l + 1, nr)
                         } else {
                             (l + 1, nr, l, nl)

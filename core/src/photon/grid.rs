@@ -18,7 +18,9 @@
 //!   larger than the build radius makes the box span more than 3 cells along an axis, the
 //!   query scans all stored photons instead: slower, never wrong.
 //! * The distance predicate is `dx·dx + dy·dy + dz·dz <= r·r` evaluated in `f32` in that order,
-//!   without `mul_add`, in the packet loop and in the scalar reference alike.
+//!   without `mul_add`, in the packet loop and in the scalar reference alike. (For r beyond
+//!   ~1.8·10¹⁹, r² overflows to ∞ and the predicate accepts every photon: such queries scan
+//!   everything.)
 
 use crate::error::CapacityError;
 use crate::photon::{Photon, PhotonKind};
@@ -388,11 +390,16 @@ impl<'a> HashGrid<'a> {
             let hi = cell_coord(q[a] + rb, self.inv_cell);
             span[a] = hi as i64 - lo[a] as i64 + 1;
         }
-        if span.iter().any(|&s| !(1..=3).contains(&s)) {
+        // An r² that overflows makes the f32 predicate accept every finite photon.
+        if span.iter().any(|&s| !(1..=3).contains(&s)) || (r * r).is_infinite() {
             return None;
         }
         // Squared distance from q to the slab of cell coordinate c along axis a (0 inside).
         let gap = |a: usize, c: i32| {
+            if c == i32::MIN || c == i32::MAX {
+                // A saturated coordinate stands for every cell beyond it: no box to prune by.
+                return 0.0;
+            }
             // The cell's slab, grown by more than the rounding of `c·size` and of the
             // `floor(p/size)` that put photons into it, so pruning stays conservative.
             let c0 = c as f32 * self.cell_size;
