@@ -60,10 +60,10 @@ pub fn check(data: &[u8]) {
     let mut b = Bytes { data, pos: 0 };
     let n = (b.u8() % 64) as usize;
     let table = 1usize << (b.u8() % 7);
-    let radius = b.value().abs() * if b.u8() % 2 == 0 { 1.0 } else { 0.01 };
+    let radius = b.value().abs() * if b.u8().is_multiple_of(2) { 1.0 } else { 0.01 };
     let mut photons = Vec::with_capacity(n);
     for i in 0..n {
-        let p = if i > 0 && b.u8() % 4 == 0 {
+        let p = if i > 0 && b.u8().is_multiple_of(4) {
             photons[(b.u8() as usize) % i]
         } else {
             let pos = [b.value(), b.value(), b.value()];
@@ -112,7 +112,7 @@ pub fn check(data: &[u8]) {
     assert_eq!(grid.rejected(), n - finite);
     let queries = 1 + (b.u8() % 8) as usize;
     for _ in 0..queries {
-        let q = if n > 0 && b.u8() % 2 == 0 {
+        let q = if n > 0 && b.u8().is_multiple_of(2) {
             photons[(b.u8() as usize) % n].position
         } else {
             [b.value(), b.value(), b.value()]

@@ -1,0 +1,51 @@
+#!/usr/bin/env python3
+"""Turns criterion's saved estimates (target/criterion or $CARGO_TARGET_DIR/criterion) into
+the markdown tables of the README: mean throughput per benchmark, and the ratio to the best
+baseline of the same group (obvhs for traversal, kiddo for the photon grid).
+
+Usage: python3 benches/report.py [criterion_dir]
+"""
+import json
+import os
+import sys
+from collections import defaultdict
+
+root = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.environ.get("CARGO_TARGET_DIR", "target"), "criterion")
+rows = defaultdict(dict)
+for dirpath, _, files in os.walk(root):
+    if os.path.basename(dirpath) != "new" or "estimates.json" not in files:
+        continue
+    with open(os.path.join(dirpath, "benchmark.json")) as f:
+        bench = json.load(f)
+    with open(os.path.join(dirpath, "estimates.json")) as f:
+        est = json.load(f)
+    mean_ns = est["mean"]["point_estimate"]
+    thr = bench.get("throughput") or {}
+    elems = thr.get("Elements") or thr.get("Bytes")
+    group = bench["group_id"]
+    name = bench["function_id"] or ""
+    if bench.get("value_str"):
+        group = f"{group}/{bench['value_str']}"
+    rate = elems / (mean_ns * 1e-9) if elems else None
+    rows[group][name] = (mean_ns, rate)
+
+def fmt_rate(r):
+    if r is None:
+        return "-"
+    for unit, div in (("G", 1e9), ("M", 1e6), ("K", 1e3)):
+        if r >= div:
+            return f"{r / div:.2f} {unit}/s"
+    return f"{r:.1f} /s"
+
+for group in sorted(rows):
+    benches = rows[group]
+    base = [v[1] for k, v in benches.items() if (k.startswith("obvhs") or k.startswith("kiddo")) and v[1]]
+    best_base = max(base) if base else None
+    print(f"\n**{group}**\n")
+    print("| kernel | mean time | throughput | vs best baseline |")
+    print("|---|---:|---:|---:|")
+    for name in sorted(benches, key=lambda n: (not n.startswith("bdpm"), n)):
+        t, r = benches[name]
+        ratio = f"{r / best_base:.2f}×" if (best_base and r) else "-"
+        time = f"{t / 1e6:.2f} ms" if t >= 1e5 else f"{t / 1e3:.1f} µs"
+        print(f"| {name} | {time} | {fmt_rate(r)} | {ratio} |")
