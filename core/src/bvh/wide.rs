@@ -323,7 +323,7 @@ impl<'a> WideBvhView<'a> {
         if TravPacket8::needs_scrub(rays) {
             self.traverse8::<true, false>(rays, stack, single_stack).0
         } else {
-            self.traverse8::<false, false>(rays, stack, single_stack).0
+            self.traverse8_interval::<false>(rays, single_stack).0
         }
     }
 
@@ -342,8 +342,184 @@ impl<'a> WideBvhView<'a> {
         if TravPacket8::needs_scrub(rays) {
             self.traverse8::<true, true>(rays, stack, single_stack).1
         } else {
-            self.traverse8::<false, true>(rays, stack, single_stack).1
+            self.traverse8_interval::<true>(rays, single_stack).1
         }
+    }
+
+    /// The interval packet loop, for packets whose rays have no zero direction component:
+    /// inner nodes are tested **once per packet** with interval arithmetic over the lanes'
+    /// origins and reciprocal directions (one `f32x8` slab test for all 8 children, as for a
+    /// single ray); leaves test 8 rays × each triangle. The interval bounds contain every
+    /// lane's own rounded slab values (rounding is monotone), so culling is conservative and
+    /// the hits are exactly the per-lane ones. Coherent packets (primary rays of a pixel
+    /// tile) spread little, so the intervals are tight.
+    #[inline(always)]
+    fn traverse8_interval<const ANY_HIT: bool>(
+        &self,
+        rays: &RayPacket8,
+        stack: &mut [StackEntry],
+    ) -> (HitPacket8, u8) {
+        let p = TravPacket8::new(rays, self.scale);
+        let mut out = HitPacket8::NONE;
+        let mut done = 0u8;
+        let mut live = p.valid;
+        if live == 0 {
+            return (out, done);
+        }
+        let inf = f32x8::splat(f32::INFINITY);
+        let ninf = f32x8::splat(f32::NEG_INFINITY);
+        let (ox, oy, oz) = (p.origin.x.to_array(), p.origin.y.to_array(), p.origin.z.to_array());
+        let (rx, ry, rz) = (p.rdir.x.to_array(), p.rdir.y.to_array(), p.rdir.z.to_array());
+        let (tmins, slacks) = (p.tmin.to_array(), p.slack.to_array());
+        let mut olo = [f32::INFINITY; 3];
+        let mut ohi = [f32::NEG_INFINITY; 3];
+        let mut rlo = [f32::INFINITY; 3];
+        let mut rhi = [f32::NEG_INFINITY; 3];
+        let mut tmin_lo = f32::INFINITY;
+        let mut slack = 0.0f32;
+        for i in 0..8 {
+            if live & (1 << i) == 0 {
+                continue;
+            }
+            let (o, r) = ([ox[i], oy[i], oz[i]], [rx[i], ry[i], rz[i]]);
+            for a in 0..3 {
+                olo[a] = olo[a].min(o[a]);
+                ohi[a] = ohi[a].max(o[a]);
+                rlo[a] = rlo[a].min(r[a]);
+                rhi[a] = rhi[a].max(r[a]);
+            }
+            tmin_lo = tmin_lo.min(tmins[i]);
+            slack = slack.max(slacks[i]);
+        }
+        let valid = mask_from_bits(live);
+        let mut tfar = valid.select(f32x8::new(rays.tmax), ninf);
+        let mut tfar_max = hmax(tfar);
+        let mut bu = f32x8::splat(0.0);
+        let mut bv = f32x8::splat(0.0);
+        let mut slots = [INVALID_INDEX; 8];
+        let widen = f32x8::splat(FAR_WIDEN);
+        let tmin8 = f32x8::splat(tmin_lo);
+        let lane_ids = [0u8, 1, 2, 3, 4, 5, 6, 7];
+        let Some(first) = stack.first_mut() else {
+            return (out, done);
+        };
+        *first = StackEntry { node: 0, t: tmin_lo };
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let e = stack[sp];
+            if e.t > tfar_max + slack {
+                continue;
+            }
+            if e.node & LEAF_FLAG != 0 {
+                let first = (e.node & INDEX_MASK) as usize;
+                let count = ((e.node >> 24) & MAX_PACK_FIELD) as usize;
+                'packs: for pack in &self.packs[first..first + count] {
+                    for j in 0..8 {
+                        let slot = pack.slot[j];
+                        if slot == INVALID_INDEX {
+                            continue;
+                        }
+                        let tri = Triangle {
+                            v0: [pack.v0[0][j], pack.v0[1][j], pack.v0[2][j]],
+                            v1: [pack.v1[0][j], pack.v1[1][j], pack.v1[2][j]],
+                            v2: [pack.v2[0][j], pack.v2[1][j], pack.v2[2][j]],
+                        };
+                        let (hits, t, u, v) = intersect_triangle8(&p.wt, &tri, p.tmin, tfar, live);
+                        if hits == 0 {
+                            continue;
+                        }
+                        let m = mask_from_bits(hits);
+                        for (i, s) in slots.iter_mut().enumerate() {
+                            if hits & (1 << i) != 0 {
+                                *s = slot;
+                            }
+                        }
+                        if ANY_HIT {
+                            done |= hits;
+                            tfar = m.select(ninf, tfar);
+                            live &= !hits;
+                            if live == 0 {
+                                break 'packs;
+                            }
+                        } else {
+                            tfar = m.select(t, tfar);
+                            bu = m.select(u, bu);
+                            bv = m.select(v, bv);
+                        }
+                    }
+                }
+                if live == 0 {
+                    break;
+                }
+                tfar_max = hmax(tfar);
+                continue;
+            }
+            let node = &self.nodes[e.node as usize];
+            // Interval slab test: per axis, the hull of (b − o)·(1/d) over the lanes.
+            let axis = |a: usize| {
+                let (b0, b1) = (f32x8::new(node.min[a]), f32x8::new(node.max[a]));
+                let (ol, oh) = (f32x8::splat(olo[a]), f32x8::splat(ohi[a]));
+                let (rl, rh) = (f32x8::splat(rlo[a]), f32x8::splat(rhi[a]));
+                let (d0l, d0h, d1l, d1h) = (b0 - oh, b0 - ol, b1 - oh, b1 - ol);
+                let c = [d0l * rl, d0l * rh, d0h * rl, d0h * rh, d1l * rl, d1l * rh, d1h * rl, d1h * rh];
+                let mut lo = c[0];
+                let mut hi = c[0];
+                for x in &c[1..] {
+                    lo = lo.fast_min(*x);
+                    hi = hi.fast_max(*x);
+                }
+                (lo, hi)
+            };
+            let (nx, fx) = axis(0);
+            let (ny, fy) = axis(1);
+            let (nz, fz) = axis(2);
+            let near = tmin8.fast_max(nx).fast_max(ny).fast_max(nz);
+            let far = inf.fast_min(fx).fast_min(fy).fast_min(fz);
+            let far = far + far.abs() * widen;
+            let used = (1u32 << node.child_count.min(8)) - 1;
+            let lim = far.fast_min(f32x8::splat(tfar_max)) + f32x8::splat(slack);
+            let mut hits = bits_of(near.simd_le(lim) & near.simd_lt(inf)) as u32 & used;
+            if hits == 0 {
+                continue;
+            }
+            let near = near.to_array();
+            let mut order = lane_ids;
+            let mut n_hit = 0usize;
+            while hits != 0 {
+                let k = hits.trailing_zeros() as usize;
+                hits &= hits - 1;
+                let mut j = n_hit;
+                while j > 0 && near[order[j - 1] as usize] < near[k] {
+                    order[j] = order[j - 1];
+                    j -= 1;
+                }
+                order[j] = k as u8;
+                n_hit += 1;
+            }
+            for &k in &order[..n_hit] {
+                let k = k as usize;
+                if let Some(slot) = stack.get_mut(sp) {
+                    *slot = StackEntry {
+                        node: child_code(node, k),
+                        t: near[k],
+                    };
+                    sp += 1;
+                }
+            }
+        }
+        if !ANY_HIT {
+            let (ta, ua, va) = (tfar.to_array(), bu.to_array(), bv.to_array());
+            for i in 0..8 {
+                if let Some(&prim) = self.prim_ids.get(slots[i] as usize) {
+                    out.t[i] = ta[i];
+                    out.u[i] = ua[i];
+                    out.v[i] = va[i];
+                    out.prim[i] = prim;
+                }
+            }
+        }
+        (out, done)
     }
 
     /// The packet loop: 8 rays × each child box of a node, 8 rays × each triangle of a
@@ -615,6 +791,12 @@ impl<'a> WideBvhView<'a> {
         }
         best
     }
+}
+
+/// Largest lane value.
+#[inline(always)]
+fn hmax(v: f32x8) -> f32 {
+    v.to_array().into_iter().fold(f32::NEG_INFINITY, |m, x| if x > m { x } else { m })
 }
 
 /// The stack code of slot `k` of `node`.
