@@ -17,7 +17,8 @@
 //!   rounding, negative far distances, zero-area triangles, non-finite input to the host build);
 //! * `no_std_link` — the `no_std` crate builds, as a staticlib too, and links into C;
 //! * `hashgrid_vs_bruteforce` — photon grid queries vs a scan of every photon (multisets);
-//! * `fuzz_replay` — the committed fuzz corpora replayed through the fuzz targets' bodies.
+//! * `fuzz_replay` — the committed fuzz corpora replayed through the fuzz targets' bodies;
+//! * `scenes` — built-in scenes, the TOML scene format and its errors, the OBJ loader.
 
 mod rays_gen;
 mod support;
@@ -32,3 +33,4 @@ mod malformed_bvh;
 mod no_std_link;
 mod packet_vs_scalar;
 mod regressions;
+mod scenes;

@@ -11,3 +11,4 @@ pub mod image_io;
 pub mod mesh;
 pub mod preview;
 pub mod rays;
+pub mod scene;

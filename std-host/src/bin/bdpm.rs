@@ -34,6 +34,17 @@ enum Command {
         #[arg(long, default_value = "svcm-point.exr")]
         out: PathBuf,
     },
+    /// List the built-in scenes, or print one as a scene file (`--export NAME > scene.toml`).
+    Scenes {
+        /// Print this built-in scene as TOML instead of listing.
+        #[arg(long)]
+        export: Option<String>,
+    },
+    /// Load a scene (built-in name or TOML file), validate it and print what it contains.
+    Check {
+        /// Built-in name or scene file.
+        scene: String,
+    },
     /// Measure ray throughput (Mrays/s) of every traversal kernel on one mesh and ray set.
     BenchRays {
         /// `sphere`, `soup`, `cornell` or the path of an OBJ file.
@@ -76,6 +87,8 @@ fn main() -> ExitCode {
                 out.with_extension("png").display()
             )
         }),
+        Command::Scenes { export } => scenes(export.as_deref()),
+        Command::Check { scene } => check(&scene),
         Command::BenchRays {
             mesh,
             rays,
@@ -194,6 +207,68 @@ fn bench_rays(
                 r.kernel, r.threads, r.mrays_per_s, r.hits
             );
         }
+    }
+    Ok(())
+}
+
+fn scenes(export: Option<&str>) -> Result<(), String> {
+    use bdpm_host::scene::{Scene, builtin, export_toml};
+    match export {
+        Some(name) => {
+            let desc = builtin::builtin(name).ok_or_else(|| {
+                format!(
+                    "--export '{name}': no such built-in scene; expected one of {}",
+                    builtin::NAMES.join(", ")
+                )
+            })?;
+            print!("{}", export_toml(&desc)?);
+        }
+        None => {
+            println!(
+                "{:<20} {:>9} {:>7}  lights / features",
+                "scene", "triangles", "size"
+            );
+            for name in builtin::NAMES {
+                let s = Scene::builtin(name).map_err(|e| e.to_string())?;
+                let f = s.features;
+                let mut tags = Vec::new();
+                for (on, t) in [
+                    (f.delta_lights, "delta light"),
+                    (f.area_lights, "area light"),
+                    (f.environment, "environment"),
+                    (f.specular, "specular"),
+                    (f.glossy, "glossy"),
+                ] {
+                    if on {
+                        tags.push(t);
+                    }
+                }
+                println!(
+                    "{:<20} {:>9} {:>3}x{:<3}  {}",
+                    name,
+                    s.triangles.len(),
+                    s.desc.camera.width,
+                    s.desc.camera.height,
+                    tags.join(", ")
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check(scene: &str) -> Result<(), String> {
+    let s = bdpm_host::scene::Scene::resolve(scene).map_err(|e| e.to_string())?;
+    println!(
+        "{}: {} triangles, {} materials, {} emitting triangles, {} other lights",
+        s.source,
+        s.triangles.len(),
+        s.desc.materials.len(),
+        s.emitters.len(),
+        s.desc.lights.len()
+    );
+    for line in s.features.summary() {
+        println!("  {line}");
     }
     Ok(())
 }

@@ -1,0 +1,735 @@
+//! Scenes: the built-in canonical scenes of SCENES.md and scene files (TOML through serde,
+//! meshes inline or from Wavefront OBJ/MTL through `tobj`), validated into the flat arrays
+//! the renderer traces — triangles, per-vertex shading normals, a material per triangle, the
+//! emitting triangles — plus [`SceneFeatures`], computed once, which later passes use to
+//! leave out what a scene does not need.
+//!
+//! Errors ([`SceneError`]) name the file, the line where it can be found, the field and what
+//! was expected. A description exported with [`export_toml`] loads back to the same scene.
+
+pub mod builtin;
+pub mod desc;
+
+use std::path::{Path, PathBuf};
+
+use bdpm_core::geometry::Triangle;
+
+pub use desc::{
+    CameraDesc, LightDesc, MaterialDesc, MaterialKind, MeshDesc, RenderDesc, SceneDesc, SphereCap,
+    SphereDesc,
+};
+
+/// A scene could not be loaded or is invalid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneError {
+    /// The file (or `builtin:NAME`).
+    pub file: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// The field path, e.g. `meshes[2].material`.
+    pub field: String,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "{}:{}: {}: {}", self.file, l, self.field, self.message),
+            None => write!(f, "{}: {}: {}", self.file, self.field, self.message),
+        }
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+/// What a scene contains, computed once; passes skip the work and buffers a scene does not
+/// need, and the run summary says what was left out.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SceneFeatures {
+    /// Any mirror or glass: caustic photons and specular continuations exist.
+    pub specular: bool,
+    /// Any Phong material.
+    pub glossy: bool,
+    /// Any point or directional light: exact direct light L0 by shadow rays.
+    pub delta_lights: bool,
+    /// Any emitting triangle.
+    pub area_lights: bool,
+    /// An environment light.
+    pub environment: bool,
+}
+
+impl SceneFeatures {
+    /// One line per thing present or left out, for the run summary.
+    pub fn summary(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        let say = |v: &mut Vec<String>, on: bool, yes: &str, no: &str| {
+            v.push(if on { yes.to_string() } else { no.to_string() })
+        };
+        say(
+            &mut v,
+            self.specular,
+            "specular materials: caustic photons stored",
+            "no specular materials: no caustic-photon storage, no specular continuations",
+        );
+        say(
+            &mut v,
+            self.glossy,
+            "glossy (Phong) materials",
+            "no glossy materials",
+        );
+        say(
+            &mut v,
+            self.delta_lights,
+            "delta lights: exact direct light by shadow rays",
+            "no delta lights: no L0 shadow rays",
+        );
+        say(
+            &mut v,
+            self.area_lights,
+            "area lights: emission sampling and NEE",
+            "no area lights: no area-light NEE",
+        );
+        say(
+            &mut v,
+            self.environment,
+            "environment light",
+            "no environment light: escaped rays add nothing",
+        );
+        v
+    }
+}
+
+/// A built scene: flat arrays in triangle order (not BVH order).
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// The description it was built from (OBJ materials appended to `materials`).
+    pub desc: SceneDesc,
+    /// Where it came from (`builtin:NAME` or a path).
+    pub source: String,
+    /// Triangles.
+    pub triangles: Vec<Triangle>,
+    /// Per-vertex shading normals of each triangle (geometric normals for flat meshes).
+    pub normals: Vec<[[f32; 3]; 3]>,
+    /// Material index of each triangle (into `desc.materials`).
+    pub material: Vec<u32>,
+    /// Indices of the emitting triangles.
+    pub emitters: Vec<u32>,
+    /// What the scene contains.
+    pub features: SceneFeatures,
+}
+
+/// Area of a triangle.
+pub fn triangle_area(t: &Triangle) -> f32 {
+    let n = geometric_normal_unnormalized(t);
+    0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
+}
+
+fn geometric_normal_unnormalized(t: &Triangle) -> [f32; 3] {
+    let e1 = [0, 1, 2].map(|a| t.v1[a] - t.v0[a]);
+    let e2 = [0, 1, 2].map(|a| t.v2[a] - t.v0[a]);
+    [
+        e1[1] * e2[2] - e1[2] * e2[1],
+        e1[2] * e2[0] - e1[0] * e2[2],
+        e1[0] * e2[1] - e1[1] * e2[0],
+    ]
+}
+
+fn normalize(v: [f32; 3]) -> [f32; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if l > 0.0 && l.is_finite() {
+        v.map(|c| c / l)
+    } else {
+        [0.0, 0.0, 1.0]
+    }
+}
+
+/// The 1-based line of the `index`-th `[[table]]` header (or of `[table]`), and of `key`
+/// inside it when given. Used to point errors at the file.
+fn locate(
+    text: Option<&str>,
+    table: &str,
+    index: Option<usize>,
+    key: Option<&str>,
+) -> Option<usize> {
+    let text = text?;
+    let header = match index {
+        Some(_) => format!("[[{table}]]"),
+        None => format!("[{table}]"),
+    };
+    let mut seen = 0usize;
+    let mut start = None;
+    for (n, line) in text.lines().enumerate() {
+        if line.trim() == header {
+            if index.is_none_or(|i| i == seen) {
+                start = Some(n);
+                break;
+            }
+            seen += 1;
+        }
+    }
+    let start = start?;
+    let Some(key) = key else {
+        return Some(start + 1);
+    };
+    for (n, line) in text.lines().enumerate().skip(start + 1) {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            break;
+        }
+        if t.strip_prefix(key)
+            .is_some_and(|r| r.trim_start().starts_with('='))
+        {
+            return Some(n + 1);
+        }
+    }
+    Some(start + 1)
+}
+
+struct Ctx<'a> {
+    file: &'a str,
+    text: Option<&'a str>,
+}
+
+impl Ctx<'_> {
+    fn err(
+        &self,
+        table: &str,
+        index: Option<usize>,
+        key: Option<&str>,
+        message: impl Into<String>,
+    ) -> SceneError {
+        let field = match (index, key) {
+            (Some(i), Some(k)) => format!("{table}[{i}].{k}"),
+            (Some(i), None) => format!("{table}[{i}]"),
+            (None, Some(k)) => format!("{table}.{k}"),
+            (None, None) => table.to_string(),
+        };
+        SceneError {
+            file: self.file.to_string(),
+            line: locate(self.text, table, index, key),
+            field,
+            message: message.into(),
+        }
+    }
+}
+
+fn finite3(v: [f32; 3]) -> bool {
+    v.iter().all(|c| c.is_finite())
+}
+
+fn nonneg3(v: [f32; 3]) -> bool {
+    v.iter().all(|c| c.is_finite() && *c >= 0.0)
+}
+
+impl Scene {
+    /// The built-in scene `name`.
+    ///
+    /// # Errors
+    /// An unknown name (the message lists the built-ins).
+    pub fn builtin(name: &str) -> Result<Scene, SceneError> {
+        let desc = builtin::builtin(name).ok_or_else(|| SceneError {
+            file: format!("builtin:{name}"),
+            line: None,
+            field: "scene".into(),
+            message: format!(
+                "no built-in scene '{name}'; expected one of {}",
+                builtin::NAMES.join(", ")
+            ),
+        })?;
+        Scene::from_desc(desc, &format!("builtin:{name}"), None, None)
+    }
+
+    /// A built-in name, or else a scene file.
+    ///
+    /// # Errors
+    /// As [`Scene::builtin`] and [`Scene::load`].
+    pub fn resolve(name_or_file: &str) -> Result<Scene, SceneError> {
+        if builtin::NAMES.contains(&name_or_file) {
+            return Scene::builtin(name_or_file);
+        }
+        let p = Path::new(name_or_file);
+        if !p.exists() {
+            return Err(SceneError {
+                file: name_or_file.to_string(),
+                line: None,
+                field: "--scene".into(),
+                message: format!(
+                    "not a built-in scene ({}) and no such file",
+                    builtin::NAMES.join(", ")
+                ),
+            });
+        }
+        Scene::load(p)
+    }
+
+    /// Loads a TOML scene file.
+    ///
+    /// # Errors
+    /// Unreadable file, TOML syntax or type errors (with line), and every validation error of
+    /// [`Scene::from_desc`].
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+            file: file.clone(),
+            line: None,
+            field: "file".into(),
+            message: format!("cannot read: {e}"),
+        })?;
+        let desc = parse_toml(&text, &file)?;
+        let base = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        Scene::from_desc(desc, &file, Some(&text), Some(&base))
+    }
+
+    /// Validates `desc` and builds the flat arrays. `file` and `text` are for error messages;
+    /// `base` resolves OBJ paths.
+    ///
+    /// # Errors
+    /// A [`SceneError`] naming the first invalid field.
+    pub fn from_desc(
+        mut desc: SceneDesc,
+        file: &str,
+        text: Option<&str>,
+        base: Option<&Path>,
+    ) -> Result<Scene, SceneError> {
+        let cx = Ctx { file, text };
+        validate_camera(&cx, &desc.camera)?;
+        for (i, m) in desc.materials.iter().enumerate() {
+            validate_material(&cx, i, m)?;
+            if desc.materials[..i].iter().any(|o| o.name == m.name) {
+                return Err(cx.err(
+                    "materials",
+                    Some(i),
+                    Some("name"),
+                    format!("duplicate material name '{}'", m.name),
+                ));
+            }
+        }
+        let find =
+            |cx: &Ctx, table: &str, i: usize, key: &str, name: &str, mats: &[MaterialDesc]| {
+                mats.iter()
+                    .position(|m| m.name == name)
+                    .map(|k| k as u32)
+                    .ok_or_else(|| {
+                        let known: Vec<&str> = mats.iter().map(|m| m.name.as_str()).collect();
+                        cx.err(
+                            table,
+                            Some(i),
+                            Some(key),
+                            format!("unknown material '{name}'; defined: {}", known.join(", ")),
+                        )
+                    })
+            };
+        let mut triangles = Vec::new();
+        let mut normals = Vec::new();
+        let mut material = Vec::new();
+        let meshes = desc.meshes.clone();
+        for (i, m) in meshes.iter().enumerate() {
+            let inline = !m.vertices.is_empty() || !m.triangles.is_empty() || !m.quads.is_empty();
+            match (&m.obj, inline) {
+                (Some(_), true) => {
+                    return Err(cx.err(
+                        "meshes",
+                        Some(i),
+                        Some("obj"),
+                        "give either `obj` or inline `vertices`/`triangles`/`quads`, not both",
+                    ));
+                }
+                (None, false) => {
+                    return Err(cx.err(
+                        "meshes",
+                        Some(i),
+                        None,
+                        "empty mesh: expected `vertices` with `triangles` or `quads`, or `obj`",
+                    ));
+                }
+                _ => {}
+            }
+            if let Some(obj) = &m.obj {
+                let path = base
+                    .map(|b| b.join(obj))
+                    .unwrap_or_else(|| PathBuf::from(obj));
+                let loaded = crate::mesh::load_obj_with_materials(&path)
+                    .map_err(|e| cx.err("meshes", Some(i), Some("obj"), e))?;
+                let fixed = match &m.material {
+                    Some(name) => Some(find(&cx, "meshes", i, "material", name, &desc.materials)?),
+                    None => None,
+                };
+                let first_new = desc.materials.len() as u32;
+                if fixed.is_none() {
+                    if loaded.materials.is_empty() {
+                        return Err(cx.err(
+                            "meshes",
+                            Some(i),
+                            Some("material"),
+                            "the OBJ has no MTL materials: give `material`",
+                        ));
+                    }
+                    for mm in &loaded.materials {
+                        desc.materials.push(mm.clone());
+                    }
+                }
+                for (k, t) in loaded.triangles.iter().enumerate() {
+                    let mat = match fixed {
+                        Some(f) => f,
+                        None => match loaded.material[k] {
+                            Some(mi) => first_new + mi,
+                            None => {
+                                return Err(cx.err(
+                                    "meshes",
+                                    Some(i),
+                                    Some("material"),
+                                    format!("OBJ face {k} has no material: give `material`"),
+                                ));
+                            }
+                        },
+                    };
+                    triangles.push(*t);
+                    normals.push(loaded.normals[k]);
+                    material.push(mat);
+                }
+                continue;
+            }
+            let Some(name) = &m.material else {
+                return Err(cx.err(
+                    "meshes",
+                    Some(i),
+                    Some("material"),
+                    "missing: inline meshes need a `material`",
+                ));
+            };
+            let mat = find(&cx, "meshes", i, "material", name, &desc.materials)?;
+            if let Some(k) = m.vertices.iter().position(|v| !finite3(*v)) {
+                return Err(cx.err(
+                    "meshes",
+                    Some(i),
+                    Some("vertices"),
+                    format!("vertex {k} is not finite: {:?}", m.vertices[k]),
+                ));
+            }
+            let n = m.vertices.len() as u32;
+            let mut add = |idx: [u32; 3], what: &str, k: usize| -> Result<(), SceneError> {
+                if let Some(bad) = idx.iter().find(|&&x| x >= n) {
+                    return Err(cx.err(
+                        "meshes",
+                        Some(i),
+                        Some(what),
+                        format!(
+                            "entry {k}: vertex index {bad} out of range (the mesh has {n} vertices)"
+                        ),
+                    ));
+                }
+                let t = Triangle {
+                    v0: m.vertices[idx[0] as usize],
+                    v1: m.vertices[idx[1] as usize],
+                    v2: m.vertices[idx[2] as usize],
+                };
+                let g = normalize(geometric_normal_unnormalized(&t));
+                triangles.push(t);
+                normals.push([g; 3]);
+                material.push(mat);
+                Ok(())
+            };
+            for (k, t) in m.triangles.iter().enumerate() {
+                add(*t, "triangles", k)?;
+            }
+            for (k, q) in m.quads.iter().enumerate() {
+                add([q[0], q[1], q[2]], "quads", k)?;
+                add([q[0], q[2], q[3]], "quads", k)?;
+            }
+        }
+        for (i, s) in desc.spheres.iter().enumerate() {
+            if !finite3(s.center) {
+                return Err(cx.err(
+                    "spheres",
+                    Some(i),
+                    Some("center"),
+                    format!("expected finite coordinates, got {:?}", s.center),
+                ));
+            }
+            if !(s.radius.is_finite() && s.radius > 0.0) {
+                return Err(cx.err(
+                    "spheres",
+                    Some(i),
+                    Some("radius"),
+                    format!("expected a finite radius > 0, got {}", s.radius),
+                ));
+            }
+            if s.subdivisions > 8 {
+                return Err(cx.err(
+                    "spheres",
+                    Some(i),
+                    Some("subdivisions"),
+                    format!("expected 0..=8 (20·4ⁿ triangles), got {}", s.subdivisions),
+                ));
+            }
+            let main = find(&cx, "spheres", i, "material", &s.material, &desc.materials)?;
+            let lower = match &s.lower_material {
+                Some(n) => Some(find(
+                    &cx,
+                    "spheres",
+                    i,
+                    "lower_material",
+                    n,
+                    &desc.materials,
+                )?),
+                None => None,
+            };
+            let cap = match &s.cap {
+                Some(c) => Some((
+                    c.z,
+                    find(&cx, "spheres", i, "cap", &c.material, &desc.materials)?,
+                )),
+                None => None,
+            };
+            for t in crate::mesh::icosphere(s.subdivisions, 1.0, [0.0; 3]) {
+                let zc = (t.v0[2] + t.v1[2] + t.v2[2]) / 3.0;
+                let mat = match (cap, lower) {
+                    (Some((cz, cm)), _) if zc > cz => cm,
+                    (_, Some(lm)) if zc < 0.0 => lm,
+                    _ => main,
+                };
+                let sign = if s.inside { -1.0 } else { 1.0 };
+                let (a, b, c) = if s.inside {
+                    (t.v0, t.v2, t.v1)
+                } else {
+                    (t.v0, t.v1, t.v2)
+                };
+                let place = |p: [f32; 3]| [0, 1, 2].map(|k| s.center[k] + s.radius * p[k]);
+                triangles.push(Triangle {
+                    v0: place(a),
+                    v1: place(b),
+                    v2: place(c),
+                });
+                normals.push([a, b, c].map(|p| normalize(p.map(|x| sign * x))));
+                material.push(mat);
+            }
+        }
+        for (i, l) in desc.lights.iter().enumerate() {
+            validate_light(&cx, i, l)?;
+        }
+        let emitters: Vec<u32> = (0..material.len() as u32)
+            .filter(|&t| {
+                matches!(
+                    desc.materials[material[t as usize] as usize].kind,
+                    MaterialKind::Emitter { .. }
+                )
+            })
+            .collect();
+        if triangles.is_empty() {
+            return Err(cx.err(
+                "meshes",
+                None,
+                None,
+                "the scene has no geometry: expected at least one mesh or sphere",
+            ));
+        }
+        let used = |f: &dyn Fn(&MaterialKind) -> bool| {
+            material
+                .iter()
+                .any(|&m| f(&desc.materials[m as usize].kind))
+        };
+        let features = SceneFeatures {
+            specular: used(&|k| k.is_specular()),
+            glossy: used(&|k| matches!(k, MaterialKind::Phong { .. })),
+            delta_lights: desc
+                .lights
+                .iter()
+                .any(|l| matches!(l, LightDesc::Point { .. } | LightDesc::Directional { .. })),
+            area_lights: !emitters.is_empty(),
+            environment: desc
+                .lights
+                .iter()
+                .any(|l| matches!(l, LightDesc::Environment { .. })),
+        };
+        if !features.delta_lights && !features.area_lights && !features.environment {
+            return Err(cx.err("lights", None, None, "the scene has no light: expected a point/directional/environment light or an emitter material"));
+        }
+        Ok(Scene {
+            desc,
+            source: file.to_string(),
+            triangles,
+            normals,
+            material,
+            emitters,
+            features,
+        })
+    }
+}
+
+fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
+    for (key, v) in [
+        ("position", c.position),
+        ("forward", c.forward),
+        ("up", c.up),
+    ] {
+        if !finite3(v) {
+            return Err(cx.err(
+                "camera",
+                None,
+                Some(key),
+                format!("expected finite coordinates, got {v:?}"),
+            ));
+        }
+    }
+    let f = c.forward;
+    if f.iter().all(|&x| x == 0.0) {
+        return Err(cx.err(
+            "camera",
+            None,
+            Some("forward"),
+            "expected a non-zero direction",
+        ));
+    }
+    let u = c.up;
+    let cr = [
+        f[1] * u[2] - f[2] * u[1],
+        f[2] * u[0] - f[0] * u[2],
+        f[0] * u[1] - f[1] * u[0],
+    ];
+    let lf = (f.iter().map(|x| x * x).sum::<f32>()).sqrt();
+    let lu = (u.iter().map(|x| x * x).sum::<f32>()).sqrt();
+    let lc = (cr.iter().map(|x| x * x).sum::<f32>()).sqrt();
+    if lc.is_nan() || lc <= 1e-6 * lf * lu {
+        return Err(cx.err(
+            "camera",
+            None,
+            Some("up"),
+            "expected a direction not parallel to `forward`",
+        ));
+    }
+    if !(c.hfov_deg > 0.0 && c.hfov_deg < 180.0) {
+        return Err(cx.err(
+            "camera",
+            None,
+            Some("hfov_deg"),
+            format!("expected degrees in (0, 180), got {}", c.hfov_deg),
+        ));
+    }
+    for (key, v) in [("width", c.width), ("height", c.height)] {
+        if !(1..=16384).contains(&v) {
+            return Err(cx.err(
+                "camera",
+                None,
+                Some(key),
+                format!("expected 1..=16384 pixels, got {v}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn validate_material(cx: &Ctx, i: usize, m: &MaterialDesc) -> Result<(), SceneError> {
+    let bad = |key: &str, msg: String| Err(cx.err("materials", Some(i), Some(key), msg));
+    match &m.kind {
+        MaterialKind::Lambert { kd } => {
+            if !nonneg3(*kd) {
+                return bad("kd", format!("expected finite values >= 0, got {kd:?}"));
+            }
+        }
+        MaterialKind::Phong { kd, ks, exponent } => {
+            if !nonneg3(*kd) {
+                return bad("kd", format!("expected finite values >= 0, got {kd:?}"));
+            }
+            if !nonneg3(*ks) {
+                return bad("ks", format!("expected finite values >= 0, got {ks:?}"));
+            }
+            if !(exponent.is_finite() && *exponent >= 0.0 && *exponent <= 1e6) {
+                return bad("exponent", format!("expected 0..=1e6, got {exponent}"));
+            }
+        }
+        MaterialKind::Mirror => {}
+        MaterialKind::Glass { ior } => {
+            if !(ior.is_finite() && *ior > 0.0) {
+                return bad("ior", format!("expected a finite index > 0, got {ior}"));
+            }
+        }
+        MaterialKind::Emitter { radiance } => {
+            if !nonneg3(*radiance) {
+                return bad(
+                    "radiance",
+                    format!("expected finite values >= 0, got {radiance:?}"),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn validate_light(cx: &Ctx, i: usize, l: &LightDesc) -> Result<(), SceneError> {
+    let bad = |key: &str, msg: String| Err(cx.err("lights", Some(i), Some(key), msg));
+    match l {
+        LightDesc::Point {
+            position,
+            intensity,
+        } => {
+            if !finite3(*position) {
+                return bad(
+                    "position",
+                    format!("expected finite coordinates, got {position:?}"),
+                );
+            }
+            if !nonneg3(*intensity) {
+                return bad(
+                    "intensity",
+                    format!("expected finite values >= 0 (W/sr), got {intensity:?}"),
+                );
+            }
+        }
+        LightDesc::Directional {
+            direction,
+            irradiance,
+        } => {
+            if !finite3(*direction) || direction.iter().all(|&x| x == 0.0) {
+                return bad(
+                    "direction",
+                    format!("expected a finite non-zero direction, got {direction:?}"),
+                );
+            }
+            if !nonneg3(*irradiance) {
+                return bad(
+                    "irradiance",
+                    format!("expected finite values >= 0 (W/m²), got {irradiance:?}"),
+                );
+            }
+        }
+        LightDesc::Environment { radiance } => {
+            if !nonneg3(*radiance) {
+                return bad(
+                    "radiance",
+                    format!("expected finite values >= 0, got {radiance:?}"),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Parses scene TOML; syntax and type errors keep toml's line and column.
+///
+/// # Errors
+/// A [`SceneError`] with the line of the problem.
+pub fn parse_toml(text: &str, file: &str) -> Result<SceneDesc, SceneError> {
+    toml::from_str::<SceneDesc>(text).map_err(|e| {
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        SceneError {
+            file: file.to_string(),
+            line,
+            field: "toml".into(),
+            message: e.message().trim().to_string(),
+        }
+    })
+}
+
+/// The description as TOML (what `bdpm scenes --export NAME` prints).
+///
+/// # Errors
+/// Serialisation failure (not expected for valid descriptions).
+pub fn export_toml(desc: &SceneDesc) -> Result<String, String> {
+    toml::to_string(desc).map_err(|e| e.to_string())
+}
