@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::bench_rays::{Kernel, MeshChoice, RayKind, Setup, measure};
-use bdpm_host::preview::{self, PreviewScene};
+use bdpm_host::preview;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
@@ -24,12 +24,9 @@ enum Command {
     /// Trace the primary rays of a scene and write a normal-shaded EXR + PNG (geometry
     /// preview; the photon-mapping renderer is not in this release).
     Preview {
-        /// Scene.
-        #[arg(long, value_enum, default_value = "svcm-point")]
-        scene: PreviewScene,
-        /// Image width and height in pixels.
-        #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
-        size: u32,
+        /// Built-in scene name (see `bdpm scenes`) or scene file.
+        #[arg(long, default_value = "svcm-point")]
+        scene: String,
         /// Output path; `.exr` and `.png` are written beside each other.
         #[arg(long, default_value = "svcm-point.exr")]
         out: PathBuf,
@@ -80,7 +77,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Preview { scene, size, out } => preview::run(scene, size, size, &out).map(|()| {
+        Command::Preview { scene, out } => preview::run(&scene, &out).map(|()| {
             println!(
                 "wrote {} and {}",
                 out.with_extension("exr").display(),
