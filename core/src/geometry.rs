@@ -8,7 +8,7 @@
 //! recomputed in `f64` (the paper's fallback) so their sign is exact.
 //!
 //! Rules of this module:
-//! * the packet test ([`intersect_triangle8`]) performs the *same* `f32` operations in the
+//! * the packet test (`intersect_triangle8`) performs the *same* `f32` operations in the
 //!   same order as the scalar one ([`intersect_triangle1`]) and no `mul_add`, so every lane
 //!   equals the single-ray result bit for bit;
 //! * invalid rays (NaN/∞ origin or direction, zero direction, NaN or inverted `[tmin, tmax]`)

@@ -120,7 +120,7 @@ impl TrianglePack8 {
 ///     root.max[a][0] = 1.0;
 /// }
 /// let (nodes, packs, ids) = ([root], [pack], [42u32]);
-/// let mut scratch = [StackEntry::default(); 8];
+/// let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(nodes.len())];
 /// let bvh = WideBvhView::new(&nodes, &packs, &ids, &mut scratch).unwrap();
 /// let mut stack = vec![StackEntry::default(); bvh.stack_len()];
 /// let hit = bvh.intersect1(&Ray::new([0.0, 0.0, -1.0], [0.0, 0.0, 1.0]), &mut stack);

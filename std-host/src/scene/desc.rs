@@ -1,5 +1,5 @@
 //! The scene description: what a scene file holds (TOML through serde), and what the built-in
-//! scenes are written as. A description is pure data; [`super::Scene::build`] turns it into
+//! scenes are written as. A description is pure data; [`super::Scene::from_desc`] turns it into
 //! triangles, materials and lights, validating every reference on the way.
 //!
 //! File format (every table and field; `deny_unknown_fields` everywhere, so a typo is an
