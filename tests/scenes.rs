@@ -133,7 +133,12 @@ fn sphere_tessellation_error_is_as_documented() {
 }
 
 fn load_text(text: &str) -> Result<Scene, SceneError> {
-    let dir = tmpdir("err");
+    // Tests run in parallel: every call gets its own directory.
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let dir = tmpdir(&format!(
+        "err{}",
+        N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    ));
     let p = dir.join("scene.toml");
     std::fs::write(&p, text).unwrap();
     Scene::load(&p)
@@ -318,4 +323,40 @@ fn obj_with_quads_missing_normals_mtl_and_bad_indices() {
     std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 9\n").unwrap();
     let e = bdpm_host::mesh::load_obj_with_materials(&dir.join("bad.obj")).unwrap_err();
     assert!(e.contains("bad.obj"), "{e}");
+}
+
+#[test]
+fn core_lights_and_camera_of_the_builtins() {
+    use bdpm_core::light::Light;
+    let s = Scene::builtin("svcm-point").unwrap();
+    let lights = s.core_lights();
+    assert_eq!(lights.len(), 1);
+    // Power 70 W per channel (SCENES.md: intensity 70/(4π) W/sr).
+    assert!(
+        lights[0].power().iter().all(|&p| (p - 70.0).abs() < 1e-3),
+        "{:?}",
+        lights[0].power()
+    );
+    let c = Scene::builtin("cornell").unwrap();
+    let lights = c.core_lights();
+    assert_eq!(lights.len(), 2, "the light quad is two triangles");
+    assert!(lights.iter().all(|l| matches!(l, Light::Triangle { .. })));
+    // π·L·A with A = 130 × 105 mm² (SCENES.md), radiance (17, 12, 4).
+    let p: f32 = lights.iter().map(|l| l.power()[0]).sum();
+    let want = std::f32::consts::PI * 130.0 * 105.0 * 17.0;
+    assert!((p - want).abs() < 1e-4 * want, "{p} vs {want}");
+    for name in builtin::NAMES {
+        let s = Scene::builtin(name).unwrap();
+        let cam = s.core_camera().unwrap_or_else(|| panic!("{name}: camera"));
+        // The centre ray looks along `forward`.
+        let r = cam.ray(
+            s.desc.camera.width as f32 / 2.0,
+            s.desc.camera.height as f32 / 2.0,
+        );
+        let f = s.desc.camera.forward;
+        let lf = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        let dot = (0..3).map(|a| r.dir[a] * f[a] / lf).sum::<f32>();
+        assert!(dot > 0.99999, "{name}: centre ray {:?}", r.dir);
+        assert!(s.core_lights().iter().all(|l| l.is_valid()), "{name}");
+    }
 }

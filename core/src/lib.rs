@@ -27,7 +27,7 @@
 //!
 //! | feature | effect |
 //! |---|---|
-//! | `glam` | `From` conversions between [`geometry::Vec3f`] style arrays and `glam::Vec3` |
+//! | `glam` | reserved for `From` conversions with `glam` types (no items yet) |
 //! | `debug-checks` | internal invariant checks (for fuzz builds); changes no result |
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
@@ -35,10 +35,14 @@
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 #![warn(missing_debug_implementations, missing_copy_implementations)]
 
+pub mod bsdf;
 pub mod bvh;
+pub mod camera;
 pub mod error;
 pub mod geometry;
+pub mod light;
 pub mod photon;
+pub mod sampling;
 pub(crate) mod simd;
 
 pub use error::{BvhError, CapacityError};

@@ -18,7 +18,8 @@
 //! JCGT 2017: branchless, continuous except across `n.z = 0`'s sign change, no normalisation).
 //!
 //! Rules of this module:
-//! * no branches that depend on anything but the sign of a component; no `mul_add`;
+//! * pure functions of their arguments; no `mul_add` (results are the same bits on every
+//!   build with the same ISA flags);
 //! * inputs outside `[0,1)` never panic; they give some direction (possibly not unit length),
 //!   and NaN inputs give NaN outputs — callers that must not see NaN (the BSDFs do) check `u`
 //!   first;
@@ -190,7 +191,9 @@ pub fn sample_phong_lobe(u: [f32; 2], n: f32) -> [f32; 3] {
 }
 
 /// Solid-angle density of [`sample_phong_lobe`] at angle `α` from the axis:
-/// `(n+1)/(2π)·cosⁿα` for `cos α > 0`, else 0.
+/// `(n+1)/(2π)·cosⁿα` for `cos α > 0`, else 0, in `f32`. (The Phong BSDF evaluates its lobe in
+/// `f64` from the directions instead, because `cosⁿα` amplifies the rounding of `cos α` by
+/// `n`; see [`crate::bsdf`].)
 ///
 /// # Examples
 /// ```
@@ -317,7 +320,12 @@ mod tests {
             }
         }
         // corners and edges
-        for u in [[0.0, 0.0], [0.0, 0.999_999_94], [0.999_999_94, 0.0], [0.5, 0.5]] {
+        for u in [
+            [0.0, 0.0],
+            [0.0, 0.999_999_94],
+            [0.999_999_94, 0.0],
+            [0.5, 0.5],
+        ] {
             for w in [sample_cosine_hemisphere(u), sample_phong_lobe(u, 7.0)] {
                 assert!(w.iter().all(|c| c.is_finite()));
             }
@@ -340,11 +348,20 @@ mod tests {
         // E[cos] : cosine 2/3, uniform hemisphere 1/2, sphere 0, Phong n: (n+1)/(n+2).
         // Var[cos]: 1/18, 1/12, 1/3, (n+1)/(n+3) − ((n+1)/(n+2))².
         let want = [2.0 / 3.0, 0.5, 0.0, 11.0 / 12.0];
-        let var = [1.0 / 18.0, 1.0 / 12.0, 1.0 / 3.0, 11.0 / 13.0 - (11.0f64 / 12.0).powi(2)];
+        let var = [
+            1.0 / 18.0,
+            1.0 / 12.0,
+            1.0 / 3.0,
+            11.0 / 13.0 - (11.0f64 / 12.0).powi(2),
+        ];
         for k in 0..4 {
             let mean = sums[k] / m as f64;
             let sigma = (var[k] / m as f64).sqrt();
-            assert!((mean - want[k]).abs() < 6.0 * sigma, "{k}: {mean} vs {}", want[k]);
+            assert!(
+                (mean - want[k]).abs() < 6.0 * sigma,
+                "{k}: {mean} vs {}",
+                want[k]
+            );
         }
     }
 

@@ -37,7 +37,7 @@ pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> f32 {
         0.0
     };
     let sin2_t = max0(1.0 - ci * ci) / (eta * eta);
-    if !(sin2_t < 1.0) {
+    if sin2_t >= 1.0 {
         return 1.0;
     }
     let ct = libm::sqrtf(1.0 - sin2_t);
@@ -80,14 +80,10 @@ pub(super) fn sample_f(ior: f32, wo: [f32; 3], u_lobe: f32) -> Option<BsdfSample
     }
     let sin2_t = max0(1.0 - ci * ci) / (eta * eta);
     let ct = libm::sqrtf(max0(1.0 - sin2_t));
-    if !(ct >= f32::MIN_POSITIVE) {
+    if ct < f32::MIN_POSITIVE {
         return None;
     }
-    let wi = [
-        -wo[0] / eta,
-        -wo[1] / eta,
-        if entering { -ct } else { ct },
-    ];
+    let wi = [-wo[0] / eta, -wo[1] / eta, if entering { -ct } else { ct }];
     let pdf = 1.0 - fr;
     let w = pdf / ct;
     if !(pdf > 0.0 && w.is_finite() && is_finite3(wi)) {
@@ -162,7 +158,10 @@ mod tests {
                 let mut total = 0.0;
                 for s in [refl, refr].into_iter().flatten() {
                     let w = s.weight();
-                    assert!(w.iter().all(|&x| (x - 1.0).abs() < 1e-5), "{w:?} {wo:?} {ior}");
+                    assert!(
+                        w.iter().all(|&x| (x - 1.0).abs() < 1e-5),
+                        "{w:?} {wo:?} {ior}"
+                    );
                     if s.flags.contains(BsdfFlags::TRANSMISSION) {
                         assert!(s.wi[2] * wo[2] < 0.0);
                         let eta = if wo[2] > 0.0 { ior } else { 1.0 / ior };
@@ -191,7 +190,9 @@ mod tests {
                 let wo = [libm::sinf(t), 0.0, -libm::cosf(t)];
                 for u in [0.0, 0.5, 0.999_999_94] {
                     let s = b.sample_f(wo, [0.5; 2], u);
-                    assert!(matches!(s, Some(s) if s.flags.contains(BsdfFlags::REFLECTION) && s.pdf == 1.0));
+                    assert!(
+                        matches!(s, Some(s) if s.flags.contains(BsdfFlags::REFLECTION) && s.pdf == 1.0)
+                    );
                 }
             }
         }
@@ -211,15 +212,18 @@ mod tests {
                 let m = 100_000;
                 let mut refl = 0;
                 for _ in 0..m {
-                    if let Some(s) = b.sample_f(wo, [0.5; 2], rng.f32()) {
-                        if s.flags.contains(BsdfFlags::REFLECTION) {
-                            refl += 1;
-                        }
+                    if let Some(s) = b.sample_f(wo, [0.5; 2], rng.f32())
+                        && s.flags.contains(BsdfFlags::REFLECTION)
+                    {
+                        refl += 1;
                     }
                 }
                 let p = f64::from(refl) / f64::from(m);
                 let sigma = (f * (1.0 - f) / f64::from(m)).sqrt();
-                assert!((p - f).abs() <= 5.0 * sigma + 1e-9, "θ={t} side={side}: {p} vs {f}");
+                assert!(
+                    (p - f).abs() <= 5.0 * sigma + 1e-9,
+                    "θ={t} side={side}: {p} vs {f}"
+                );
             }
         }
     }

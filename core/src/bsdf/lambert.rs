@@ -39,7 +39,7 @@ pub(super) fn sample_f(kd: [f32; 3], wo: [f32; 3], u: [f32; 2]) -> Option<BsdfSa
         return None;
     }
     let wi = sample_cosine_hemisphere(u);
-    if !(wi[2] > 0.0) {
+    if wi[2].is_nan() || wi[2] <= 0.0 {
         return None;
     }
     Some(BsdfSample {
@@ -96,7 +96,9 @@ mod tests {
 
     #[test]
     fn furnace_and_reciprocity() {
-        let b = Bsdf::Lambert { kd: [1.0, 0.5, 0.0] };
+        let b = Bsdf::Lambert {
+            kd: [1.0, 0.5, 0.0],
+        };
         for theta in [0.0, 30.0, 60.0, 89.9] {
             let wo = dir_from_angles(theta, 0.3);
             assert_eq!(b.albedo(wo), [1.0, 0.5, 0.0]);
@@ -106,11 +108,12 @@ mod tests {
                 assert!((est.mean[c] - [1.0, 0.5, 0.0][c]).abs() < 1e-5, "{est:?}");
             }
             let q = quadrature_albedo(&b, wo);
-            assert!((q[0] - 1.0).abs() < 1e-5 && (q[1] - 0.5).abs() < 1e-5, "{q:?}");
-            assert!((quadrature_f_normalized(&b, wo) - 1.0).abs() < 1e-5);
             assert!(
-                (f64::from(b.lambda_prior(wo)) - quadrature_lambda_prior(&b, wo)).abs() < 1e-6
+                (q[0] - 1.0).abs() < 1e-5 && (q[1] - 0.5).abs() < 1e-5,
+                "{q:?}"
             );
+            assert!((quadrature_f_normalized(&b, wo) - 1.0).abs() < 1e-5);
+            assert!((f64::from(b.lambda_prior(wo)) - quadrature_lambda_prior(&b, wo)).abs() < 1e-6);
         }
         check_reciprocity(&b, 11);
         assert_eq!(b.albedo([0.0, 0.0, -1.0]), [0.0; 3]);

@@ -7,7 +7,8 @@
 //! [`crate::sampling::Frame`] to get there), and `wo` and `wi` both point **away** from the
 //! surface (pbrt). `wo` is the given direction (towards the camera on a camera path, towards
 //! the previous vertex on a light path), `wi` the sampled or queried one. Directions are
-//! expected to be unit vectors; they are not renormalised.
+//! expected to be unit vectors and are not renormalised (only Phong's lobe cosine divides by
+//! `|wo||wi|`, see below); a finite non-unit direction gives finite, meaningless values.
 //!
 //! `math.md` writes the BDF as `f(x, a; b)` with `a` the propagation direction of the light and
 //! `b` the outgoing direction. With this API (`math_errata.md` item 11):
@@ -60,13 +61,23 @@
 //!    incidence), truncated where `cosⁿβ < e^{−40}`, plus, for `n ≲ 56`, one 16-point panel in
 //!    `ln c` for `c ∈ [ε, s₀/2]`: 32 or 48 evaluations, a fixed cost, no tables.
 //!
-//! Measured against an independent high-order 2-D integration (rings in α with their exact
-//! φ range, 30-point rules on ≥ 800 panels; test `phong::tests::albedo_against_reference`)
-//! over n ∈ [0, 2·10⁵] (including non-integer n) and θo ∈ [0°, 90°] down to 10⁻⁴° from the
-//! horizon, the relative error of the glossy integral is below **5·10⁻¹⁰** (worst case
-//! measured: see the test output) — far below the `f32` rounding of the returned
-//! `[f32; 3]`. For `n ≳ 10⁴`, `f` and `pdf` themselves are limited by the `f32` unit directions
-//! (`cⁿ` has a relative error of about `n·6·10⁻⁸`), not by the albedo.
+//! **Measured error** (tests `phong::tests::albedo_against_reference*`), against an
+//! independent 2-D integration of `cⁿ cos θi` over the sphere — rings around `R` on composite
+//! 24-point Gauss–Legendre panels graded towards the lobe axis, the horizon kinks and the
+//! cut-off, each ring integrated over its exact φ range above the horizon with 16 points
+//! (against a finer rule at 7 test points it agrees to < 10⁻¹², test
+//! `reference_quadrature_converged`): over
+//! n ∈ {0, 0.17, 0.5, 1, 1.5, 2, 3.7, 5, 10, 33.3, 90, 300, 10³, 3·10³, 10⁴, 3·10⁴, 10⁵, 2·10⁵}
+//! × θo ∈ {0°, 5°, …, 89°, 89.5°, 89.9°, 89.97°, 89.99°, 89.999°, 89.9999°, 90°} and 400 random
+//! (n log-uniform in [1, 2·10⁵], θo mostly within 3° of grazing), the worst **relative** error
+//! of the glossy integral is **3.4·10⁻⁹** (grid: 3.2·10⁻⁹ at n = 3·10⁴, θo = 89.999°) and the worst
+//! absolute error of the glossy albedo per unit `ks` is 1.4·10⁻¹⁰ — below the `f32` rounding
+//! of the returned `[f32; 3]`. Against brute-force quadrature of the actual `f` (θo up to
+//! 89.9°, n up to 10⁵): `|ρ − ∫ f cos| ≤ 1.1·10⁻⁷`, `|∫ f̃ cos − 1| ≤ 4.2·10⁻⁷`.
+//!
+//! `f` and `pdf` of Phong evaluate `c = ⟨R(wo), wi⟩/(|wo||wi|)` and `cⁿ` in `f64`: with `c` in
+//! `f32`, `cⁿ` would inherit a relative error of `n·10⁻⁷` from the rounding of `c` and from the
+//! norm of `f32` "unit" vectors (1 % at `n = 10⁵`, and systematic at a fixed `wo`).
 //!
 //! ## Bad input
 //!
@@ -80,8 +91,8 @@
 //!   that `f` overflows `f32` give `f = 0` and `sample_f = None`;
 //! * an IOR that is NaN, ∞ or ≤ 0 makes the dielectric black (`albedo = 0`, `sample_f = None`);
 //! * `u` and `u_lobe` are clamped into `[0, 1)`; a NaN or ∞ one gives `sample_f = None`;
-//! * a sample that is `Some` always has a finite `wi`, finite non-negative `f` and a finite
-//!   `pdf > 0`.
+//! * a sample that is `Some` always has a finite `wi`, finite non-negative `f`, a finite
+//!   `pdf > 0` and a finite [`BsdfSample::weight`].
 
 mod dielectric;
 mod lambert;
@@ -255,10 +266,14 @@ pub enum Bsdf {
         /// Phong exponent, finite and `≥ 0`.
         n: f32,
     },
-    /// Ideal mirror, reflectance 1, two-sided.
+    /// Ideal mirror, reflectance 1, no Fresnel; two-sided (it reflects on the side of `wo`, so a
+    /// shading normal tilted away from `wo` near a silhouette does not turn it black).
     Mirror,
     /// Smooth dielectric, `ior` inside (`z < 0`), 1.0 outside, Fresnel-weighted choice of
-    /// reflection and refraction.
+    /// reflection and refraction ([`fresnel_dielectric`], exact, unpolarised; total internal
+    /// reflection from inside). Both branches have throughput 1. Refraction does **not** scale
+    /// radiance by `1/η²`: camera and light paths share one throughput (exact for photons; for
+    /// radiance the factors cancel on every path that starts and ends outside the glass).
     Dielectric {
         /// Index of refraction inside, finite and `> 0`.
         ior: f32,
@@ -304,7 +319,12 @@ impl Bsdf {
             Bsdf::Mirror => mirror::sample_f(wo),
             Bsdf::Dielectric { ior } => dielectric::sample_f(ior, wo, u_lobe),
         }?;
-        if s.pdf > 0.0 && s.pdf.is_finite() && is_finite3(s.f) && is_finite3(s.wi) {
+        if s.pdf > 0.0
+            && s.pdf.is_finite()
+            && is_finite3(s.f)
+            && is_finite3(s.wi)
+            && is_finite3(s.weight())
+        {
             Some(s)
         } else {
             None
@@ -338,8 +358,8 @@ impl Bsdf {
     /// The directional albedo `ρ(wo) = ∫ f(wo, wi)·|cos θi| dωi`, RGB, deterministic (module
     /// doc, "A NOTE ON THE PHONG ALBEDO"). Lambert: `kd`; mirror and dielectric: 1; Phong:
     /// `kd + ks·G(n, θo)` with `G ≤ 1` (`G = 1 − 10^{−3(n+2)}` at normal incidence, `→ cos θo`
-    /// as `n → ∞`). Costs one `f64` quadrature (32–48 elementary-function evaluations) for
-    /// Phong.
+    /// as `n → ∞`). Costs one `f64` quadrature (32–48 elementary-function evaluations, about
+    /// 2 µs) for Phong.
     #[inline]
     pub fn albedo(&self, wo: [f32; 3]) -> [f32; 3] {
         let v = match *self {
@@ -360,11 +380,11 @@ impl Bsdf {
     #[inline]
     pub fn f_normalized(&self, wo: [f32; 3], wi: [f32; 3]) -> f32 {
         let f = lum(self.f(wo, wi));
-        if !(f > 0.0) {
+        if f.is_nan() || f <= 0.0 {
             return 0.0;
         }
         let rho = lum(self.albedo(wo));
-        if !(rho > 0.0) {
+        if rho.is_nan() || rho <= 0.0 {
             return 0.0;
         }
         let v = f / rho;
@@ -420,7 +440,16 @@ mod tests {
     use super::*;
 
     fn all_bsdfs_with_bad_params() -> Vec<Bsdf> {
-        let bad = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -1.0, -0.0, 0.0, 1e-45, 1e30];
+        let bad = [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -1.0,
+            -0.0,
+            0.0,
+            1e-45,
+            1e30,
+        ];
         let mut v = vec![
             Bsdf::Mirror,
             Bsdf::Lambert { kd: [0.5; 3] },
@@ -511,12 +540,18 @@ mod tests {
             let _ = b.flags();
             for &wo in &dirs {
                 let rho = b.albedo(wo);
-                assert!(rho.iter().all(|x| x.is_finite() && *x >= 0.0), "{b:?} {wo:?}");
+                assert!(
+                    rho.iter().all(|x| x.is_finite() && *x >= 0.0),
+                    "{b:?} {wo:?}"
+                );
                 let lp = b.lambda_prior(wo);
                 assert!(lp.is_finite() && lp >= 0.0, "{b:?} {wo:?}");
                 for &wi in &dirs {
                     let f = b.f(wo, wi);
-                    assert!(f.iter().all(|x| x.is_finite() && *x >= 0.0), "{b:?} {wo:?} {wi:?}");
+                    assert!(
+                        f.iter().all(|x| x.is_finite() && *x >= 0.0),
+                        "{b:?} {wo:?} {wi:?}"
+                    );
                     let p = b.pdf(wo, wi);
                     assert!(p.is_finite() && p >= 0.0);
                     let fnorm = b.f_normalized(wo, wi);
@@ -576,7 +611,11 @@ mod tests {
         let b = Bsdf::Lambert { kd: [0.5; 3] };
         assert_eq!(
             b.sample_f(wo, [1.0, 1.0], 1.0),
-            b.sample_f(wo, [ONE_MINUS_EPSILON, ONE_MINUS_EPSILON], ONE_MINUS_EPSILON)
+            b.sample_f(
+                wo,
+                [ONE_MINUS_EPSILON, ONE_MINUS_EPSILON],
+                ONE_MINUS_EPSILON
+            )
         );
     }
 

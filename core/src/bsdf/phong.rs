@@ -40,7 +40,7 @@ impl Phong {
         let n = if n_ok { n } else { 0.0 };
         let ld = lum(kd);
         let total = ld + lum(ks);
-        let black = !(total > 0.0);
+        let black = total.is_nan() || total <= 0.0;
         let p_d = if black { 0.0 } else { ld / total };
         Self {
             kd,
@@ -51,13 +51,32 @@ impl Phong {
         }
     }
 
-    /// `⟨R(wo), wi⟩`, clamped to ≤ 1 (so a slightly long direction cannot blow `cⁿ` up).
-    /// The expression is symmetric in `wo` and `wi` term by term, so it is bit-reciprocal.
+    /// `c = ⟨R(wo), wi⟩/(|wo|·|wi|)` in `f64`, clamped to ≤ 1 (NaN stays NaN).
+    ///
+    /// Evaluated in `f64` and normalised because `cⁿ` amplifies errors of `c` by `n`: with `c`
+    /// in `f32`, the rounding of `c` near 1 (6·10⁻⁸) and the norm of `f32` "unit" vectors
+    /// (`|w| − 1` up to ~10⁻⁷, the same for every `wi` at a fixed `wo`) would bias `f` and `pdf`
+    /// by up to `n·10⁻⁷` — 1 % at `n = 10⁵`. The expression is symmetric in `wo` and `wi` term
+    /// by term, so `f` stays bit-reciprocal.
     #[inline]
-    fn cos_lobe(wo: [f32; 3], wi: [f32; 3]) -> f32 {
-        let c = -(wo[0] * wi[0]) - wo[1] * wi[1] + wo[2] * wi[2];
-        // not `min`: a NaN must stay NaN (and fail every `c > cutoff` test)
+    fn cos_lobe(wo: [f32; 3], wi: [f32; 3]) -> f64 {
+        let o = [f64::from(wo[0]), f64::from(wo[1]), f64::from(wo[2])];
+        let i = [f64::from(wi[0]), f64::from(wi[1]), f64::from(wi[2])];
+        let d = -(o[0] * i[0]) - o[1] * i[1] + o[2] * i[2];
+        let nn =
+            (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]) * (i[0] * i[0] + i[1] * i[1] + i[2] * i[2]);
+        let c = d / libm::sqrt(nn);
         if c > 1.0 { 1.0 } else { c }
+    }
+
+    /// `cⁿ` where the lobe is on (`c > ε`), else 0.
+    #[inline]
+    fn lobe_power(&self, c: f64) -> f64 {
+        if c > f64::from(PHONG_LOBE_CUTOFF) {
+            libm::pow(c, f64::from(self.n))
+        } else {
+            0.0
+        }
     }
 
     #[inline]
@@ -65,18 +84,11 @@ impl Phong {
         wo[2] > 0.0 && wi[2] > 0.0 && is_finite3(wo) && is_finite3(wi)
     }
 
+    /// `f` from `cⁿ` (already cut off).
     #[inline]
-    pub(super) fn f(&self, wo: [f32; 3], wi: [f32; 3]) -> [f32; 3] {
-        if self.black || !Self::valid_pair(wo, wi) {
-            return [0.0; 3];
-        }
+    fn f_from(&self, cn: f64) -> [f32; 3] {
         let d = 1.0 / PI;
-        let c = Self::cos_lobe(wo, wi);
-        let g = if c > PHONG_LOBE_CUTOFF {
-            (self.n + 2.0) * (1.0 / (2.0 * PI)) * libm::powf(c, self.n)
-        } else {
-            0.0
-        };
+        let g = ((f64::from(self.n) + 2.0) / (2.0 * PI64) * cn) as f32;
         [
             self.kd[0] * d + self.ks[0] * g,
             self.kd[1] * d + self.ks[1] * g,
@@ -84,20 +96,32 @@ impl Phong {
         ]
     }
 
+    /// The marginal pdf from `cⁿ` (already cut off) and `cos θi`.
+    #[inline]
+    fn pdf_from(&self, cn: f64, cos_i: f32) -> f32 {
+        let glossy =
+            (f64::from(1.0 - self.p_d) * (f64::from(self.n) + 1.0) / (2.0 * PI64) * cn) as f32;
+        self.p_d * cos_i * (1.0 / PI) + glossy
+    }
+
+    #[inline]
+    pub(super) fn f(&self, wo: [f32; 3], wi: [f32; 3]) -> [f32; 3] {
+        if self.black || !Self::valid_pair(wo, wi) {
+            return [0.0; 3];
+        }
+        self.f_from(self.lobe_power(Self::cos_lobe(wo, wi)))
+    }
+
     #[inline]
     pub(super) fn pdf(&self, wo: [f32; 3], wi: [f32; 3]) -> f32 {
         if self.black || !Self::valid_pair(wo, wi) {
             return 0.0;
         }
-        let c = Self::cos_lobe(wo, wi);
-        let glossy = if c > PHONG_LOBE_CUTOFF {
-            (1.0 - self.p_d) * (self.n + 1.0) * (1.0 / (2.0 * PI)) * libm::powf(c, self.n)
-        } else {
-            0.0
-        };
-        self.p_d * wi[2] * (1.0 / PI) + glossy
+        self.pdf_from(self.lobe_power(Self::cos_lobe(wo, wi)), wi[2])
     }
 
+    /// `f` and `pdf` of the sample are computed exactly as [`Phong::f`] and [`Phong::pdf`]
+    /// compute them (same `cⁿ`, same arithmetic), so they equal `f(wo, wi)` and `pdf(wo, wi)`.
     #[inline]
     pub(super) fn sample_f(&self, wo: [f32; 3], u: [f32; 2], u_lobe: f32) -> Option<BsdfSample> {
         if self.black || !(wo[2] > 0.0 && is_finite3(wo)) {
@@ -108,17 +132,18 @@ impl Phong {
         } else {
             let r = [-wo[0], -wo[1], wo[2]];
             let local = sample_phong_lobe(u, self.n);
-            let wi = Frame::from_normal(r).to_world(local);
-            if !(Self::cos_lobe(wo, wi) > PHONG_LOBE_CUTOFF) {
-                return None;
-            }
-            (wi, BsdfFlags::GLOSSY)
+            (Frame::from_normal(r).to_world(local), BsdfFlags::GLOSSY)
         };
-        if !(wi[2] > 0.0) {
+        if !(wi[2] > 0.0 && is_finite3(wi)) {
             return None;
         }
-        let pdf = self.pdf(wo, wi);
-        let f = self.f(wo, wi);
+        let c = Self::cos_lobe(wo, wi);
+        if lobe == BsdfFlags::GLOSSY && (c.is_nan() || c <= f64::from(PHONG_LOBE_CUTOFF)) {
+            return None;
+        }
+        let cn = self.lobe_power(c);
+        let pdf = self.pdf_from(cn, wi[2]);
+        let f = self.f_from(cn);
         if !(pdf > 0.0 && pdf.is_finite() && is_finite3(f)) {
             return None;
         }
@@ -193,7 +218,7 @@ impl Phong {
             (0.0, 0.0)
         };
         let den = d * PI64 + s * i1;
-        if !(den > 0.0) {
+        if den.is_nan() || den <= 0.0 {
             return 0.0;
         }
         let v = ((d * d * PI64 + 2.0 * d * s * i1 + s * s * i2) / den) as f32;
@@ -322,30 +347,33 @@ mod tests {
         }
     }
 
-    #[test]
-    fn chi2_phong_shading_frame() {
-        let mut seed = 0x5eed;
-        for (kd, ks, n) in CASES {
+    /// χ² in the shading chart and the lobe chart (same samples) for `CASES[range]` × `THETAS`.
+    fn chi2_cases(range: core::ops::Range<usize>, seed0: u64) {
+        let mut seed = seed0;
+        for (kd, ks, n) in CASES[range].iter().copied() {
             for theta in THETAS {
                 seed += 1;
                 let b = Bsdf::Phong { kd, ks, n };
                 let wo = dir_from_angles(theta, 2.0);
-                chi2_shading_frame(&b, wo, seed, &format!("phong {kd:?} {ks:?} n={n} θo={theta}"));
+                chi2_both_frames(
+                    &b,
+                    wo,
+                    n,
+                    seed,
+                    &format!("phong {kd:?} {ks:?} n={n} θo={theta}"),
+                );
             }
         }
     }
 
     #[test]
-    fn chi2_phong_lobe_frame() {
-        let mut seed = 0xfeed;
-        for (kd, ks, n) in CASES {
-            for theta in THETAS {
-                seed += 1;
-                let b = Bsdf::Phong { kd, ks, n };
-                let wo = dir_from_angles(theta, -1.0);
-                chi2_lobe_frame(&b, wo, n, seed, &format!("phong/lobe {kd:?} {ks:?} n={n} θo={theta}"));
-            }
-        }
+    fn chi2_phong_a() {
+        chi2_cases(0..3, 0x5eed);
+    }
+
+    #[test]
+    fn chi2_phong_b() {
+        chi2_cases(3..6, 0xfeed);
     }
 
     /// Very narrow lobes, histogrammed in the lobe's own quantile chart.
@@ -374,7 +402,7 @@ mod tests {
             0.0, 0.17, 0.5, 1.0, 1.5, 2.0, 3.7, 5.0, 10.0, 33.3, 90.0, 300.0, 1000.0, 3000.0,
             1.0e4, 3.0e4, 1.0e5, 2.0e5,
         ];
-        let thetas = [
+        let thetas: [f64; 17] = [
             0.0, 5.0, 30.0, 45.0, 60.0, 75.0, 80.0, 85.0, 88.0, 89.0, 89.5, 89.9, 89.97, 89.99,
             89.999, 89.9999, 90.0,
         ];
@@ -383,7 +411,7 @@ mod tests {
         let mut at = (0.0, 0.0);
         for &n in &ns {
             for &t in &thetas {
-                let mu = (t as f64).to_radians().cos().max(0.0);
+                let mu = t.to_radians().cos().max(0.0);
                 let reference = reference_lobe_cos_integral(n, mu);
                 let fast = lobe_cos_integral(n, mu);
                 let norm = (n + 2.0) / (2.0 * core::f64::consts::PI);
@@ -431,32 +459,39 @@ mod tests {
         assert!(worst < 1e-8, "{worst}");
     }
 
-    /// ρ, f̃ and λ_prior of the actual `f` (f32) against brute-force quadrature of `f`.
+    /// ρ, f̃ and λ_prior of the actual `f` against brute-force quadrature of calls of `f`
+    /// ([`sphere_rings`]: rings around R(wo), exact φ range above the horizon), for the χ²
+    /// cases plus n = 10⁴ and 10⁵, θo up to 89.9°.
     #[test]
     fn albedo_f_normalized_lambda_prior_of_f() {
-        for (kd, ks, n) in CASES {
+        let mut params = CASES.to_vec();
+        params.push(([0.1; 3], [0.8; 3], 1.0e4));
+        params.push(([0.0; 3], [0.9; 3], 1.0e5));
+        let (mut e_rho, mut e_fn, mut e_lp) = (0.0f64, 0.0f64, 0.0f64);
+        for (kd, ks, n) in params {
             for theta in [0.0, 30.0, 60.0, 80.0, 87.0, 89.0, 89.9] {
                 let b = Bsdf::Phong { kd, ks, n };
                 let wo = dir_from_angles(theta, 0.9);
                 let rho = b.albedo(wo);
                 let q = quadrature_albedo(&b, wo);
-                for c in 0..3 {
-                    let tol = 2e-5 * (1.0 + f64::from(n) * 1e-3);
-                    assert!(
-                        (f64::from(rho[c]) - q[c]).abs() < tol,
-                        "n={n} θ={theta}: {rho:?} vs {q:?}"
-                    );
+                for (r, qc) in rho.iter().zip(q) {
+                    e_rho = e_rho.max((f64::from(*r) - qc).abs());
                 }
-                let fn_int = quadrature_f_normalized(&b, wo);
-                assert!((fn_int - 1.0).abs() < 3e-5, "∫f̃cos = {fn_int} n={n} θ={theta}");
                 let lp = f64::from(b.lambda_prior(wo));
                 let lq = quadrature_lambda_prior(&b, wo);
-                assert!(
-                    (lp - lq).abs() < 1e-4 * lq.max(1e-3),
-                    "λ_prior n={n} θ={theta}: {lp} vs {lq}"
-                );
+                e_lp = e_lp.max(((lp - lq) / lq).abs());
+                if theta == 0.0 || theta == 60.0 || theta == 89.0 {
+                    e_fn = e_fn.max((quadrature_f_normalized(&b, wo) - 1.0).abs());
+                }
             }
         }
+        println!(
+            "Phong vs quadrature of f: |ρ − ∫f cos| ≤ {e_rho:.2e}, |∫f̃ cos − 1| ≤ {e_fn:.2e}, \
+             relative λ_prior error ≤ {e_lp:.2e}"
+        );
+        assert!(e_rho < 1e-6, "{e_rho}");
+        assert!(e_fn < 1e-6, "{e_fn}");
+        assert!(e_lp < 1e-6, "{e_lp}");
     }
 
     #[test]
@@ -478,7 +513,10 @@ mod tests {
                 let theta = f64::from(k).min(89.99);
                 let wo = dir_from_angles(theta, 0.0);
                 let rho = b.albedo(wo);
-                assert!(rho.iter().all(|&r| r <= 1.0 + 1e-6), "n={n} θ={theta} {rho:?}");
+                assert!(
+                    rho.iter().all(|&r| r <= 1.0 + 1e-6),
+                    "n={n} θ={theta} {rho:?}"
+                );
             }
             for theta in [0.0, 45.0, 80.0, 89.0] {
                 seed += 1;

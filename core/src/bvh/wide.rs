@@ -368,8 +368,16 @@ impl<'a> WideBvhView<'a> {
         }
         let inf = f32x8::splat(f32::INFINITY);
         let ninf = f32x8::splat(f32::NEG_INFINITY);
-        let (ox, oy, oz) = (p.origin.x.to_array(), p.origin.y.to_array(), p.origin.z.to_array());
-        let (rx, ry, rz) = (p.rdir.x.to_array(), p.rdir.y.to_array(), p.rdir.z.to_array());
+        let (ox, oy, oz) = (
+            p.origin.x.to_array(),
+            p.origin.y.to_array(),
+            p.origin.z.to_array(),
+        );
+        let (rx, ry, rz) = (
+            p.rdir.x.to_array(),
+            p.rdir.y.to_array(),
+            p.rdir.z.to_array(),
+        );
         let (tmins, slacks) = (p.tmin.to_array(), p.slack.to_array());
         let mut olo = [f32::INFINITY; 3];
         let mut ohi = [f32::NEG_INFINITY; 3];
@@ -403,7 +411,10 @@ impl<'a> WideBvhView<'a> {
         let Some(first) = stack.first_mut() else {
             return (out, done);
         };
-        *first = StackEntry { node: 0, t: tmin_lo };
+        *first = StackEntry {
+            node: 0,
+            t: tmin_lo,
+        };
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
@@ -462,7 +473,16 @@ impl<'a> WideBvhView<'a> {
                 let (ol, oh) = (f32x8::splat(olo[a]), f32x8::splat(ohi[a]));
                 let (rl, rh) = (f32x8::splat(rlo[a]), f32x8::splat(rhi[a]));
                 let (d0l, d0h, d1l, d1h) = (b0 - oh, b0 - ol, b1 - oh, b1 - ol);
-                let c = [d0l * rl, d0l * rh, d0h * rl, d0h * rh, d1l * rl, d1l * rh, d1h * rl, d1h * rh];
+                let c = [
+                    d0l * rl,
+                    d0l * rh,
+                    d0h * rl,
+                    d0h * rh,
+                    d1l * rl,
+                    d1l * rh,
+                    d1h * rl,
+                    d1h * rh,
+                ];
                 let mut lo = c[0];
                 let mut hi = c[0];
                 for x in &c[1..] {
@@ -796,7 +816,9 @@ impl<'a> WideBvhView<'a> {
 /// Largest lane value.
 #[inline(always)]
 fn hmax(v: f32x8) -> f32 {
-    v.to_array().into_iter().fold(f32::NEG_INFINITY, |m, x| if x > m { x } else { m })
+    v.to_array()
+        .into_iter()
+        .fold(f32::NEG_INFINITY, |m, x| if x > m { x } else { m })
 }
 
 /// The stack code of slot `k` of `node`.

@@ -12,7 +12,9 @@ pub mod desc;
 
 use std::path::{Path, PathBuf};
 
-use bdpm_core::geometry::Triangle;
+use bdpm_core::camera::Camera;
+use bdpm_core::geometry::{Aabb, Triangle};
+use bdpm_core::light::Light;
 
 pub use desc::{
     CameraDesc, LightDesc, MaterialDesc, MaterialKind, MeshDesc, RenderDesc, SceneDesc, SphereCap,
@@ -117,6 +119,75 @@ pub struct Scene {
     pub emitters: Vec<u32>,
     /// What the scene contains.
     pub features: SceneFeatures,
+}
+
+impl Scene {
+    /// Bounds of all triangles.
+    pub fn bounds(&self) -> Aabb {
+        crate::mesh::bounds(&self.triangles)
+    }
+
+    /// Centre and radius of the bounding sphere of the bounds (for lights at infinity).
+    pub fn bounding_sphere(&self) -> ([f32; 3], f32) {
+        let b = self.bounds();
+        let c = [0, 1, 2].map(|a| 0.5 * (b.min[a] + b.max[a]));
+        (c, 0.5 * b.diagonal())
+    }
+
+    /// The core lights: the point, directional and environment lights of the description,
+    /// then one triangle light per emitting triangle (in triangle order).
+    pub fn core_lights(&self) -> Vec<Light> {
+        let (scene_center, scene_radius) = self.bounding_sphere();
+        let mut out: Vec<Light> = self
+            .desc
+            .lights
+            .iter()
+            .map(|l| match *l {
+                LightDesc::Point {
+                    position,
+                    intensity,
+                } => Light::Point {
+                    position,
+                    intensity,
+                },
+                LightDesc::Directional {
+                    direction,
+                    irradiance,
+                } => Light::Directional {
+                    direction: normalize(direction),
+                    irradiance,
+                    scene_center,
+                    scene_radius,
+                },
+                LightDesc::Environment { radiance } => Light::Environment {
+                    radiance,
+                    scene_center,
+                    scene_radius,
+                },
+            })
+            .collect();
+        for &t in &self.emitters {
+            let tri = self.triangles[t as usize];
+            if let MaterialKind::Emitter { radiance } =
+                self.desc.materials[self.material[t as usize] as usize].kind
+            {
+                out.push(Light::Triangle {
+                    v0: tri.v0,
+                    v1: tri.v1,
+                    v2: tri.v2,
+                    radiance,
+                });
+            }
+        }
+        out
+    }
+
+    /// The core pinhole camera (validated at load, so `None` does not happen for a built
+    /// scene).
+    pub fn core_camera(&self) -> Option<Camera> {
+        let c = &self.desc.camera;
+        Camera::new(c.position, c.forward, c.up, c.hfov_deg, c.width, c.height)
+    }
 }
 
 /// Area of a triangle.
