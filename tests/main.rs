@@ -18,13 +18,15 @@
 //! * `no_std_link` — the `no_std` crate builds, as a staticlib too, and links into C;
 //! * `hashgrid_vs_bruteforce` — photon grid queries vs a scan of every photon (multisets);
 //! * `fuzz_replay` — the committed fuzz corpora replayed through the fuzz targets' bodies;
-//! * `scenes` — built-in scenes, the TOML scene format and its errors, the OBJ loader.
+//! * `scenes` — built-in scenes, the TOML scene format and its errors, the OBJ loader;
+//! * `direct_light` — exact L0 of delta lights through the BVH against analytic irradiance.
 
 mod rays_gen;
 mod support;
 
 mod bad_input;
 mod bvh_vs_bruteforce;
+mod direct_light;
 mod fuzz_replay;
 mod hand_built;
 mod harness_self_test;

@@ -38,6 +38,7 @@
 pub mod bsdf;
 pub mod bvh;
 pub mod camera;
+pub mod direct;
 pub mod error;
 pub mod geometry;
 pub mod light;

@@ -12,6 +12,7 @@ pub mod desc;
 
 use std::path::{Path, PathBuf};
 
+use bdpm_core::bsdf::Bsdf;
 use bdpm_core::camera::Camera;
 use bdpm_core::geometry::{Aabb, Triangle};
 use bdpm_core::light::Light;
@@ -180,6 +181,26 @@ impl Scene {
             }
         }
         out
+    }
+
+    /// The core BSDF of every material (an emitter's BSDF is black), indexed like
+    /// `desc.materials`.
+    pub fn core_bsdfs(&self) -> Vec<Bsdf> {
+        self.desc
+            .materials
+            .iter()
+            .map(|m| match m.kind {
+                MaterialKind::Lambert { kd } => Bsdf::Lambert { kd },
+                MaterialKind::Phong { kd, ks, exponent } => Bsdf::Phong {
+                    kd,
+                    ks,
+                    n: exponent,
+                },
+                MaterialKind::Mirror => Bsdf::Mirror,
+                MaterialKind::Glass { ior } => Bsdf::Dielectric { ior },
+                MaterialKind::Emitter { .. } => Bsdf::Lambert { kd: [0.0; 3] },
+            })
+            .collect()
     }
 
     /// The core pinhole camera (validated at load, so `None` does not happen for a built
