@@ -4,7 +4,6 @@
 //! glass opaque to shadow rays, and the `cornell-point` floor lit where the blocks leave it
 //! open and black beneath the short block.
 
-use bdpm_core::bsdf::Bsdf;
 use bdpm_core::bvh::StackEntry;
 use bdpm_core::direct::direct_delta;
 use bdpm_core::light::Light;
