@@ -322,8 +322,10 @@ impl<'a> WideBvhView<'a> {
         }
         if TravPacket8::needs_scrub(rays) {
             self.traverse8::<true, false>(rays, stack, single_stack).0
-        } else {
+        } else if is_coherent(rays, self.scale) {
             self.traverse8_interval::<false>(rays, single_stack).0
+        } else {
+            self.traverse8::<false, false>(rays, stack, single_stack).0
         }
     }
 
@@ -341,12 +343,15 @@ impl<'a> WideBvhView<'a> {
         }
         if TravPacket8::needs_scrub(rays) {
             self.traverse8::<true, true>(rays, stack, single_stack).1
-        } else {
+        } else if is_coherent(rays, self.scale) {
             self.traverse8_interval::<true>(rays, single_stack).1
+        } else {
+            self.traverse8::<false, true>(rays, stack, single_stack).1
         }
     }
 
-    /// The interval packet loop, for packets whose rays have no zero direction component:
+    /// The interval packet loop, for coherent packets (see `is_coherent`) whose rays have no
+    /// zero direction component:
     /// inner nodes are tested **once per packet** with interval arithmetic over the lanes'
     /// origins and reciprocal directions (one `f32x8` slab test for all 8 children, as for a
     /// single ray); leaves test 8 rays × each triangle. The interval bounds contain every
@@ -811,6 +816,28 @@ impl<'a> WideBvhView<'a> {
         }
         best
     }
+}
+
+/// True when the packet's live lanes are coherent enough for interval traversal: every
+/// direction within about 8° of the first live lane's (cosine ≥ 0.99) and all origins within
+/// 10⁻³ of the scene's coordinate scale of each other. Incoherent packets would make the
+/// intervals so wide that the packet visits most of the tree; they take the per-lane loop.
+#[inline(always)]
+fn is_coherent(rays: &RayPacket8, scale: f32) -> bool {
+    let live = rays.valid_lanes();
+    if live == 0 {
+        return false;
+    }
+    let first = live.trailing_zeros() as usize;
+    let r0 = rays.ray(first);
+    let l0 = libm::sqrtf(r0.dir[0] * r0.dir[0] + r0.dir[1] * r0.dir[1] + r0.dir[2] * r0.dir[2]);
+    let tol = 1e-3 * (scale + r0.origin[0].abs().max(r0.origin[1].abs()).max(r0.origin[2].abs()));
+    (0..8).filter(|&i| live & (1 << i) != 0).all(|i| {
+        let r = rays.ray(i);
+        let l = libm::sqrtf(r.dir[0] * r.dir[0] + r.dir[1] * r.dir[1] + r.dir[2] * r.dir[2]);
+        let cos = (r.dir[0] * r0.dir[0] + r.dir[1] * r0.dir[1] + r.dir[2] * r0.dir[2]) / (l * l0);
+        cos >= 0.99 && (0..3).all(|a| (r.origin[a] - r0.origin[a]).abs() <= tol)
+    })
 }
 
 /// Largest lane value.
