@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Turns criterion's saved estimates (target/criterion or $CARGO_TARGET_DIR/criterion) into
 the markdown tables of the README: mean throughput per benchmark, and the ratio to the best
-baseline of the same group (obvhs for traversal, kiddo for the photon grid).
+baseline of the same group and kind (obvhs for traversal — closest hit against closest hit,
+occlusion against occlusion —, kiddo for the photon grid).
 
 Usage: python3 benches/report.py [criterion_dir]
 """
@@ -19,7 +20,10 @@ for dirpath, _, files in os.walk(root):
         bench = json.load(f)
     with open(os.path.join(dirpath, "estimates.json")) as f:
         est = json.load(f)
-    mean_ns = est["mean"]["point_estimate"]
+    # The estimate criterion prints: the slope of the linear fit when it sampled linearly,
+    # else the mean.
+    point = est.get("slope") or est["mean"]
+    mean_ns = point["point_estimate"]
     thr = bench.get("throughput") or {}
     elems = thr.get("Elements") or thr.get("Bytes")
     group = bench["group_id"]
@@ -39,13 +43,21 @@ def fmt_rate(r):
 
 for group in sorted(rows):
     benches = rows[group]
-    base = [v[1] for k, v in benches.items() if (k.startswith("obvhs") or k.startswith("kiddo")) and v[1]]
-    best_base = max(base) if base else None
+
+    def kind(name):
+        # Occlusion kernels are compared with occlusion baselines, closest-hit with closest-hit.
+        return "occluded" in name
+
+    def best_base(name):
+        base = [v[1] for k, v in benches.items()
+                if (k.startswith("obvhs") or k.startswith("kiddo")) and v[1] and kind(k) == kind(name)]
+        return max(base) if base else None
     print(f"\n**{group}**\n")
-    print("| kernel | mean time | throughput | vs best baseline |")
+    print("| kernel | mean time | throughput | vs best baseline of its kind |")
     print("|---|---:|---:|---:|")
     for name in sorted(benches, key=lambda n: (not n.startswith("bdpm"), n)):
         t, r = benches[name]
-        ratio = f"{r / best_base:.2f}×" if (best_base and r) else "-"
+        bb = best_base(name)
+        ratio = f"{r / bb:.2f}×" if (bb and r) else "-"
         time = f"{t / 1e6:.2f} ms" if t >= 1e5 else f"{t / 1e3:.1f} µs"
         print(f"| {name} | {time} | {fmt_rate(r)} | {ratio} |")

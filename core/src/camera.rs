@@ -146,7 +146,7 @@ impl Camera {
             self.forward[1] + x * self.right[1] + y * self.up[1],
             self.forward[2] + x * self.right[2] + y * self.up[2],
         ];
-        let len = libm::sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        let len = crate::simd::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
         let inv = 1.0 / len;
         Ray::new(self.position, [d[0] * inv, d[1] * inv, d[2] * inv])
     }
@@ -210,7 +210,7 @@ impl Camera {
     pub fn pixel_solid_angle(&self, px: f32, py: f32) -> f32 {
         let x = (px - 0.5 * self.width as f32) * self.pitch;
         let y = (0.5 * self.height as f32 - py) * self.pitch;
-        let cos = 1.0 / libm::sqrtf(1.0 + x * x + y * y);
+        let cos = 1.0 / crate::simd::sqrt(1.0 + x * x + y * y);
         self.pitch * self.pitch * cos * cos * cos
     }
 }
@@ -236,7 +236,7 @@ fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 #[inline]
 fn length(a: [f32; 3]) -> f32 {
-    libm::sqrtf(dot(a, a))
+    crate::simd::sqrt(dot(a, a))
 }
 
 /// `a/|a|`, or `None` for a zero, tiny or non-finite `a` (scaled first, so large and small

@@ -321,7 +321,7 @@ impl Aabb {
                 s += e * e;
             }
         }
-        libm::sqrtf(s)
+        crate::simd::sqrt(s)
     }
 }
 

@@ -448,7 +448,7 @@ impl Light {
             Resolved::Point { p: q, i } => {
                 let d = sub(q, p);
                 let dist2 = dot(d, d);
-                let dist = libm::sqrtf(dist2);
+                let dist = crate::simd::sqrt(dist2);
                 if !(dist2 > 0.0 && dist2.is_finite()) {
                     return None;
                 }
@@ -478,7 +478,7 @@ impl Light {
                 let q = triangle_point(v0, e1, e2, u);
                 let d = sub(q, p);
                 let dist2 = dot(d, d);
-                let dist = libm::sqrtf(dist2);
+                let dist = crate::simd::sqrt(dist2);
                 if !(dist2 > 0.0 && dist2.is_finite()) {
                     return None;
                 }
@@ -769,7 +769,7 @@ fn selection_weight(l: &Light) -> f32 {
 /// A uniform point on the triangle `v0 + b1·e1 + b2·e2` (the square-root warp).
 #[inline]
 fn triangle_point(v0: [f32; 3], e1: [f32; 3], e2: [f32; 3], u: [f32; 2]) -> [f32; 3] {
-    let su = libm::sqrtf(u[0].clamp(0.0, 1.0));
+    let su = crate::simd::sqrt(u[0].clamp(0.0, 1.0));
     let b1 = u[1].clamp(0.0, 1.0) * su;
     let b2 = su - b1; // = (1 − u₁)·√u₀
     add(v0, add(scale(e1, b1), scale(e2, b2)))
@@ -842,7 +842,7 @@ fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 #[inline]
 fn length(a: [f32; 3]) -> f32 {
-    libm::sqrtf(dot(a, a))
+    crate::simd::sqrt(dot(a, a))
 }
 
 /// `a/|a|`, or `None` for a zero, tiny or non-finite `a`. Scaled first so that very small

@@ -84,7 +84,7 @@ pub fn sample_uniform_disk_concentric(u: [f32; 2]) -> [f32; 2] {
 #[inline]
 pub fn sample_cosine_hemisphere(u: [f32; 2]) -> [f32; 3] {
     let [x, y] = sample_uniform_disk_concentric(u);
-    let z = libm::sqrtf(max0(1.0 - x * x - y * y));
+    let z = crate::simd::sqrt(max0(1.0 - x * x - y * y));
     [x, y, z]
 }
 
@@ -116,7 +116,7 @@ pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
 #[inline]
 pub fn sample_uniform_hemisphere(u: [f32; 2]) -> [f32; 3] {
     let z = u[0];
-    let r = libm::sqrtf(max0(1.0 - z * z));
+    let r = crate::simd::sqrt(max0(1.0 - z * z));
     let phi = 2.0 * PI * u[1];
     [r * libm::cosf(phi), r * libm::sinf(phi), z]
 }
@@ -145,7 +145,7 @@ pub fn uniform_hemisphere_pdf() -> f32 {
 #[inline]
 pub fn sample_uniform_sphere(u: [f32; 2]) -> [f32; 3] {
     let z = 1.0 - 2.0 * u[0];
-    let r = libm::sqrtf(max0(1.0 - z * z));
+    let r = crate::simd::sqrt(max0(1.0 - z * z));
     let phi = 2.0 * PI * u[1];
     [r * libm::cosf(phi), r * libm::sinf(phi), z]
 }
@@ -185,7 +185,7 @@ pub fn sample_phong_lobe(u: [f32; 2], n: f32) -> [f32; 3] {
         1.0
     };
     let cos_a = 1.0 - one_minus_cos;
-    let sin_a = libm::sqrtf(max0(one_minus_cos * (2.0 - one_minus_cos)));
+    let sin_a = crate::simd::sqrt(max0(one_minus_cos * (2.0 - one_minus_cos)));
     let phi = 2.0 * PI * u[1];
     [sin_a * libm::cosf(phi), sin_a * libm::sinf(phi), cos_a]
 }
@@ -297,7 +297,7 @@ mod tests {
     }
 
     fn len(v: [f32; 3]) -> f32 {
-        libm::sqrtf(dot(v, v))
+        crate::simd::sqrt(dot(v, v))
     }
 
     #[test]

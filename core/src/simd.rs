@@ -38,3 +38,19 @@ pub(crate) fn mask_from_bits(bits: u8) -> f32x8 {
 pub(crate) fn bits_of(mask: f32x8) -> u8 {
     (mask.to_bitmask() & 0xff) as u8
 }
+
+/// Square root through `wide` (one `sqrtps`, VEX-encoded when AVX is on). Correctly rounded,
+/// so the same value as `libm::sqrtf` — but `libm`'s x86 `sqrtf` is inline asm with the
+/// legacy SSE encoding, and mixing it into AVX code costs an SSE/AVX transition stall on
+/// every call (measured: 6× slower coherent-packet traversal on the Cornell box in `target-cpu=native`
+/// builds). Every square root in the core goes through here.
+#[inline(always)]
+pub(crate) fn sqrt(x: f32) -> f32 {
+    wide::f32x4::splat(x).sqrt().to_array()[0]
+}
+
+/// `f64` square root, for the same reason as [`sqrt`].
+#[inline(always)]
+pub(crate) fn sqrt64(x: f64) -> f64 {
+    wide::f64x2::splat(x).sqrt().to_array()[0]
+}

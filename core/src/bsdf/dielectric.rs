@@ -40,7 +40,7 @@ pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> f32 {
     if sin2_t >= 1.0 {
         return 1.0;
     }
-    let ct = libm::sqrtf(1.0 - sin2_t);
+    let ct = crate::simd::sqrt(1.0 - sin2_t);
     let rs = (ci - eta * ct) / (ci + eta * ct);
     let rp = (eta * ci - ct) / (eta * ci + ct);
     let f = 0.5 * (rs * rs + rp * rp);
@@ -79,7 +79,7 @@ pub(super) fn sample_f(ior: f32, wo: [f32; 3], u_lobe: f32) -> Option<BsdfSample
         });
     }
     let sin2_t = max0(1.0 - ci * ci) / (eta * eta);
-    let ct = libm::sqrtf(max0(1.0 - sin2_t));
+    let ct = crate::simd::sqrt(max0(1.0 - sin2_t));
     if ct < f32::MIN_POSITIVE {
         return None;
     }
@@ -122,12 +122,12 @@ mod tests {
         assert!((fresnel_dielectric(1.0, 1.0 / eta) - f0).abs() < 1e-7);
         let tb = libm::atanf(eta);
         let ci = libm::cosf(tb);
-        let ct = libm::sqrtf(1.0 - (1.0 - ci * ci) / (eta * eta));
+        let ct = crate::simd::sqrt(1.0 - (1.0 - ci * ci) / (eta * eta));
         let rs = (ci - eta * ct) / (ci + eta * ct);
         assert!((fresnel_dielectric(ci, eta) - 0.5 * rs * rs).abs() < 1e-6);
         for k in 0..100 {
             let ci = (k as f32 + 0.5) / 100.0;
-            let ct = libm::sqrtf(1.0 - (1.0 - ci * ci) / (eta * eta));
+            let ct = crate::simd::sqrt(1.0 - (1.0 - ci * ci) / (eta * eta));
             let a = fresnel_dielectric(ci, eta);
             let b = fresnel_dielectric(ct, 1.0 / eta);
             assert!((a - b).abs() < 2e-5, "{ci}: {a} vs {b}");
@@ -165,8 +165,8 @@ mod tests {
                     if s.flags.contains(BsdfFlags::TRANSMISSION) {
                         assert!(s.wi[2] * wo[2] < 0.0);
                         let eta = if wo[2] > 0.0 { ior } else { 1.0 / ior };
-                        let sin_o = libm::sqrtf(wo[0] * wo[0] + wo[1] * wo[1]);
-                        let sin_i = libm::sqrtf(s.wi[0] * s.wi[0] + s.wi[1] * s.wi[1]);
+                        let sin_o = crate::simd::sqrt(wo[0] * wo[0] + wo[1] * wo[1]);
+                        let sin_i = crate::simd::sqrt(s.wi[0] * s.wi[0] + s.wi[1] * s.wi[1]);
                         assert!((sin_o - eta * sin_i).abs() < 1e-5);
                         let l = s.wi.iter().map(|x| x * x).sum::<f32>();
                         assert!((l - 1.0).abs() < 1e-5);

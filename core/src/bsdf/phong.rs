@@ -65,7 +65,7 @@ impl Phong {
         let d = -(o[0] * i[0]) - o[1] * i[1] + o[2] * i[2];
         let nn =
             (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]) * (i[0] * i[0] + i[1] * i[1] + i[2] * i[2]);
-        let c = d / libm::sqrt(nn);
+        let c = d / crate::simd::sqrt64(nn);
         if c > 1.0 { 1.0 } else { c }
     }
 
@@ -277,7 +277,7 @@ const TAIL_EFOLDS: f64 = 40.0;
 pub(super) fn lobe_cos_integral(p: f64, mu: f64) -> f64 {
     let eps = f64::from(PHONG_LOBE_CUTOFF);
     let mu = if mu > 0.0 { mu.min(1.0) } else { 0.0 };
-    let s0 = libm::sqrt((1.0 - mu * mu).max(0.0));
+    let s0 = crate::simd::sqrt64((1.0 - mu * mu).max(0.0));
     let m = s0.max(eps);
     let full = 2.0 * PI64 * mu * (1.0 - libm::pow(m, p + 2.0)) / (p + 2.0);
     if s0 <= eps {
@@ -306,7 +306,7 @@ pub(super) fn lobe_cos_integral(p: f64, mu: f64) -> f64 {
         let w_lo = libm::log(eps).max(w_hi - TAIL_EFOLDS / (p + 1.0));
         part += gauss16(w_lo, w_hi, |w| {
             let c = libm::exp(w);
-            let sq = libm::sqrt((s0 * s0 - c * c).max(0.0));
+            let sq = crate::simd::sqrt64((s0 * s0 - c * c).max(0.0));
             let phi0 = PI64 - libm::atan2(sq, mu * c);
             libm::exp((p + 1.0) * w) * 2.0 * (mu * c * phi0 + sq)
         });

@@ -830,11 +830,17 @@ fn is_coherent(rays: &RayPacket8, scale: f32) -> bool {
     }
     let first = live.trailing_zeros() as usize;
     let r0 = rays.ray(first);
-    let l0 = libm::sqrtf(r0.dir[0] * r0.dir[0] + r0.dir[1] * r0.dir[1] + r0.dir[2] * r0.dir[2]);
-    let tol = 1e-3 * (scale + r0.origin[0].abs().max(r0.origin[1].abs()).max(r0.origin[2].abs()));
+    let l0 =
+        crate::simd::sqrt(r0.dir[0] * r0.dir[0] + r0.dir[1] * r0.dir[1] + r0.dir[2] * r0.dir[2]);
+    let tol = 1e-3
+        * (scale
+            + r0.origin[0]
+                .abs()
+                .max(r0.origin[1].abs())
+                .max(r0.origin[2].abs()));
     (0..8).filter(|&i| live & (1 << i) != 0).all(|i| {
         let r = rays.ray(i);
-        let l = libm::sqrtf(r.dir[0] * r.dir[0] + r.dir[1] * r.dir[1] + r.dir[2] * r.dir[2]);
+        let l = crate::simd::sqrt(r.dir[0] * r.dir[0] + r.dir[1] * r.dir[1] + r.dir[2] * r.dir[2]);
         let cos = (r.dir[0] * r0.dir[0] + r.dir[1] * r0.dir[1] + r.dir[2] * r0.dir[2]) / (l * l0);
         cos >= 0.99 && (0..3).all(|a| (r.origin[a] - r0.origin[a]).abs() <= tol)
     })
