@@ -1,6 +1,6 @@
 //! Built-in meshes: the benchmark meshes of the traversal issue (subdivided icosahedron,
-//! random small-triangle soup), the 32-triangle classic Cornell box and the SmallVCM box with
-//! its spheres, all as defined in `shared/scenes/SCENES.md`, plus OBJ loading through `tobj`.
+//! random small-triangle soup), the triangles of the canonical scenes (defined once, in
+//! [`crate::scene::builtin`]), and OBJ loading through `tobj`.
 
 use bdpm_core::geometry::{Aabb, Triangle};
 use rand_core::{RngCore, SeedableRng};
@@ -123,178 +123,26 @@ pub fn random_soup(count: usize, half_size: f32, seed: u64) -> Vec<Triangle> {
         .collect()
 }
 
-fn quad(out: &mut Vec<Triangle>, a: [f32; 3], b: [f32; 3], c: [f32; 3], d: [f32; 3]) {
-    // SCENES.md: quad a b c d becomes (a, b, c) and (a, c, d).
-    out.push(Triangle {
-        v0: a,
-        v1: b,
-        v2: c,
-    });
-    out.push(Triangle {
-        v0: a,
-        v1: c,
-        v2: d,
-    });
-}
-
-/// The classic Cornell box (measured data, millimetres, y up): 32 triangles in the order of
-/// SCENES.md — floor, ceiling, back, green, red walls, short block (5 quads), tall block
-/// (5 quads), area light.
+/// The classic Cornell box (measured data, millimetres, y up): the 32 triangles of the
+/// built-in `cornell` scene, in the order of SCENES.md — floor, ceiling, back, green, red
+/// walls, short block (5 quads), tall block (5 quads), area light.
 pub fn cornell_box_classic() -> Vec<Triangle> {
-    let q: [[[f32; 3]; 4]; 16] = [
-        [
-            [552.8, 0.0, 0.0],
-            [0.0, 0.0, 0.0],
-            [0.0, 0.0, 559.2],
-            [549.6, 0.0, 559.2],
-        ],
-        [
-            [556.0, 548.8, 0.0],
-            [556.0, 548.8, 559.2],
-            [0.0, 548.8, 559.2],
-            [0.0, 548.8, 0.0],
-        ],
-        [
-            [549.6, 0.0, 559.2],
-            [0.0, 0.0, 559.2],
-            [0.0, 548.8, 559.2],
-            [556.0, 548.8, 559.2],
-        ],
-        [
-            [0.0, 0.0, 559.2],
-            [0.0, 0.0, 0.0],
-            [0.0, 548.8, 0.0],
-            [0.0, 548.8, 559.2],
-        ],
-        [
-            [552.8, 0.0, 0.0],
-            [549.6, 0.0, 559.2],
-            [556.0, 548.8, 559.2],
-            [556.0, 548.8, 0.0],
-        ],
-        [
-            [130.0, 165.0, 65.0],
-            [82.0, 165.0, 225.0],
-            [240.0, 165.0, 272.0],
-            [290.0, 165.0, 114.0],
-        ],
-        [
-            [290.0, 0.0, 114.0],
-            [290.0, 165.0, 114.0],
-            [240.0, 165.0, 272.0],
-            [240.0, 0.0, 272.0],
-        ],
-        [
-            [130.0, 0.0, 65.0],
-            [130.0, 165.0, 65.0],
-            [290.0, 165.0, 114.0],
-            [290.0, 0.0, 114.0],
-        ],
-        [
-            [82.0, 0.0, 225.0],
-            [82.0, 165.0, 225.0],
-            [130.0, 165.0, 65.0],
-            [130.0, 0.0, 65.0],
-        ],
-        [
-            [240.0, 0.0, 272.0],
-            [240.0, 165.0, 272.0],
-            [82.0, 165.0, 225.0],
-            [82.0, 0.0, 225.0],
-        ],
-        [
-            [423.0, 330.0, 247.0],
-            [265.0, 330.0, 296.0],
-            [314.0, 330.0, 456.0],
-            [472.0, 330.0, 406.0],
-        ],
-        [
-            [423.0, 0.0, 247.0],
-            [423.0, 330.0, 247.0],
-            [472.0, 330.0, 406.0],
-            [472.0, 0.0, 406.0],
-        ],
-        [
-            [472.0, 0.0, 406.0],
-            [472.0, 330.0, 406.0],
-            [314.0, 330.0, 456.0],
-            [314.0, 0.0, 456.0],
-        ],
-        [
-            [314.0, 0.0, 456.0],
-            [314.0, 330.0, 456.0],
-            [265.0, 330.0, 296.0],
-            [265.0, 0.0, 296.0],
-        ],
-        [
-            [265.0, 0.0, 296.0],
-            [265.0, 330.0, 296.0],
-            [423.0, 330.0, 247.0],
-            [423.0, 0.0, 247.0],
-        ],
-        [
-            [343.0, 548.7, 227.0],
-            [343.0, 548.7, 332.0],
-            [213.0, 548.7, 332.0],
-            [213.0, 548.7, 227.0],
-        ],
-    ];
-    let mut out = Vec::with_capacity(32);
-    for [a, b, c, d] in q {
-        quad(&mut out, a, b, c, d);
-    }
-    out
+    crate::scene::Scene::builtin("cornell")
+        .map(|s| s.triangles)
+        .unwrap_or_default()
 }
 
 /// Subdivision level of the SmallVCM spheres: an icosahedron subdivided 6 times (81,920
 /// triangles per sphere). The chord error (max distance from the true sphere, at face centres)
-/// is below 1.2·10⁻⁴ of the radius.
+/// is below 1.2·10⁻⁴ of the radius (`tests/scenes.rs` measures it).
 pub const SVCM_SPHERE_LEVELS: u32 = 6;
 
-/// The SmallVCM box of SCENES.md (open front, z up) with the small mirror and small glass
-/// spheres of `svcm-point`: walls first (10 triangles), then the two spheres.
+/// The geometry of the built-in `svcm-point` scene: the SmallVCM box (open front, z up), then
+/// the small mirror and small glass spheres.
 pub fn svcm_point_geometry() -> Vec<Triangle> {
-    let cb: [[f32; 3]; 8] = [
-        [-1.27029, 1.30455, -1.28002],
-        [1.28975, 1.30455, -1.28002],
-        [1.28975, 1.30455, 1.28002],
-        [-1.27029, 1.30455, 1.28002],
-        [-1.27029, -1.25549, -1.28002],
-        [1.28975, -1.25549, -1.28002],
-        [1.28975, -1.25549, 1.28002],
-        [-1.27029, -1.25549, 1.28002],
-    ];
-    let idx: [[usize; 3]; 10] = [
-        [0, 4, 5],
-        [5, 1, 0],
-        [0, 1, 2],
-        [2, 3, 0],
-        [2, 6, 7],
-        [7, 3, 2],
-        [3, 7, 4],
-        [4, 0, 3],
-        [1, 5, 6],
-        [6, 2, 1],
-    ];
-    let mut out: Vec<Triangle> = idx
-        .iter()
-        .map(|i| Triangle {
-            v0: cb[i[0]],
-            v1: cb[i[1]],
-            v2: cb[i[2]],
-        })
-        .collect();
-    out.extend(icosphere(
-        SVCM_SPHERE_LEVELS,
-        0.5,
-        [-0.53885, 0.02453, -0.78002],
-    ));
-    out.extend(icosphere(
-        SVCM_SPHERE_LEVELS,
-        0.5,
-        [0.55831, 0.02453, -0.78002],
-    ));
-    out
+    crate::scene::Scene::builtin("svcm-point")
+        .map(|s| s.triangles)
+        .unwrap_or_default()
 }
 
 /// An OBJ file's triangles with per-vertex normals and MTL materials.

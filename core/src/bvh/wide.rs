@@ -428,43 +428,21 @@ impl<'a> WideBvhView<'a> {
                 continue;
             }
             if e.node & LEAF_FLAG != 0 {
-                let first = (e.node & INDEX_MASK) as usize;
-                let count = ((e.node >> 24) & MAX_PACK_FIELD) as usize;
-                'packs: for pack in &self.packs[first..first + count] {
-                    for j in 0..8 {
-                        let slot = pack.slot[j];
-                        if slot == INVALID_INDEX {
-                            continue;
-                        }
-                        let tri = Triangle {
-                            v0: [pack.v0[0][j], pack.v0[1][j], pack.v0[2][j]],
-                            v1: [pack.v1[0][j], pack.v1[1][j], pack.v1[2][j]],
-                            v2: [pack.v2[0][j], pack.v2[1][j], pack.v2[2][j]],
-                        };
-                        let (hits, t, u, v) = intersect_triangle8(&p.wt, &tri, p.tmin, tfar, live);
-                        if hits == 0 {
-                            continue;
-                        }
-                        let m = mask_from_bits(hits);
-                        for (i, s) in slots.iter_mut().enumerate() {
-                            if hits & (1 << i) != 0 {
-                                *s = slot;
-                            }
-                        }
-                        if ANY_HIT {
-                            done |= hits;
-                            tfar = m.select(ninf, tfar);
-                            live &= !hits;
-                            if live == 0 {
-                                break 'packs;
-                            }
-                        } else {
-                            tfar = m.select(t, tfar);
-                            bu = m.select(u, bu);
-                            bv = m.select(v, bv);
-                        }
-                    }
-                }
+                let mut acc = Leaf8 {
+                    tfar,
+                    bu,
+                    bv,
+                    slots,
+                    done,
+                };
+                live = self.leaf8::<ANY_HIT>(e.node, &p, live, &mut acc);
+                Leaf8 {
+                    tfar,
+                    bu,
+                    bv,
+                    slots,
+                    done,
+                } = acc;
                 if live == 0 {
                     break;
                 }
@@ -620,44 +598,21 @@ impl<'a> WideBvhView<'a> {
                 continue;
             }
             if e.node & LEAF_FLAG != 0 {
-                let first = (e.node & INDEX_MASK) as usize;
-                let count = ((e.node >> 24) & MAX_PACK_FIELD) as usize;
-                let mut lanes = active;
-                'packs: for pack in &self.packs[first..first + count] {
-                    for j in 0..8 {
-                        let slot = pack.slot[j];
-                        if slot == INVALID_INDEX {
-                            continue;
-                        }
-                        let tri = Triangle {
-                            v0: [pack.v0[0][j], pack.v0[1][j], pack.v0[2][j]],
-                            v1: [pack.v1[0][j], pack.v1[1][j], pack.v1[2][j]],
-                            v2: [pack.v2[0][j], pack.v2[1][j], pack.v2[2][j]],
-                        };
-                        let (hits, t, u, v) = intersect_triangle8(&p.wt, &tri, p.tmin, tfar, lanes);
-                        if hits == 0 {
-                            continue;
-                        }
-                        let m = mask_from_bits(hits);
-                        for (i, s) in slots.iter_mut().enumerate() {
-                            if hits & (1 << i) != 0 {
-                                *s = slot;
-                            }
-                        }
-                        if ANY_HIT {
-                            done |= hits;
-                            tfar = m.select(ninf, tfar);
-                            lanes &= !hits;
-                            if lanes == 0 {
-                                break 'packs;
-                            }
-                        } else {
-                            tfar = m.select(t, tfar);
-                            bu = m.select(u, bu);
-                            bv = m.select(v, bv);
-                        }
-                    }
-                }
+                let mut acc = Leaf8 {
+                    tfar,
+                    bu,
+                    bv,
+                    slots,
+                    done,
+                };
+                self.leaf8::<ANY_HIT>(e.node, &p, active, &mut acc);
+                Leaf8 {
+                    tfar,
+                    bu,
+                    bv,
+                    slots,
+                    done,
+                } = acc;
                 continue;
             }
             let node = &self.nodes[e.node as usize];
@@ -707,6 +662,58 @@ impl<'a> WideBvhView<'a> {
             }
         }
         (out, done)
+    }
+
+    /// 8 rays × every triangle of the leaf `code`'s packs, for the lanes in `lanes`: records
+    /// hits into `acc` and returns the lanes still live (with `ANY_HIT`, occluded lanes
+    /// leave). Shared by both packet loops.
+    #[inline(always)]
+    fn leaf8<const ANY_HIT: bool>(
+        &self,
+        code: u32,
+        p: &TravPacket8,
+        mut lanes: u8,
+        acc: &mut Leaf8,
+    ) -> u8 {
+        let first = (code & INDEX_MASK) as usize;
+        let count = ((code >> 24) & MAX_PACK_FIELD) as usize;
+        let ninf = f32x8::splat(f32::NEG_INFINITY);
+        for pack in &self.packs[first..first + count] {
+            for j in 0..8 {
+                let slot = pack.slot[j];
+                if slot == INVALID_INDEX {
+                    continue;
+                }
+                let tri = Triangle {
+                    v0: [pack.v0[0][j], pack.v0[1][j], pack.v0[2][j]],
+                    v1: [pack.v1[0][j], pack.v1[1][j], pack.v1[2][j]],
+                    v2: [pack.v2[0][j], pack.v2[1][j], pack.v2[2][j]],
+                };
+                let (hits, t, u, v) = intersect_triangle8(&p.wt, &tri, p.tmin, acc.tfar, lanes);
+                if hits == 0 {
+                    continue;
+                }
+                let m = mask_from_bits(hits);
+                for (i, s) in acc.slots.iter_mut().enumerate() {
+                    if hits & (1 << i) != 0 {
+                        *s = slot;
+                    }
+                }
+                if ANY_HIT {
+                    acc.done |= hits;
+                    acc.tfar = m.select(ninf, acc.tfar);
+                    lanes &= !hits;
+                    if lanes == 0 {
+                        return 0;
+                    }
+                } else {
+                    acc.tfar = m.select(t, acc.tfar);
+                    acc.bu = m.select(u, acc.bu);
+                    acc.bv = m.select(v, acc.bv);
+                }
+            }
+        }
+        lanes
     }
 
     /// Traverses from the root.
@@ -852,6 +859,16 @@ fn hmax(v: f32x8) -> f32 {
     v.to_array()
         .into_iter()
         .fold(f32::NEG_INFINITY, |m, x| if x > m { x } else { m })
+}
+
+/// The running results of a packet: closest `t` (or −∞ for finished any-hit lanes),
+/// barycentrics, slots and the occlusion bits.
+struct Leaf8 {
+    tfar: f32x8,
+    bu: f32x8,
+    bv: f32x8,
+    slots: [u32; 8],
+    done: u8,
 }
 
 /// The stack code of slot `k` of `node`.
