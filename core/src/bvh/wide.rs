@@ -410,9 +410,7 @@ impl<'a> WideBvhView<'a> {
         let mut bu = f32x8::splat(0.0);
         let mut bv = f32x8::splat(0.0);
         let mut slots = [INVALID_INDEX; 8];
-        let widen = f32x8::splat(FAR_WIDEN);
         let tmin8 = f32x8::splat(tmin_lo);
-        let lane_ids = [0u8, 1, 2, 3, 4, 5, 6, 7];
         let Some(first) = stack.first_mut() else {
             return (out, done);
         };
@@ -479,37 +477,11 @@ impl<'a> WideBvhView<'a> {
             let (nz, fz) = axis(2);
             let near = tmin8.fast_max(nx).fast_max(ny).fast_max(nz);
             let far = inf.fast_min(fx).fast_min(fy).fast_min(fz);
-            let far = far + far.abs() * widen;
-            let used = (1u32 << node.child_count.min(8)) - 1;
-            let lim = far.fast_min(f32x8::splat(tfar_max)) + f32x8::splat(slack);
-            let mut hits = bits_of(near.simd_le(lim) & near.simd_lt(inf)) as u32 & used;
+            let hits = child_hits(node, near, far, tfar_max, slack);
             if hits == 0 {
                 continue;
             }
-            let near = near.to_array();
-            let mut order = lane_ids;
-            let mut n_hit = 0usize;
-            while hits != 0 {
-                let k = hits.trailing_zeros() as usize;
-                hits &= hits - 1;
-                let mut j = n_hit;
-                while j > 0 && near[order[j - 1] as usize] < near[k] {
-                    order[j] = order[j - 1];
-                    j -= 1;
-                }
-                order[j] = k as u8;
-                n_hit += 1;
-            }
-            for &k in &order[..n_hit] {
-                let k = k as usize;
-                if let Some(slot) = stack.get_mut(sp) {
-                    *slot = StackEntry {
-                        node: child_code(node, k),
-                        t: near[k],
-                    };
-                    sp += 1;
-                }
-            }
+            push_children(node, near.to_array(), hits, stack, &mut sp);
         }
         if !ANY_HIT {
             let (ta, ua, va) = (tfar.to_array(), bu.to_array(), bv.to_array());
@@ -741,9 +713,7 @@ impl<'a> WideBvhView<'a> {
         let mut tmax = tmax;
         let inf = f32x8::splat(f32::INFINITY);
         let ninf = f32x8::splat(f32::NEG_INFINITY);
-        let widen = f32x8::splat(FAR_WIDEN);
         let slack = r.slack;
-        let lane_ids = [0u8, 1, 2, 3, 4, 5, 6, 7];
         let Some(first) = stack.first_mut() else {
             return best;
         };
@@ -785,41 +755,11 @@ impl<'a> WideBvhView<'a> {
             let (nz, fz) = axis(2);
             let near = r.tmin8.fast_max(nx).fast_max(ny).fast_max(nz);
             let far = inf.fast_min(fx).fast_min(fy).fast_min(fz);
-            let far = far + far.abs() * widen;
-            let used = (1u32 << node.child_count.min(8)) - 1;
-            // `near = +∞` is a miss, as in the binary and packet paths.
-            let lim = far.fast_min(f32x8::splat(tmax)) + f32x8::splat(slack);
-            let mut hits = bits_of(near.simd_le(lim) & near.simd_lt(inf)) as u32 & used;
+            let hits = child_hits(node, near, far, tmax, slack);
             if hits == 0 {
                 continue;
             }
-            let near = near.to_array();
-            // Push hit children farthest first so the nearest is popped next.
-            let mut order = lane_ids;
-            let mut n_hit = 0usize;
-            while hits != 0 {
-                let k = hits.trailing_zeros() as usize;
-                hits &= hits - 1;
-                // Insertion by distance, descending.
-                let mut j = n_hit;
-                while j > 0 && near[order[j - 1] as usize] < near[k] {
-                    order[j] = order[j - 1];
-                    j -= 1;
-                }
-                order[j] = k as u8;
-                n_hit += 1;
-            }
-            for &k in &order[..n_hit] {
-                let k = k as usize;
-                let code = child_code(node, k);
-                if let Some(slot) = stack.get_mut(sp) {
-                    *slot = StackEntry {
-                        node: code,
-                        t: near[k],
-                    };
-                    sp += 1;
-                }
-            }
+            push_children(node, near.to_array(), hits, stack, &mut sp);
         }
         best
     }
@@ -869,6 +809,52 @@ struct Leaf8 {
     bv: f32x8,
     slots: [u32; 8],
     done: u8,
+}
+
+/// The used child slots whose box test passes: `near ≤ min(far widened, tmax) + slack`, with
+/// `near = +∞` a miss (as in the binary and packet paths).
+#[inline(always)]
+fn child_hits(node: &WideNode, near: f32x8, far: f32x8, tmax: f32, slack: f32) -> u32 {
+    let inf = f32x8::splat(f32::INFINITY);
+    let far = far + far.abs() * f32x8::splat(FAR_WIDEN);
+    let used = (1u32 << node.child_count.min(8)) - 1;
+    let lim = far.fast_min(f32x8::splat(tmax)) + f32x8::splat(slack);
+    bits_of(near.simd_le(lim) & near.simd_lt(inf)) as u32 & used
+}
+
+/// Pushes the hit children of `node` farthest first (insertion sort by entry distance), so the
+/// nearest is popped next.
+#[inline(always)]
+fn push_children(
+    node: &WideNode,
+    near: [f32; 8],
+    mut hits: u32,
+    stack: &mut [StackEntry],
+    sp: &mut usize,
+) {
+    let mut order = [0u8; 8];
+    let mut n_hit = 0usize;
+    while hits != 0 {
+        let k = hits.trailing_zeros() as usize;
+        hits &= hits - 1;
+        let mut j = n_hit;
+        while j > 0 && near[order[j - 1] as usize] < near[k] {
+            order[j] = order[j - 1];
+            j -= 1;
+        }
+        order[j] = k as u8;
+        n_hit += 1;
+    }
+    for &k in &order[..n_hit] {
+        let k = k as usize;
+        if let Some(slot) = stack.get_mut(*sp) {
+            *slot = StackEntry {
+                node: child_code(node, k),
+                t: near[k],
+            };
+            *sp += 1;
+        }
+    }
 }
 
 /// The stack code of slot `k` of `node`.
