@@ -2,6 +2,8 @@
 //! cargo-fuzz targets run, so stable `cargo test` catches regressions without nightly; and
 //! runs each body on seeded random inputs.
 
+#[path = "fuzz_bsdf_body.rs"]
+mod bsdf_body;
 #[path = "fuzz_bvh_view_body.rs"]
 mod bvh_view_body;
 #[path = "fuzz_hashgrid_body.rs"]
@@ -78,5 +80,31 @@ fn hashgrid_random_inputs() {
         let len = (next() % 700) as usize;
         let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
         hashgrid_body::check(&bytes);
+    }
+}
+
+#[test]
+fn bsdf_corpus_replays() {
+    let files = corpus("bsdf");
+    assert!(!files.is_empty(), "the bsdf corpus is empty");
+    for (path, bytes) in files {
+        let r = std::panic::catch_unwind(|| bsdf_body::check(&bytes));
+        assert!(r.is_ok(), "fuzz regression: {}", path.display());
+    }
+}
+
+#[test]
+fn bsdf_random_inputs() {
+    let mut s = 0x0DDB_1A5E_5BAD_5EEDu64;
+    let mut next = || {
+        s ^= s >> 12;
+        s ^= s << 25;
+        s ^= s >> 27;
+        s.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    };
+    for _ in 0..20_000 {
+        let len = (next() % 96) as usize;
+        let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
+        bsdf_body::check(&bytes);
     }
 }
