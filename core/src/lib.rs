@@ -28,7 +28,7 @@
 //! | feature | effect |
 //! |---|---|
 //! | `glam` | reserved for `From` conversions with `glam` types (no items yet) |
-//! | `debug-checks` | internal invariant checks (for fuzz builds); changes no result |
+//! | `debug-checks` | reserved for internal invariant checks in fuzz builds (none yet; issue #8) |
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
