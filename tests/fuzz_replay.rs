@@ -30,81 +30,58 @@ fn corpus(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
         .collect()
 }
 
-#[test]
-fn bvh_view_corpus_replays() {
-    let files = corpus("bvh_view");
-    assert!(!files.is_empty(), "the bvh_view corpus is empty");
+/// Replays every file of `fuzz/corpus/<target>/` through `check`.
+fn replay(target: &str, check: fn(&[u8])) {
+    let files = corpus(target);
+    assert!(!files.is_empty(), "the {target} corpus is empty");
     for (path, bytes) in files {
-        let r = std::panic::catch_unwind(|| bvh_view_body::check(&bytes));
+        let r = std::panic::catch_unwind(|| check(&bytes));
         assert!(r.is_ok(), "fuzz regression: {}", path.display());
     }
+}
+
+/// Runs `check` on `count` seeded xorshift64* inputs of `0..max_len` bytes.
+fn random_inputs(seed: u64, count: usize, max_len: u64, check: fn(&[u8])) {
+    let mut s = seed;
+    let mut next = || {
+        s ^= s >> 12;
+        s ^= s << 25;
+        s ^= s >> 27;
+        s.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    };
+    for _ in 0..count {
+        let len = (next() % max_len) as usize;
+        let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
+        check(&bytes);
+    }
+}
+
+#[test]
+fn bvh_view_corpus_replays() {
+    replay("bvh_view", bvh_view_body::check);
 }
 
 #[test]
 fn bvh_view_random_inputs() {
-    // xorshift64*: 3000 inputs of 0..1200 bytes.
-    let mut s = 0x9E37_79B9_7F4A_7C15u64;
-    let mut next = || {
-        s ^= s >> 12;
-        s ^= s << 25;
-        s ^= s >> 27;
-        s.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    };
-    for _ in 0..3000 {
-        let len = (next() % 1200) as usize;
-        let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
-        bvh_view_body::check(&bytes);
-    }
+    random_inputs(0x9E37_79B9_7F4A_7C15, 3000, 1200, bvh_view_body::check);
 }
 
 #[test]
 fn hashgrid_corpus_replays() {
-    let files = corpus("hashgrid");
-    assert!(!files.is_empty(), "the hashgrid corpus is empty");
-    for (path, bytes) in files {
-        let r = std::panic::catch_unwind(|| hashgrid_body::check(&bytes));
-        assert!(r.is_ok(), "fuzz regression: {}", path.display());
-    }
+    replay("hashgrid", hashgrid_body::check);
 }
 
 #[test]
 fn hashgrid_random_inputs() {
-    let mut s = 0x1234_5678_9ABC_DEF1u64;
-    let mut next = || {
-        s ^= s >> 12;
-        s ^= s << 25;
-        s ^= s >> 27;
-        s.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    };
-    for _ in 0..3000 {
-        let len = (next() % 700) as usize;
-        let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
-        hashgrid_body::check(&bytes);
-    }
+    random_inputs(0x1234_5678_9ABC_DEF1, 3000, 700, hashgrid_body::check);
 }
 
 #[test]
 fn bsdf_corpus_replays() {
-    let files = corpus("bsdf");
-    assert!(!files.is_empty(), "the bsdf corpus is empty");
-    for (path, bytes) in files {
-        let r = std::panic::catch_unwind(|| bsdf_body::check(&bytes));
-        assert!(r.is_ok(), "fuzz regression: {}", path.display());
-    }
+    replay("bsdf", bsdf_body::check);
 }
 
 #[test]
 fn bsdf_random_inputs() {
-    let mut s = 0x0DDB_1A5E_5BAD_5EEDu64;
-    let mut next = || {
-        s ^= s >> 12;
-        s ^= s << 25;
-        s ^= s >> 27;
-        s.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    };
-    for _ in 0..20_000 {
-        let len = (next() % 96) as usize;
-        let bytes: Vec<u8> = (0..len).map(|_| next() as u8).collect();
-        bsdf_body::check(&bytes);
-    }
+    random_inputs(0x0DDB_1A5E_5BAD_5EED, 20_000, 96, bsdf_body::check);
 }

@@ -547,6 +547,31 @@ impl WatertightPacket8 {
     }
 }
 
+/// The three sheared edge functions of 8 lanes (Woop et al. 2013, §3.2), lane for lane the
+/// operations of [`intersect_triangle1`], with the exact `f64` recomputation for the lanes in
+/// `mask` where any of them is exactly zero. `p = [ax, ay, bx, by, cx, cy]`.
+#[inline(always)]
+pub(crate) fn edge_functions8(p: [f32x8; 6], mask: u8) -> [f32x8; 3] {
+    let [ax, ay, bx, by, cx, cy] = p;
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    let zero = f32x8::splat(0.0);
+    let zero_bits = bits_of(u.simd_eq(zero) | v.simd_eq(zero) | w.simd_eq(zero)) & mask;
+    if zero_bits == 0 {
+        return [u, v, w];
+    }
+    let (mut ua, mut va, mut wa) = (u.to_array(), v.to_array(), w.to_array());
+    let pa = p.map(|x| x.to_array());
+    for i in 0..8 {
+        if zero_bits & (1 << i) != 0 {
+            [ua[i], va[i], wa[i]] =
+                edges_f64(pa[0][i], pa[1][i], pa[2][i], pa[3][i], pa[4][i], pa[5][i]);
+        }
+    }
+    [f32x8::new(ua), f32x8::new(va), f32x8::new(wa)]
+}
+
 /// Eight rays against one triangle (broadcast). `mask` selects the lanes to test (bit `i` =
 /// lane `i`); returns the bit set of lanes that hit inside `(tmin, tmax)` and writes their
 /// `(t, u, v)`. Every lane equals [`intersect_triangle1`] bit for bit.
@@ -583,31 +608,8 @@ pub(crate) fn intersect_triangle8(
     let by = b[1] - sy * b[2];
     let cx = c[0] - sx * c[2];
     let cy = c[1] - sy * c[2];
-    let mut u = cx * by - cy * bx;
-    let mut v = ax * cy - ay * cx;
-    let mut w = bx * ay - by * ax;
+    let [u, v, w] = edge_functions8([ax, ay, bx, by, cx, cy], mask);
     let zero = f32x8::splat(0.0);
-    let any_zero = u.simd_eq(zero) | v.simd_eq(zero) | w.simd_eq(zero);
-    let zero_bits = bits_of(any_zero) & mask;
-    if zero_bits != 0 {
-        let (mut ua, mut va, mut wa) = (u.to_array(), v.to_array(), w.to_array());
-        let (axa, aya, bxa, bya, cxa, cya) = (
-            ax.to_array(),
-            ay.to_array(),
-            bx.to_array(),
-            by.to_array(),
-            cx.to_array(),
-            cy.to_array(),
-        );
-        for i in 0..8 {
-            if zero_bits & (1 << i) != 0 {
-                [ua[i], va[i], wa[i]] = edges_f64(axa[i], aya[i], bxa[i], bya[i], cxa[i], cya[i]);
-            }
-        }
-        u = f32x8::new(ua);
-        v = f32x8::new(va);
-        w = f32x8::new(wa);
-    }
     let neg = u.simd_lt(zero) | v.simd_lt(zero) | w.simd_lt(zero);
     let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
     let det = u + v + w;

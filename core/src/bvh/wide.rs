@@ -18,7 +18,7 @@ use super::single::{needs_scrub, safe_rcp};
 use super::{FAR_WIDEN, PacketStackEntry, SWITCH_THRESHOLD, StackEntry, box_scale, t_slack};
 use crate::error::{BvhError, CapacityError};
 use crate::geometry::{
-    Hit, HitPacket8, INVALID_INDEX, Ray, RayPacket8, Triangle, edges_f64, intersect_triangle8,
+    Hit, HitPacket8, INVALID_INDEX, Ray, RayPacket8, Triangle, edge_functions8, intersect_triangle8,
 };
 use crate::simd::{bits_of, f32x8, mask_from_bits};
 
@@ -923,30 +923,8 @@ fn intersect_pack(r: &WideRay, p: &TrianglePack8, tmax: f32) -> Option<(usize, f
     let by = b[1] - sy * b[2];
     let cx = c[0] - sx * c[2];
     let cy = c[1] - sy * c[2];
-    let mut u = cx * by - cy * bx;
-    let mut v = ax * cy - ay * cx;
-    let mut w = bx * ay - by * ax;
+    let [u, v, w] = edge_functions8([ax, ay, bx, by, cx, cy], 0xff);
     let zero = f32x8::splat(0.0);
-    let zero_bits = bits_of(u.simd_eq(zero) | v.simd_eq(zero) | w.simd_eq(zero));
-    if zero_bits != 0 {
-        let (mut ua, mut va, mut wa) = (u.to_array(), v.to_array(), w.to_array());
-        let (axa, aya, bxa, bya, cxa, cya) = (
-            ax.to_array(),
-            ay.to_array(),
-            bx.to_array(),
-            by.to_array(),
-            cx.to_array(),
-            cy.to_array(),
-        );
-        for i in 0..8 {
-            if zero_bits & (1 << i) != 0 {
-                [ua[i], va[i], wa[i]] = edges_f64(axa[i], aya[i], bxa[i], bya[i], cxa[i], cya[i]);
-            }
-        }
-        u = f32x8::new(ua);
-        v = f32x8::new(va);
-        w = f32x8::new(wa);
-    }
     let neg = u.simd_lt(zero) | v.simd_lt(zero) | w.simd_lt(zero);
     let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
     let det = u + v + w;
