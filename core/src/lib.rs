@@ -43,8 +43,11 @@ pub mod error;
 pub mod geometry;
 pub mod light;
 pub mod photon;
+pub mod rng;
 pub mod sampling;
+pub mod scene;
 pub(crate) mod simd;
+pub mod transport;
 
 pub use error::{BvhError, CapacityError};
 

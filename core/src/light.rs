@@ -671,6 +671,34 @@ impl<'a> LightDistribution<'a> {
     /// # Errors
     /// [`CapacityError`] when `cdf.len() < lights.len()`.
     pub fn new(lights: &[Light], cdf: &'a mut [f32]) -> Result<Self, CapacityError> {
+        Self::new_filtered(lights, cdf, |_| true)
+    }
+
+    /// As [`Self::new`], but lights for which `keep` is false get weight 0 (never chosen,
+    /// `pdf` 0) — e.g. the distribution of next-event estimation over the lights that are
+    /// not delta lights.
+    ///
+    /// # Errors
+    /// [`CapacityError`] when `cdf.len() < lights.len()`.
+    ///
+    /// # Examples
+    /// ```
+    /// use bdpm_core::light::{Light, LightDistribution};
+    /// let lights = [
+    ///     Light::Point { position: [0.0; 3], intensity: [1.0; 3] },
+    ///     Light::Environment { radiance: [1.0; 3], scene_center: [0.0; 3], scene_radius: 1.0 },
+    /// ];
+    /// let mut cdf = [0.0f32; 2];
+    /// let nee = LightDistribution::new_filtered(&lights, &mut cdf, |l| !l.is_delta()).unwrap();
+    /// assert_eq!(nee.pdf(0), 0.0);
+    /// assert_eq!(nee.pdf(1), 1.0);
+    /// ```
+    pub fn new_filtered(
+        lights: &[Light],
+        cdf: &'a mut [f32],
+        keep: impl Fn(&Light) -> bool,
+    ) -> Result<Self, CapacityError> {
+        let selection_weight = |l: &Light| if keep(l) { selection_weight(l) } else { 0.0 };
         let n = lights.len();
         let available = cdf.len();
         let Some(cdf) = cdf.get_mut(..n) else {

@@ -11,4 +11,5 @@ pub mod image_io;
 pub mod mesh;
 pub mod preview;
 pub mod rays;
+pub mod render;
 pub mod scene;

@@ -3,8 +3,9 @@
 //! [`Photon`] holds what the estimators and the MIS weights of `math.md` §6 need of a stored
 //! light-path vertex: where it landed, the normal there, the propagation direction and
 //! origin of its last segment (the "third vertex" y of the weights), its power, its kind and
-//! how many scatterings came before it, and the index of its origin vertex and its light
-//! path (for the BDF at y and for leave-one-out sums, `math_errata.md` Appendix B).
+//! how many scatterings came before it, and the triangle of its origin vertex and its light
+//! path (for the BDF at y and for leave-one-out sums, `math_errata.md` Appendix B). The
+//! origin is recorded as its triangle, which gives the material and shading normal at y.
 //! [`HashGrid`] is the radius-query structure over a photon slice (SmallVCM's hash grid,
 //! with exactly-once bucket visits).
 
@@ -38,8 +39,9 @@ impl PhotonKind {
     }
 }
 
-/// No origin vertex (the segment started on a light, or the origin was not stored).
-pub const NO_VERTEX: u32 = u32::MAX;
+/// No origin triangle: the last segment started on a light (or on the emission disc of a
+/// light at infinity).
+pub const NO_PRIM: u32 = u32::MAX;
 
 /// A stored photon: 72 bytes, `Pod`. Byte layout (little endian):
 ///
@@ -51,10 +53,10 @@ pub const NO_VERTEX: u32 = u32::MAX;
 /// | 36..48 | `power` — RGB, W (per-path convention) |
 /// | 48..60 | `origin` y — start of the last segment (previous vertex, or the light point) |
 /// | 60..64 | `path` — light-path index within its pass |
-/// | 64..68 | `origin_vertex` — index of y's stored record, or [`NO_VERTEX`] |
+/// | 64..68 | `origin_prim` — the triangle y lies on, or [`NO_PRIM`] |
 /// | 68 | `kind` ([`PhotonKind`]) |
 /// | 69 | `bounces` — scatterings before x |
-/// | 70..72 | `flags` — bit 0: the origin is specular |
+/// | 70..72 | `flags` — bit 0: the origin is specular; bit 1: emitted by a delta light |
 ///
 /// # Examples
 /// ```
@@ -78,13 +80,15 @@ pub struct Photon {
     pub origin: [f32; 3],
     /// Light-path index.
     pub path: u32,
-    /// Index of the origin vertex's record, or [`NO_VERTEX`].
-    pub origin_vertex: u32,
+    /// The triangle the origin y lies on (its material and shading normal are the BSDF at y
+    /// that the MIS weights evaluate), or [`NO_PRIM`].
+    pub origin_prim: u32,
     /// [`PhotonKind`] as a byte.
     pub kind: u8,
     /// Scatterings before x.
     pub bounces: u8,
-    /// Bit 0: the origin vertex is specular.
+    /// Bit 0 ([`FLAG_SPECULAR_ORIGIN`]): the origin vertex is specular; bit 1
+    /// ([`FLAG_DELTA_LIGHT`]): emitted by a delta light.
     pub flags: u16,
 }
 
@@ -93,8 +97,12 @@ const _: () = assert!(core::mem::size_of::<Photon>() == 72);
 /// `flags` bit: the photon's origin vertex is specular (Rule S, `math_errata.md` item 5).
 pub const FLAG_SPECULAR_ORIGIN: u16 = 1;
 
+/// `flags` bit: the photon's light path started on a delta light (point or directional), whose
+/// DIRECT photons are never gathered (shadow-ray L0 owns that light, `math_errata.md` item 2).
+pub const FLAG_DELTA_LIGHT: u16 = 2;
+
 impl Photon {
-    /// A photon with path 0, no origin vertex, 0 bounces and no flags.
+    /// A photon with path 0, no origin triangle, 0 bounces and no flags.
     #[inline]
     pub fn new(
         position: [f32; 3],
@@ -111,7 +119,7 @@ impl Photon {
             power,
             origin,
             path: 0,
-            origin_vertex: NO_VERTEX,
+            origin_prim: NO_PRIM,
             kind: kind as u8,
             bounces: 0,
             flags: 0,

@@ -21,6 +21,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Render a scene with bidirectional photon mapping (or the reference path tracer) and
+    /// write a linear float RGB EXR plus a PNG preview beside it.
+    Render(RenderArgs),
     /// Trace the primary rays of a scene and write a normal-shaded EXR + PNG (geometry
     /// preview; the photon-mapping renderer is not in this release).
     Preview {
@@ -74,6 +77,69 @@ enum Command {
     },
 }
 
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Built-in scene name (see `bdpm scenes`) or scene file.
+    #[arg(long, default_value = "svcm-point")]
+    scene: String,
+    /// Estimator: `bdpm` (photon mapping, fixed BDD) or `pt` (reference path tracer).
+    #[arg(long, value_enum, default_value = "bdpm")]
+    method: MethodArg,
+    /// Backward diffuse depth M (default: the scene's).
+    #[arg(long)]
+    bdd: Option<u32>,
+    /// Gather radius r_0 in scene units (default: the scene's).
+    #[arg(long)]
+    radius: Option<f32>,
+    /// Radius reduction exponent alpha in (0, 1]: r_t = r_0 (t+1)^((alpha-1)/2); 1 = fixed.
+    #[arg(long, default_value_t = 1.0)]
+    alpha: f32,
+    /// Light paths per iteration (default: the scene's).
+    #[arg(long)]
+    photons: Option<u64>,
+    /// Camera samples per pixel per iteration.
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
+    /// Iterations (default: the scene's, unless --time is given).
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// Wall-time budget in seconds (stops after the iteration that crosses it).
+    #[arg(long)]
+    time: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Seed of every random stream.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Owner of the direct light of area and environment lights.
+    #[arg(long, value_enum, default_value = "nee")]
+    direct: DirectArg,
+    /// obvhs build preset.
+    #[arg(long, value_enum, default_value = "medium")]
+    quality: BuildQuality,
+    /// Output EXR; the PNG preview goes beside it (`.png`).
+    #[arg(long, default_value = "render.exr")]
+    out: PathBuf,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum MethodArg {
+    Bdpm,
+    Pt,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum DirectArg {
+    /// Next-event estimation with MIS.
+    Nee,
+    /// DIRECT photons.
+    Photons,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -84,6 +150,7 @@ fn main() -> ExitCode {
                 out.with_extension("png").display()
             )
         }),
+        Command::Render(args) => render(&args),
         Command::Scenes { export } => scenes(export.as_deref()),
         Command::Check { scene } => check(&scene),
         Command::BenchRays {
@@ -267,5 +334,123 @@ fn check(scene: &str) -> Result<(), String> {
     for line in s.features.summary() {
         println!("  {line}");
     }
+    Ok(())
+}
+
+fn render(a: &RenderArgs) -> Result<(), String> {
+    use bdpm_core::transport::AreaDirect;
+    use bdpm_host::render::{Method, Prepared, RenderSettings};
+    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
+    let mut s = RenderSettings::from_scene(&scene);
+    s.method = match a.method {
+        MethodArg::Bdpm => Method::Bdpm,
+        MethodArg::Pt => Method::PathTracer,
+    };
+    if let Some(m) = a.bdd {
+        s.bdd = m;
+    }
+    if let Some(r) = a.radius {
+        s.radius = r;
+    }
+    s.alpha = a.alpha;
+    if let Some(n) = a.photons {
+        s.light_paths = n;
+    }
+    s.samples_per_pixel = a.spp;
+    if let Some(t) = a.time {
+        if !(t.is_finite() && t > 0.0 && t < 1e7) {
+            return Err(format!("--time {t}: expected seconds > 0"));
+        }
+        s.time = Some(std::time::Duration::from_secs_f64(t));
+        s.iterations = a.iterations;
+    } else if let Some(n) = a.iterations {
+        s.iterations = Some(n);
+    }
+    s.threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    s.seed = a.seed;
+    s.area_direct = match a.direct {
+        DirectArg::Nee => AreaDirect::Nee,
+        DirectArg::Photons => AreaDirect::Photons,
+    };
+    s.quality = a.quality;
+    s.validate().map_err(|e| format!("--{e}"))?;
+    let prepared = Prepared::new(&scene, s.quality)?;
+    let out = prepared.render(&s, |_| {})?;
+    let exr = a.out.with_extension("exr");
+    let png = a.out.with_extension("png");
+    bdpm_host::image_io::write_exr(&exr, out.width, out.height, &out.image)
+        .map_err(|e| e.to_string())?;
+    bdpm_host::image_io::write_png(&png, out.width, out.height, &out.image)
+        .map_err(|e| e.to_string())?;
+    let st = &out.stats;
+    if a.json {
+        let doc = serde_json::json!({
+            "scene": scene.source,
+            "exr": exr.display().to_string(),
+            "png": png.display().to_string(),
+            "width": out.width, "height": out.height,
+            "method": format!("{:?}", s.method),
+            "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha,
+            "light_paths_per_iteration": s.light_paths,
+            "spp": s.samples_per_pixel, "threads": s.threads, "seed": s.seed,
+            "iterations": st.iterations,
+            "seconds": {
+                "total": st.total.as_secs_f64(), "bvh_build": st.bvh_build.as_secs_f64(),
+                "light_pass": st.light_pass.as_secs_f64(), "grid_build": st.grid_build.as_secs_f64(),
+                "camera_pass": st.camera_pass.as_secs_f64(),
+            },
+            "photons": {"direct": st.photons_by_kind[0], "caustic": st.photons_by_kind[1], "diffuse": st.photons_by_kind[2]},
+            "light_rays": st.light.rays, "truncated_light_paths": st.light.truncated,
+            "retraced_chunks": st.retraced_chunks,
+            "camera_samples": st.camera_samples,
+            "left_out": st.left_out,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    println!(
+        "{}: {}x{} {:?}, BDD {}, r {} (alpha {}), {} light paths/iteration, {} spp, {} threads, seed {}",
+        scene.source,
+        out.width,
+        out.height,
+        s.method,
+        s.bdd,
+        s.radius,
+        s.alpha,
+        s.light_paths,
+        s.samples_per_pixel,
+        s.threads,
+        s.seed
+    );
+    let secs = |d: std::time::Duration| d.as_secs_f64();
+    println!(
+        "  {} iterations in {:.2} s: BVH build {:.2} s, photon pass {:.2} s, grid build {:.2} s, camera pass {:.2} s",
+        st.iterations,
+        secs(st.total),
+        secs(st.bvh_build),
+        secs(st.light_pass),
+        secs(st.grid_build),
+        secs(st.camera_pass)
+    );
+    if s.method == Method::Bdpm {
+        println!(
+            "  photons stored: {} caustic, {} diffuse, {} direct; {} light rays; {} paths hit the bounce guard; {} chunks retraced",
+            st.photons_by_kind[1],
+            st.photons_by_kind[2],
+            st.photons_by_kind[0],
+            st.light.rays,
+            st.light.truncated,
+            st.retraced_chunks
+        );
+    }
+    for l in &st.left_out {
+        println!("  left out: {l}");
+    }
+    println!("wrote {} and {}", exr.display(), png.display());
     Ok(())
 }

@@ -1,0 +1,301 @@
+//! `SceneView`: everything the transport kernels read, borrowed from the caller.
+//!
+//! An engine that embeds the kernels keeps its own arrays (triangles in its own order,
+//! per-vertex shading normals, a material index per triangle, BSDFs, lights) and lends them
+//! here together with the 8-wide BVH view built over the same triangles (whose primitive ids
+//! are indices into these arrays). [`SceneView::new`] checks the lengths and indices once,
+//! so the kernels index without further checks failing (they still never panic: a bad index
+//! reads as "no surface").
+//!
+//! [`TransportFeatures`] is computed here once from the arrays ("leave out what a scene does
+//! not need", ARCHITECTURE.md): kernels skip shadow rays without delta lights, NEE without
+//! area or environment lights, and caustic photons without specular materials.
+
+use crate::bsdf::Bsdf;
+use crate::bvh::WideBvhView;
+use crate::camera::Camera;
+use crate::error::CapacityError;
+use crate::geometry::{Hit, Ray, Triangle};
+use crate::light::{Light, LightDistribution, SHADOW_EPSILON};
+use crate::sampling::Frame;
+
+/// No light (an entry of `light_of_triangle` for triangles that do not emit).
+pub const NO_LIGHT: u32 = u32::MAX;
+
+/// The arrays an engine lends to a [`SceneView`] (all indexed by the BVH's primitive ids).
+#[derive(Clone, Copy, Debug)]
+pub struct SceneArrays<'a> {
+    /// Triangles.
+    pub triangles: &'a [Triangle],
+    /// Per-vertex shading normals of each triangle (unit or not; normalised on use).
+    pub shading_normals: &'a [[[f32; 3]; 3]],
+    /// Material (index into `bsdfs`) of each triangle.
+    pub material: &'a [u32],
+    /// One BSDF per material.
+    pub bsdfs: &'a [Bsdf],
+    /// Lights.
+    pub lights: &'a [Light],
+    /// For each triangle, the index in `lights` of the triangle light it is, or [`NO_LIGHT`].
+    pub light_of_triangle: &'a [u32],
+}
+
+/// Which kinds of transport a scene has (computed once by [`SceneView::new`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct TransportFeatures {
+    /// Some material is a mirror or dielectric (caustic photons exist).
+    pub specular: bool,
+    /// Some material has a glossy lobe.
+    pub glossy: bool,
+    /// Some light is a point or directional light (shadow-ray L0).
+    pub delta_lights: bool,
+    /// Some light is a triangle or environment light (NEE or DIRECT photons).
+    pub area_lights: bool,
+    /// Index of the first environment light, or [`NO_LIGHT`].
+    pub environment: u32,
+}
+
+/// Why a [`SceneView`] could not be made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SceneViewError {
+    /// An array is shorter than the triangle count, or a CDF buffer shorter than the lights.
+    Capacity(CapacityError),
+    /// Triangle `triangle` names material `material`, which does not exist.
+    Material {
+        /// The triangle.
+        triangle: u32,
+        /// Its material index.
+        material: u32,
+    },
+    /// Triangle `triangle` names light `light`, which does not exist or is not a triangle light.
+    Light {
+        /// The triangle.
+        triangle: u32,
+        /// Its light index.
+        light: u32,
+    },
+}
+
+impl core::fmt::Display for SceneViewError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            SceneViewError::Capacity(e) => write!(f, "scene arrays: {e}"),
+            SceneViewError::Material { triangle, material } => {
+                write!(f, "triangle {triangle}: material {material} does not exist")
+            }
+            SceneViewError::Light { triangle, light } => {
+                write!(
+                    f,
+                    "triangle {triangle}: light {light} is not a triangle light"
+                )
+            }
+        }
+    }
+}
+
+/// The scene as the transport kernels see it.
+#[derive(Clone, Copy, Debug)]
+pub struct SceneView<'a> {
+    /// The 8-wide BVH over `arrays.triangles`.
+    pub bvh: &'a WideBvhView<'a>,
+    /// The lent arrays.
+    pub arrays: SceneArrays<'a>,
+    /// Light selection for emission, ∝ luminance power over all lights (`math_errata.md`
+    /// item 10).
+    pub emission: LightDistribution<'a>,
+    /// Light selection for next-event estimation, ∝ luminance power over the lights that are
+    /// not delta lights.
+    pub nee: LightDistribution<'a>,
+    /// The camera.
+    pub camera: Camera,
+    /// What the scene contains.
+    pub features: TransportFeatures,
+}
+
+/// A ray's hit surface, ready for shading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    /// Hit position (barycentric interpolation of the vertices).
+    pub position: [f32; 3],
+    /// Unit geometric normal, `cross(v1 − v0, v2 − v0)` normalised (the winding's side).
+    pub geometric_normal: [f32; 3],
+    /// Shading frame (interpolated shading normal; the geometric one where that fails).
+    pub frame: Frame,
+    /// Triangle index.
+    pub prim: u32,
+    /// Material index.
+    pub material: u32,
+    /// Distance from the ray origin (`t·|dir|`).
+    pub distance: f32,
+}
+
+impl<'a> SceneView<'a> {
+    /// Checks the arrays against each other and builds the two light distributions into the
+    /// lent CDF buffers (each at least `arrays.lights.len()` long).
+    ///
+    /// # Errors
+    /// [`SceneViewError::Capacity`] for short arrays or CDF buffers;
+    /// [`SceneViewError::Material`] / [`SceneViewError::Light`] for indices out of range.
+    pub fn new(
+        bvh: &'a WideBvhView<'a>,
+        arrays: SceneArrays<'a>,
+        camera: Camera,
+        emission_cdf: &'a mut [f32],
+        nee_cdf: &'a mut [f32],
+    ) -> Result<Self, SceneViewError> {
+        let n = arrays.triangles.len();
+        for len in [
+            arrays.shading_normals.len(),
+            arrays.material.len(),
+            arrays.light_of_triangle.len(),
+        ] {
+            if len < n {
+                return Err(SceneViewError::Capacity(CapacityError {
+                    needed: n,
+                    available: len,
+                }));
+            }
+        }
+        for (i, (&m, &l)) in arrays
+            .material
+            .iter()
+            .zip(arrays.light_of_triangle)
+            .take(n)
+            .enumerate()
+        {
+            if m as usize >= arrays.bsdfs.len() {
+                return Err(SceneViewError::Material {
+                    triangle: i as u32,
+                    material: m,
+                });
+            }
+            if l != NO_LIGHT
+                && !matches!(arrays.lights.get(l as usize), Some(Light::Triangle { .. }))
+            {
+                return Err(SceneViewError::Light {
+                    triangle: i as u32,
+                    light: l,
+                });
+            }
+        }
+        let emission = LightDistribution::new(arrays.lights, emission_cdf)
+            .map_err(SceneViewError::Capacity)?;
+        let nee = LightDistribution::new_filtered(arrays.lights, nee_cdf, |l| !l.is_delta())
+            .map_err(SceneViewError::Capacity)?;
+        let used = |m: usize| arrays.material.iter().take(n).any(|&x| x as usize == m);
+        let mut features = TransportFeatures {
+            environment: NO_LIGHT,
+            ..TransportFeatures::default()
+        };
+        for (m, b) in arrays.bsdfs.iter().enumerate() {
+            let flags = b.flags();
+            if (flags.is_specular() || flags.contains(crate::bsdf::BsdfFlags::GLOSSY)) && used(m) {
+                features.specular |= flags.is_specular();
+                features.glossy |= flags.contains(crate::bsdf::BsdfFlags::GLOSSY);
+            }
+        }
+        for (i, l) in arrays.lights.iter().enumerate() {
+            if !l.is_valid() {
+                continue;
+            }
+            if l.is_delta() {
+                features.delta_lights = true;
+            } else {
+                features.area_lights = true;
+            }
+            if l.is_infinite() && !l.is_delta() && features.environment == NO_LIGHT {
+                features.environment = i as u32;
+            }
+        }
+        Ok(Self {
+            bvh,
+            arrays,
+            emission,
+            nee,
+            camera,
+            features,
+        })
+    }
+
+    /// The BSDF of a material (a black Lambert for an unknown index).
+    #[inline]
+    pub fn bsdf(&self, material: u32) -> Bsdf {
+        match self.arrays.bsdfs.get(material as usize) {
+            Some(b) => *b,
+            None => Bsdf::Lambert { kd: [0.0; 3] },
+        }
+    }
+
+    /// The triangle light a triangle is, if any.
+    #[inline]
+    pub fn light_of(&self, prim: u32) -> Option<(u32, &'a Light)> {
+        let l = *self.arrays.light_of_triangle.get(prim as usize)?;
+        Some((l, self.arrays.lights.get(l as usize)?))
+    }
+
+    /// The surface at `hit` of `ray`; `None` on a miss or an unknown primitive.
+    #[inline]
+    pub fn surface(&self, ray: &Ray, hit: &Hit) -> Option<SurfacePoint> {
+        if !hit.is_hit() {
+            return None;
+        }
+        let tri = self.arrays.triangles.get(hit.prim as usize)?;
+        let ns = self.arrays.shading_normals.get(hit.prim as usize)?;
+        let material = *self.arrays.material.get(hit.prim as usize)?;
+        let (u, v) = (hit.u, hit.v);
+        let w = 1.0 - u - v;
+        let position = [0, 1, 2].map(|a| w * tri.v0[a] + u * tri.v1[a] + v * tri.v2[a]);
+        let e1 = sub(tri.v1, tri.v0);
+        let e2 = sub(tri.v2, tri.v0);
+        let ng = normalize(cross(e1, e2))?;
+        let n = [0, 1, 2].map(|a| w * ns[0][a] + u * ns[1][a] + v * ns[2][a]);
+        let n = normalize(n).unwrap_or(ng);
+        let len = crate::simd::sqrt(dot(ray.dir, ray.dir));
+        Some(SurfacePoint {
+            position,
+            geometric_normal: ng,
+            frame: Frame::from_normal(n),
+            prim: hit.prim,
+            material,
+            distance: hit.t * len,
+        })
+    }
+}
+
+/// A ray leaving the surface point `p` along `dir`, starting `SHADOW_EPSILON·|p|∞` away
+/// (the margin of [`Light::shadow_ray`], relative to the coordinate magnitude).
+#[inline]
+pub fn spawn_ray(p: [f32; 3], dir: [f32; 3]) -> Ray {
+    let s = p[0].abs().max(p[1].abs()).max(p[2].abs());
+    Ray::segment(p, dir, SHADOW_EPSILON * s, f32::INFINITY)
+}
+
+#[inline]
+pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+pub(crate) fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// Unit vector, `None` for zero or non-finite input.
+#[inline]
+pub(crate) fn normalize(v: [f32; 3]) -> Option<[f32; 3]> {
+    let l2 = dot(v, v);
+    if !(l2 > 0.0 && l2.is_finite()) {
+        return None;
+    }
+    let inv = 1.0 / crate::simd::sqrt(l2);
+    Some([v[0] * inv, v[1] * inv, v[2] * inv])
+}

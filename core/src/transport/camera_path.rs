@@ -1,0 +1,202 @@
+//! The camera pass of BDPM with a fixed backward diffuse depth M (`math.md` §2.2 with the
+//! ownership table of `math_errata.md` Appendix A, summarised in the module note of
+//! [`crate::transport`]).
+//!
+//! One call traces one camera sample from its primary ray: specular vertices are passed
+//! through (they do not count toward M); at each non-specular vertex z_m, m = 1..M, it adds
+//! the throughput times
+//!
+//! * L0 of the delta lights (shadow rays, specular surfaces opaque) — `math.md` eq. (2),
+//!   first sum;
+//! * NEE of the area and environment lights with power-heuristic MIS, plus the
+//!   BSDF-sampled half when the continuation from z_m hits the light directly
+//!   (`math_errata.md` item 7) — or, under [`AreaDirect::Photons`], their DIRECT photons;
+//! * CAUSTIC photons, and at z_M only, DIFFUSE photons — `math.md` eq. (2), second sum with
+//!   w0 = 1.
+//!
+//! At z_M the path stops; when NEE owns some light it first traces the continuation from z_M
+//! one segment, for the BSDF-sampled half of z_M's NEE only. Camera paths use no Russian
+//! roulette (the BDD bounds their non-specular length; [`MAX_CAMERA_VERTICES`] bounds
+//! specular chains).
+
+use super::{
+    AreaDirect, MAX_CAMERA_VERTICES, PhotonMaps, add_scaled, emission_mis_weight, gather_sum,
+    gathered_direct_or_caustic, mul3, nee_area,
+};
+use crate::bvh::StackEntry;
+use crate::direct::direct_delta;
+use crate::geometry::{Hit, Ray};
+use crate::light::Light;
+use crate::photon::{KindMask, PhotonKind};
+use crate::rng::KeyedRng;
+use crate::scene::{NO_LIGHT, SceneView, spawn_ray};
+
+/// Settings of the camera pass.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CameraConfig {
+    /// The backward diffuse depth M (`≥ 1`; 0 reads as 1).
+    pub bdd: u32,
+    /// Who owns the direct light of area and environment lights.
+    pub area_direct: AreaDirect,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            bdd: 1,
+            area_direct: AreaDirect::Nee,
+        }
+    }
+}
+
+/// How the current ray was produced, for the emission it finds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Came {
+    /// From the camera, possibly through specular vertices only: emission counts fully.
+    Camera,
+    /// Sampled by the BSDF of a non-specular vertex with this solid-angle pdf: emission is
+    /// the BSDF half of that vertex's NEE (when NEE owns the light).
+    NonSpecular(f32),
+    /// Through a specular vertex after a non-specular one: CAUSTIC photons own it.
+    Specular,
+}
+
+/// Radiance of one camera sample along `ray` (RGB), estimated by fixed-BDD BDPM.
+///
+/// `first_hit` is the primary hit if the caller already traced it (e.g. as part of a packet;
+/// it must be the closest hit of `ray`), else `None`. `stack` needs `scene.bvh.stack_len()`
+/// entries (shorter: every ray misses). `rng` supplies the BSDF and NEE samples.
+#[allow(clippy::too_many_arguments)]
+pub fn trace_camera_sample(
+    scene: &SceneView<'_>,
+    maps: &PhotonMaps<'_>,
+    cfg: &CameraConfig,
+    rng: &mut KeyedRng,
+    ray: Ray,
+    first_hit: Option<Hit>,
+    stack: &mut [StackEntry],
+) -> [f32; 3] {
+    let bdd = cfg.bdd.max(1);
+    let nee_on = cfg.area_direct == AreaDirect::Nee && scene.features.area_lights;
+    let photon_direct = cfg.area_direct == AreaDirect::Photons;
+    let scale = maps.scale();
+    let direct_kinds =
+        KindMask(KindMask::only(PhotonKind::Direct).0 | KindMask::only(PhotonKind::Caustic).0);
+    let mut radiance = [0.0f32; 3];
+    let mut throughput = [1.0f32; 3];
+    let mut m = 0u32;
+    let mut came = Came::Camera;
+    let mut ray = ray;
+    let mut hit = match first_hit {
+        Some(h) => h,
+        None => scene.bvh.intersect1(&ray, stack),
+    };
+    // Set once z_M is done and the continuation is traced for NEE's BSDF half only.
+    let mut last_segment = false;
+    for depth in 0..MAX_CAMERA_VERTICES {
+        if depth > 0 {
+            hit = scene.bvh.intersect1(&ray, stack);
+        }
+        let surface = scene.surface(&ray, &hit);
+        // Emission found by this segment (Appendix A, first and third rows; item 7).
+        let emitter: Option<(u32, &Light, f32)> = match &surface {
+            None => {
+                let env = scene.features.environment;
+                (env != NO_LIGHT)
+                    .then(|| {
+                        scene
+                            .arrays
+                            .lights
+                            .get(env as usize)
+                            .map(|l| (env, l, f32::INFINITY))
+                    })
+                    .flatten()
+            }
+            Some(sp) => scene.light_of(sp.prim).map(|(i, l)| (i, l, sp.distance)),
+        };
+        if let Some((index, light, distance)) = emitter {
+            let le = light.emitted_radiance([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
+            let w = match came {
+                Came::Camera => 1.0,
+                Came::NonSpecular(pdf) if nee_on => {
+                    emission_mis_weight(scene, index, light, ray.dir, distance, pdf)
+                }
+                _ => 0.0,
+            };
+            if w > 0.0 {
+                add_scaled(&mut radiance, throughput, le.map(|c| c * w));
+            }
+        }
+        let Some(sp) = surface else {
+            break;
+        };
+        if last_segment {
+            break;
+        }
+        let bsdf = scene.bsdf(sp.material);
+        let wo_world = [-ray.dir[0], -ray.dir[1], -ray.dir[2]];
+        let wo = sp.frame.to_local(wo_world);
+        if bsdf.is_delta() {
+            let u = rng.next_2d();
+            let Some(s) = bsdf.sample_f(wo, u, rng.next_f32()) else {
+                break;
+            };
+            throughput = mul3(throughput, s.weight());
+            if came != Came::Camera {
+                came = Came::Specular;
+            }
+            ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
+            continue;
+        }
+        if !bsdf.flags().is_non_specular() || wo[2] <= 0.0 {
+            break;
+        }
+        m += 1;
+        // z_m: direct light (weight 1, m ≤ M).
+        if scene.features.delta_lights {
+            let l0 = direct_delta(
+                scene.arrays.lights,
+                scene.bvh,
+                stack,
+                sp.position,
+                &sp.frame,
+                &bsdf,
+                wo_world,
+            );
+            add_scaled(&mut radiance, throughput, l0);
+        }
+        if nee_on {
+            let l = nee_area(scene, stack, rng, &sp, &bsdf, wo, true);
+            add_scaled(&mut radiance, throughput, l);
+        }
+        // Photons: DIRECT (photon-owned lights) and CAUSTIC at every z_m …
+        if let Some(grid) = maps.caustic
+            && (scene.features.specular || photon_direct)
+        {
+            let s = gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |p| {
+                gathered_direct_or_caustic(p, cfg.area_direct)
+            });
+            add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+        }
+        // … and DIFFUSE photons at z_M only.
+        if m == bdd {
+            if let Some(grid) = maps.diffuse {
+                let kinds = KindMask::only(PhotonKind::Diffuse);
+                let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_| true);
+                add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+            }
+            if !nee_on {
+                break;
+            }
+            last_segment = true;
+        }
+        let u = rng.next_2d();
+        let Some(s) = bsdf.sample_f(wo, u, rng.next_f32()) else {
+            break;
+        };
+        throughput = mul3(throughput, s.weight());
+        came = Came::NonSpecular(s.pdf);
+        ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
+    }
+    radiance
+}

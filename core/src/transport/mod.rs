@@ -1,0 +1,231 @@
+//! Light transport: the light-path tracer that stores photons, the camera-path estimator of
+//! bidirectional photon mapping with a fixed backward diffuse depth (BDD) M, and a reference
+//! unidirectional path tracer.
+//!
+//! Who owns which light path follows `math_errata.md` Appendix A, with z_m the m-th
+//! *non-specular* camera vertex (specular vertices are passed through and do not count
+//! toward the BDD):
+//!
+//! | path (read from the camera) | owner in this module | weight |
+//! |---|---|---|
+//! | camera → L, camera → S+ → L | emission on the camera ray | 1 |
+//! | … z_m → L, delta light (m ≤ M) | shadow-ray L0 at z_m, S opaque ([`crate::direct`]) | 1 |
+//! | … z_m → L, area / environment light | [`AreaDirect::Nee`]: NEE + the BSDF-sampled emission hit, power-heuristic MIS; [`AreaDirect::Photons`]: DIRECT photons at z_m | 1 |
+//! | … z_m → S+ → L | CAUSTIC photons at z_m | 1 |
+//! | … z_M → D … → L | DIFFUSE photons at z_M | 1 |
+//!
+//! Stored but never gathered: DIRECT photons of delta lights (origin records for the weights,
+//! `math_errata.md` item 2), and DIRECT photons of area lights under [`AreaDirect::Nee`].
+//!
+//! The photon kernel is the box kernel `K = 1/(πr²)` over the 3-D ball `|x − z| ≤ r`
+//! (`math.md` §1; a 3-D ball cuts exactly πr² from a sphere, `math_errata.md` item 13), with
+//! the orientation test `n_photon · n_z > 0` on geometric normals (item 12). Photon power is
+//! per light path (W), so a gather is `T · Σ f(z, u_j; v) e_j / (N_F π r²)` (`math.md` eq. 2).
+
+pub mod camera_path;
+pub mod light_path;
+pub mod reference;
+
+use crate::bsdf::Bsdf;
+use crate::bvh::StackEntry;
+use crate::light::Light;
+use crate::photon::{FLAG_DELTA_LIGHT, HashGrid, KindMask, Photon, PhotonKind, QueryFilter};
+use crate::rng::KeyedRng;
+use crate::scene::{SceneView, SurfacePoint};
+
+pub use camera_path::{CameraConfig, trace_camera_sample};
+pub use light_path::{LightPassStats, LightPathConfig, trace_light_paths};
+pub use reference::path_trace_sample;
+
+/// The largest scattering count a light path reaches (`Photon::bounces` is a byte): a path
+/// still alive after this many scatterings ends and is counted in
+/// [`LightPassStats::truncated`]. Light paths otherwise end by Russian roulette only
+/// (`math_errata.md` item 6); with luminance-analog roulette the survival after 255
+/// scatterings is below 10⁻¹⁰ in every canonical scene (the best albedo is 0.8).
+pub const MAX_LIGHT_BOUNCES: u8 = 255;
+
+/// The most vertices (specular ones included) a camera path visits: guards against endless
+/// specular loops (a camera ray trapped between mirrors); never reached in the canonical
+/// scenes at any BDD ≤ 16.
+pub const MAX_CAMERA_VERTICES: u32 = 64;
+
+/// Who owns the direct light of area and environment lights (`math_errata.md` item 2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum AreaDirect {
+    /// Next-event estimation plus the BSDF-sampled emission hit, power-heuristic MIS.
+    #[default]
+    Nee,
+    /// DIRECT photons gathered at the camera vertices.
+    Photons,
+}
+
+/// The photon maps of one iteration and their normalisation.
+#[derive(Clone, Copy, Debug)]
+pub struct PhotonMaps<'a> {
+    /// A grid holding (at least) the CAUSTIC photons and, under [`AreaDirect::Photons`], the
+    /// DIRECT photons of non-delta lights; `None` when the scene has none.
+    pub caustic: Option<&'a HashGrid<'a>>,
+    /// A grid holding (at least) the DIFFUSE photons (may be the same grid as `caustic`).
+    pub diffuse: Option<&'a HashGrid<'a>>,
+    /// Gather radius r of this iteration.
+    pub radius: f32,
+    /// Number of light paths N_F traced for these maps.
+    pub light_paths: u64,
+}
+
+impl PhotonMaps<'_> {
+    /// `1/(N_F π r²)`: the kernel and the per-path normalisation; 0 when either is 0.
+    #[inline]
+    pub fn scale(&self) -> f32 {
+        let s = core::f64::consts::PI * f64::from(self.radius) * f64::from(self.radius);
+        let v = 1.0 / (s * self.light_paths as f64);
+        if v.is_finite() { v as f32 } else { 0.0 }
+    }
+}
+
+/// True when photon `p` of kind DIRECT or CAUSTIC is gathered at a camera vertex: CAUSTIC
+/// always, DIRECT only for a non-delta light under [`AreaDirect::Photons`]
+/// (`math_errata.md` Appendix B, `gathered(m)`).
+#[inline]
+pub fn gathered_direct_or_caustic(p: &Photon, area_direct: AreaDirect) -> bool {
+    match p.kind() {
+        PhotonKind::Caustic => true,
+        PhotonKind::Direct => area_direct == AreaDirect::Photons && p.flags & FLAG_DELTA_LIGHT == 0,
+        PhotonKind::Diffuse => false,
+    }
+}
+
+/// `Σ f(z, u_j; v)·e_j` over the photons of `grid` within `radius` of `sp` that pass the
+/// orientation test and `accept` — the photon sum of `math.md` eq. (2) before the
+/// `1/(N_F π r²)` factor. `wo` is the local direction towards the camera.
+#[inline]
+pub fn gather_sum(
+    grid: &HashGrid<'_>,
+    radius: f32,
+    kinds: KindMask,
+    sp: &SurfacePoint,
+    bsdf: &Bsdf,
+    wo: [f32; 3],
+    mut accept: impl FnMut(&Photon) -> bool,
+) -> [f32; 3] {
+    let photons = grid.photons();
+    let filter = QueryFilter {
+        kinds,
+        normal: Some((sp.geometric_normal, 0.0)),
+    };
+    let mut sum = [0.0f32; 3];
+    grid.query(sp.position, radius, &filter, |i, _| {
+        let Some(p) = photons.get(i as usize) else {
+            return;
+        };
+        if !accept(p) {
+            return;
+        }
+        // math_errata.md item 11: f(z, u_j; v) = eval(wo = v, wi = −u_j).
+        let wi = sp
+            .frame
+            .to_local([-p.direction[0], -p.direction[1], -p.direction[2]]);
+        let f = bsdf.f(wo, wi);
+        for c in 0..3 {
+            let v = f[c] * p.power[c];
+            if v.is_finite() {
+                sum[c] += v;
+            }
+        }
+    });
+    sum
+}
+
+/// The power heuristic `a²/(a² + b²)` (Veach 1997), 0 when both are 0.
+#[inline]
+pub fn power_heuristic(a: f32, b: f32) -> f32 {
+    let (a2, b2) = (a * a, b * b);
+    let s = a2 + b2;
+    if s > 0.0 && s.is_finite() {
+        a2 / s
+    } else {
+        0.0
+    }
+}
+
+/// Next-event estimation of the area and environment lights at `sp`: one light chosen from
+/// `scene.nee`, one point or direction on it, one shadow ray; weighted by the power
+/// heuristic against the BSDF's sampling of the same direction when `mis` is set (else 1:
+/// pure light sampling). Returns the radiance towards `wo` (local), RGB. Draws 3 numbers.
+pub fn nee_area(
+    scene: &SceneView<'_>,
+    stack: &mut [StackEntry],
+    rng: &mut KeyedRng,
+    sp: &SurfacePoint,
+    bsdf: &Bsdf,
+    wo: [f32; 3],
+    mis: bool,
+) -> [f32; 3] {
+    let u_light = rng.next_f32();
+    let u = rng.next_2d();
+    let Some((i, p_sel)) = scene.nee.sample(u_light) else {
+        return [0.0; 3];
+    };
+    let Some(light) = scene.arrays.lights.get(i) else {
+        return [0.0; 3];
+    };
+    let Some(s) = light.sample_incident(sp.position, u) else {
+        return [0.0; 3];
+    };
+    let wi = sp.frame.to_local(s.wi);
+    let f = bsdf.f(wo, wi);
+    if f.iter().all(|&c| c <= 0.0) {
+        return [0.0; 3];
+    }
+    if scene
+        .bvh
+        .occluded1(&light.shadow_ray(sp.position, &s), stack)
+    {
+        return [0.0; 3];
+    }
+    let p_light = p_sel * s.pdf;
+    let w = if mis {
+        power_heuristic(p_light, bsdf.pdf(wo, wi))
+    } else {
+        1.0
+    };
+    let k = wi[2].abs() * w / p_light;
+    let out = [0, 1, 2].map(|c| f[c] * s.value[c] * k);
+    if out.iter().all(|v| v.is_finite()) {
+        out
+    } else {
+        [0.0; 3]
+    }
+}
+
+/// The BSDF-sampled half of [`nee_area`]: the MIS weight of emission reached from a
+/// non-specular vertex by a direction its BSDF sampled with solid-angle pdf `bsdf_pdf`,
+/// for light `index` of `scene` reached along `dir` at `distance` (`+∞` for the
+/// environment).
+#[inline]
+pub fn emission_mis_weight(
+    scene: &SceneView<'_>,
+    index: u32,
+    light: &Light,
+    dir: [f32; 3],
+    distance: f32,
+    bsdf_pdf: f32,
+) -> f32 {
+    let p_light = scene.nee.pdf(index as usize) * light.pdf_incident_hit(dir, distance);
+    power_heuristic(bsdf_pdf, p_light)
+}
+
+#[inline]
+pub(crate) fn mul3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] * b[0], a[1] * b[1], a[2] * b[2]]
+}
+
+#[inline]
+pub(crate) fn add_scaled(acc: &mut [f32; 3], t: [f32; 3], v: [f32; 3]) {
+    for c in 0..3 {
+        let x = t[c] * v[c];
+        if x.is_finite() {
+            acc[c] += x;
+        }
+    }
+}

@@ -1,0 +1,664 @@
+//! The render driver: iterations of a photon pass and a camera pass over a built scene, on
+//! any number of threads, with bit-identical results for every thread count.
+//!
+//! One iteration t (ARCHITECTURE.md, "How data flows"):
+//! 1. **Photon pass.** N_F light paths in chunks of [`LIGHT_CHUNK`] paths; a worker traces a
+//!    chunk into its own buffer (each path has its own keyed stream), and on a capacity
+//!    error retraces the chunk into a buffer of the exact size the core reported — photons are
+//!    never dropped. Chunks are concatenated in path order, then split into the caustic map
+//!    (CAUSTIC, and DIRECT photons of photon-owned lights) and the diffuse map (DIFFUSE); each
+//!    gets a [`HashGrid`]. A map the scene cannot have (no specular material ⇒ no caustic
+//!    photons) is never allocated.
+//! 2. **Camera pass.** 4×2 pixel tiles; primary rays go through the BVH as 8-ray packets,
+//!    then each lane continues alone. N_B samples per pixel, each from its own keyed stream.
+//! 3. **Accumulate.** Each pixel's per-iteration mean is added to an `f64` running sum in
+//!    iteration order; which thread computed it does not matter, so the image bits depend
+//!    only on the seed and the settings.
+//!
+//! The radius follows probabilistic progressive photon mapping (Knaus & Zwicker 2011):
+//! `r_t = r_0 · (t+1)^((α−1)/2)`, as in SmallVCM; `α = 1` keeps it fixed (the default, and
+//! what the MIS weights of `math.md` assume within an iteration), SmallVCM uses `α = 0.75`.
+
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use bdpm_core::bsdf::Bsdf;
+use bdpm_core::bvh::{PacketStackEntry, StackEntry};
+use bdpm_core::light::Light;
+use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind};
+use bdpm_core::rng::{Domain, KeyedRng};
+use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
+use bdpm_core::transport::{
+    AreaDirect, CameraConfig, LightPassStats, LightPathConfig, PhotonMaps,
+    gathered_direct_or_caustic, path_trace_sample, trace_camera_sample, trace_light_paths,
+};
+
+use crate::accel::{BuildQuality, Bvh, WideBvh};
+use crate::scene::{MaterialKind, Scene};
+
+/// Light paths per work item of the photon pass.
+pub const LIGHT_CHUNK: u64 = 4096;
+
+/// The estimator of a render.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Bidirectional photon mapping with fixed BDD.
+    Bdpm,
+    /// The reference unidirectional path tracer.
+    PathTracer,
+}
+
+/// Everything a render needs besides the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    /// The estimator.
+    pub method: Method,
+    /// Backward diffuse depth M.
+    pub bdd: u32,
+    /// Initial gather radius r_0 (scene units).
+    pub radius: f32,
+    /// Radius reduction exponent α ∈ (0, 1]; 1 keeps the radius fixed.
+    pub alpha: f32,
+    /// Light paths per iteration N_F.
+    pub light_paths: u64,
+    /// Camera samples per pixel per iteration N_B.
+    pub samples_per_pixel: u32,
+    /// Iteration budget.
+    pub iterations: Option<u32>,
+    /// Wall-time budget (at least one iteration runs).
+    pub time: Option<Duration>,
+    /// Worker threads (`≥ 1`).
+    pub threads: usize,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Owner of area/environment direct light.
+    pub area_direct: AreaDirect,
+    /// BVH build preset.
+    pub quality: BuildQuality,
+}
+
+impl RenderSettings {
+    /// The scene's suggested settings (its `[render]` table), one thread, seed 1.
+    pub fn from_scene(scene: &Scene) -> Self {
+        let r = &scene.desc.render;
+        Self {
+            method: Method::Bdpm,
+            bdd: r.bdd.max(1),
+            radius: r.radius,
+            alpha: 1.0,
+            light_paths: u64::from(r.photons),
+            samples_per_pixel: 1,
+            iterations: Some(r.iterations.max(1)),
+            time: None,
+            threads: 1,
+            seed: 1,
+            area_direct: AreaDirect::Nee,
+            quality: BuildQuality::Medium,
+        }
+    }
+
+    /// The radius of iteration `t` (0-based).
+    pub fn radius_at(&self, t: u32) -> f32 {
+        let e = (f64::from(self.alpha) - 1.0) / 2.0;
+        (f64::from(self.radius) * (f64::from(t) + 1.0).powf(e)) as f32
+    }
+
+    /// Checks the values, naming the offending one.
+    ///
+    /// # Errors
+    /// A message naming the setting and value.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.bdd == 0 || self.bdd > 16 {
+            return Err(format!("bdd {}: expected 1 to 16", self.bdd));
+        }
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return Err(format!(
+                "radius {}: expected a finite value > 0",
+                self.radius
+            ));
+        }
+        if !(self.alpha > 0.0 && self.alpha <= 1.0) {
+            return Err(format!("alpha {}: expected 0 < alpha <= 1", self.alpha));
+        }
+        if self.method == Method::Bdpm && (self.light_paths == 0 || self.light_paths > 1 << 30) {
+            return Err(format!(
+                "photons {}: expected 1 to 2^30 light paths per iteration",
+                self.light_paths
+            ));
+        }
+        if self.samples_per_pixel == 0 || self.samples_per_pixel > 1 << 16 {
+            return Err(format!(
+                "spp {}: expected 1 to 65536",
+                self.samples_per_pixel
+            ));
+        }
+        if self.threads == 0 || self.threads > 1024 {
+            return Err(format!("threads {}: expected 1 to 1024", self.threads));
+        }
+        if self.iterations == Some(0) {
+            return Err("iterations 0: expected at least 1".into());
+        }
+        if self.iterations.is_none() && self.time.is_none() {
+            return Err("no budget: give iterations or time".into());
+        }
+        Ok(())
+    }
+}
+
+/// Counts and timings of a render.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RenderStats {
+    /// Iterations run.
+    pub iterations: u32,
+    /// BVH build (obvhs + collapse to 8-wide).
+    pub bvh_build: Duration,
+    /// Photon pass wall time, summed over iterations.
+    pub light_pass: Duration,
+    /// Grid builds, summed.
+    pub grid_build: Duration,
+    /// Camera pass wall time, summed.
+    pub camera_pass: Duration,
+    /// Whole render wall time.
+    pub total: Duration,
+    /// Light-pass counters, summed.
+    pub light: LightPassStats,
+    /// Chunks retraced after a capacity error.
+    pub retraced_chunks: u64,
+    /// Photons per kind, summed over iterations: DIRECT, CAUSTIC, DIFFUSE.
+    pub photons_by_kind: [u64; 3],
+    /// Largest caustic-map photon storage of an iteration, bytes (0: never allocated).
+    pub caustic_map_bytes: usize,
+    /// Largest diffuse-map photon storage of an iteration, bytes.
+    pub diffuse_map_bytes: usize,
+    /// Camera samples traced.
+    pub camera_samples: u64,
+    /// What the scene let the renderer leave out, and why.
+    pub left_out: Vec<String>,
+}
+
+/// A finished render.
+#[derive(Clone, Debug)]
+pub struct RenderOutput {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// Mean radiance per pixel, row-major linear RGB.
+    pub image: Vec<[f32; 3]>,
+    /// Counts and timings.
+    pub stats: RenderStats,
+}
+
+/// What a render reports after each iteration (for checkpoints and progress).
+#[derive(Debug)]
+pub struct IterationReport<'a> {
+    /// Iterations done so far.
+    pub iterations: u32,
+    /// Wall time since the render started.
+    pub elapsed: Duration,
+    /// Running per-pixel sums over the iterations so far (divide by `iterations`).
+    pub sum: &'a [[f64; 3]],
+    /// Stats so far.
+    pub stats: &'a RenderStats,
+}
+
+/// A scene with its acceleration structure and core arrays, ready to render many times.
+#[derive(Debug)]
+pub struct Prepared<'s> {
+    /// The scene.
+    pub scene: &'s Scene,
+    /// The 8-wide BVH.
+    pub wide: WideBvh,
+    /// Core BSDFs per material.
+    pub bsdfs: Vec<Bsdf>,
+    /// Core lights.
+    pub lights: Vec<Light>,
+    /// Triangle → light index.
+    pub light_of_triangle: Vec<u32>,
+    /// BVH build time.
+    pub build_time: Duration,
+}
+
+impl<'s> Prepared<'s> {
+    /// Builds the BVH and the core arrays.
+    ///
+    /// # Errors
+    /// A message if the BVH cannot be built.
+    pub fn new(scene: &'s Scene, quality: BuildQuality) -> Result<Self, String> {
+        let start = Instant::now();
+        let bvh = Bvh::build(&scene.triangles, quality).map_err(|e| e.to_string())?;
+        let wide = WideBvh::from_bvh2(&bvh).map_err(|e| e.to_string())?;
+        let build_time = start.elapsed();
+        let lights = scene.core_lights();
+        let mut light_of_triangle = vec![NO_LIGHT; scene.triangles.len()];
+        let mut next = scene.desc.lights.len() as u32;
+        for &t in &scene.emitters {
+            let m = scene.material[t as usize] as usize;
+            if matches!(scene.desc.materials[m].kind, MaterialKind::Emitter { .. }) {
+                light_of_triangle[t as usize] = next;
+                next += 1;
+            }
+        }
+        Ok(Self {
+            scene,
+            wide,
+            bsdfs: scene.core_bsdfs(),
+            lights,
+            light_of_triangle,
+            build_time,
+        })
+    }
+
+    /// Renders with `settings`, calling `on_iteration` after every iteration.
+    ///
+    /// # Errors
+    /// A message for invalid settings or a scene the core rejects.
+    pub fn render(
+        &self,
+        settings: &RenderSettings,
+        mut on_iteration: impl FnMut(&IterationReport<'_>),
+    ) -> Result<RenderOutput, String> {
+        settings.validate()?;
+        let start = Instant::now();
+        let view = self.wide.view().map_err(|e| e.to_string())?;
+        let camera = self
+            .scene
+            .core_camera()
+            .ok_or_else(|| format!("{}: the camera is invalid", self.scene.source))?;
+        let arrays = SceneArrays {
+            triangles: &self.scene.triangles,
+            shading_normals: &self.scene.normals,
+            material: &self.scene.material,
+            bsdfs: &self.bsdfs,
+            lights: &self.lights,
+            light_of_triangle: &self.light_of_triangle,
+        };
+        let mut cdf_emission = vec![0.0f32; self.lights.len()];
+        let mut cdf_nee = vec![0.0f32; self.lights.len()];
+        let sv = SceneView::new(&view, arrays, camera, &mut cdf_emission, &mut cdf_nee)
+            .map_err(|e| format!("{}: {e}", self.scene.source))?;
+        let (w, h) = (camera.width(), camera.height());
+        let mut stats = RenderStats {
+            bvh_build: self.build_time,
+            left_out: left_out(&sv, settings),
+            ..RenderStats::default()
+        };
+        let light_cfg = LightPathConfig {
+            // Only the MIS weights need DIRECT photons of delta lights (origin records).
+            direct_delta: false,
+            direct_area: settings.area_direct == AreaDirect::Photons,
+            caustic: sv.features.specular,
+            diffuse: true,
+        };
+        let cam_cfg = CameraConfig {
+            bdd: settings.bdd,
+            area_direct: settings.area_direct,
+        };
+        let npix = (w as usize) * (h as usize);
+        let mut sum = vec![[0.0f64; 3]; npix];
+        let mut iter_img = vec![[0.0f32; 3]; npix];
+        let mut t = 0u32;
+        loop {
+            let radius = settings.radius_at(t);
+            match settings.method {
+                Method::Bdpm => {
+                    let ls = Instant::now();
+                    let (photons, lstats, retraced) =
+                        light_pass(&sv, &light_cfg, settings, t, settings.threads)?;
+                    stats.light.add(&lstats);
+                    stats.retraced_chunks += retraced;
+                    let (caustic, diffuse): (Vec<Photon>, Vec<Photon>) =
+                        split_maps(&photons, settings.area_direct);
+                    for p in &photons {
+                        stats.photons_by_kind[(p.kind as usize).min(2)] += 1;
+                    }
+                    drop(photons);
+                    stats.light_pass += ls.elapsed();
+                    stats.caustic_map_bytes = stats
+                        .caustic_map_bytes
+                        .max(caustic.capacity() * std::mem::size_of::<Photon>());
+                    stats.diffuse_map_bytes = stats
+                        .diffuse_map_bytes
+                        .max(diffuse.capacity() * std::mem::size_of::<Photon>());
+                    let gs = Instant::now();
+                    let mut cbuf = GridStorage::new(caustic.len());
+                    let mut dbuf = GridStorage::new(diffuse.len());
+                    let cgrid = if caustic.is_empty() {
+                        None
+                    } else {
+                        Some(cbuf.build(&caustic, radius)?)
+                    };
+                    let dgrid = if diffuse.is_empty() {
+                        None
+                    } else {
+                        Some(dbuf.build(&diffuse, radius)?)
+                    };
+                    stats.grid_build += gs.elapsed();
+                    let maps = PhotonMaps {
+                        caustic: cgrid.as_ref(),
+                        diffuse: dgrid.as_ref(),
+                        radius,
+                        light_paths: settings.light_paths,
+                    };
+                    let cs = Instant::now();
+                    camera_pass(&sv, settings, t, &mut iter_img, |rng, ray, hit, stack| {
+                        trace_camera_sample(&sv, &maps, &cam_cfg, rng, ray, Some(hit), stack)
+                    });
+                    stats.camera_pass += cs.elapsed();
+                }
+                Method::PathTracer => {
+                    let cs = Instant::now();
+                    camera_pass(&sv, settings, t, &mut iter_img, |rng, ray, hit, stack| {
+                        path_trace_sample(&sv, rng, ray, Some(hit), stack)
+                    });
+                    stats.camera_pass += cs.elapsed();
+                }
+            }
+            stats.camera_samples += npix as u64 * u64::from(settings.samples_per_pixel);
+            for (s, p) in sum.iter_mut().zip(&iter_img) {
+                for c in 0..3 {
+                    s[c] += f64::from(p[c]);
+                }
+            }
+            t += 1;
+            stats.iterations = t;
+            stats.total = start.elapsed();
+            on_iteration(&IterationReport {
+                iterations: t,
+                elapsed: stats.total,
+                sum: &sum,
+                stats: &stats,
+            });
+            let by_count = settings.iterations.is_some_and(|n| t >= n);
+            let by_time = settings.time.is_some_and(|d| start.elapsed() >= d);
+            if by_count || by_time {
+                break;
+            }
+        }
+        let inv = 1.0 / f64::from(t);
+        let image = sum.iter().map(|s| s.map(|c| (c * inv) as f32)).collect();
+        stats.total = start.elapsed();
+        Ok(RenderOutput {
+            width: w,
+            height: h,
+            image,
+            stats,
+        })
+    }
+}
+
+/// What this scene and these settings leave out, with the reason.
+fn left_out(sv: &SceneView<'_>, s: &RenderSettings) -> Vec<String> {
+    let mut v = Vec::new();
+    if s.method == Method::PathTracer {
+        v.push("photon pass and photon maps (reference path tracer)".into());
+    } else {
+        if !sv.features.specular {
+            v.push("caustic photons and the caustic map (no mirror or glass)".into());
+        }
+        v.push(
+            "DIRECT photons of point/directional lights (only the MIS weights read them)".into(),
+        );
+        v.push("frozen map and weight solver (fixed BDD)".into());
+    }
+    if !sv.features.delta_lights {
+        v.push("L0 shadow rays (no point or directional light)".into());
+    }
+    if !sv.features.area_lights {
+        v.push("next-event estimation (no area or environment light)".into());
+    }
+    v
+}
+
+/// Splits the photons into the caustic map (gathered DIRECT and CAUSTIC) and the diffuse
+/// map, keeping path order. Photons neither map gathers are dropped here (none are stored
+/// under a fixed strategy).
+fn split_maps(photons: &[Photon], area_direct: AreaDirect) -> (Vec<Photon>, Vec<Photon>) {
+    let n_caustic = photons
+        .iter()
+        .filter(|p| gathered_direct_or_caustic(p, area_direct))
+        .count();
+    let n_diffuse = photons
+        .iter()
+        .filter(|p| p.kind() == PhotonKind::Diffuse)
+        .count();
+    let mut caustic = Vec::with_capacity(n_caustic);
+    let mut diffuse = Vec::with_capacity(n_diffuse);
+    for p in photons {
+        if p.kind() == PhotonKind::Diffuse {
+            diffuse.push(*p);
+        } else if gathered_direct_or_caustic(p, area_direct) {
+            caustic.push(*p);
+        }
+    }
+    (caustic, diffuse)
+}
+
+/// Owned buffers of one hash grid.
+#[derive(Debug, Default)]
+pub struct GridStorage {
+    cell_end: Vec<u32>,
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    index: Vec<u32>,
+}
+
+impl GridStorage {
+    /// Buffers for `n` photons (nothing allocated for 0).
+    pub fn new(n: usize) -> Self {
+        if n == 0 {
+            return Self::default();
+        }
+        let req = HashGrid::requirements(n);
+        Self {
+            cell_end: vec![0; req.table_len],
+            x: vec![0.0; req.slots],
+            y: vec![0.0; req.slots],
+            z: vec![0.0; req.slots],
+            index: vec![0; req.slots],
+        }
+    }
+
+    /// Builds the grid over `photons` in these buffers.
+    ///
+    /// # Errors
+    /// The core's grid error as a message.
+    pub fn build<'a>(
+        &'a mut self,
+        photons: &'a [Photon],
+        radius: f32,
+    ) -> Result<HashGrid<'a>, String> {
+        HashGrid::build(
+            photons,
+            radius,
+            GridBuffers {
+                cell_end: &mut self.cell_end,
+                x: &mut self.x,
+                y: &mut self.y,
+                z: &mut self.z,
+                index: &mut self.index,
+            },
+        )
+        .map_err(|e| e.to_string())
+    }
+}
+
+/// The photon pass of iteration `t` on `threads` workers: photons in path order, the summed
+/// counters and the number of retraced chunks.
+///
+/// # Errors
+/// A message if the core rejects the stack (does not happen with the view's own length).
+pub fn light_pass(
+    sv: &SceneView<'_>,
+    cfg: &LightPathConfig,
+    settings: &RenderSettings,
+    t: u32,
+    threads: usize,
+) -> Result<(Vec<Photon>, LightPassStats, u64), String> {
+    trace_light_pass(
+        sv,
+        cfg,
+        settings.seed,
+        Domain::LightPath,
+        t,
+        settings.light_paths,
+        threads,
+    )
+}
+
+/// Traces `paths` light paths of `(seed, domain, t)` in chunks on `threads` workers.
+///
+/// # Errors
+/// A message if the core rejects the stack.
+pub fn trace_light_pass(
+    sv: &SceneView<'_>,
+    cfg: &LightPathConfig,
+    seed: u64,
+    domain: Domain,
+    t: u32,
+    paths: u64,
+    threads: usize,
+) -> Result<(Vec<Photon>, LightPassStats, u64), String> {
+    let chunks = paths.div_ceil(LIGHT_CHUNK) as usize;
+    type ChunkResult = Option<(Vec<Photon>, LightPassStats)>;
+    let results: Mutex<Vec<ChunkResult>> = Mutex::new(vec![None; chunks]);
+    let next = AtomicUsize::new(0);
+    let retraced = AtomicUsize::new(0);
+    let failure: Mutex<Option<String>> = Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..threads.min(chunks.max(1)) {
+            s.spawn(|| {
+                let mut stack = vec![StackEntry::default(); sv.bvh.stack_len()];
+                // Start at 4 photons per path; grown to the exact need on overflow.
+                let mut buf: Vec<Photon> = Vec::new();
+                loop {
+                    let c = next.fetch_add(1, Ordering::Relaxed);
+                    if c >= chunks {
+                        break;
+                    }
+                    let first = c as u64 * LIGHT_CHUNK;
+                    let count = LIGHT_CHUNK.min(paths - first);
+                    if buf.is_empty() {
+                        buf = vec![bytemuck::Zeroable::zeroed(); (count as usize) * 4];
+                    }
+                    let mut r = trace_light_paths(
+                        sv, cfg, seed, domain, t, first, count, &mut stack, &mut buf,
+                    );
+                    if let Err(e) = r
+                        && e.needed > buf.len()
+                    {
+                        retraced.fetch_add(1, Ordering::Relaxed);
+                        buf.resize(e.needed, bytemuck::Zeroable::zeroed());
+                        r = trace_light_paths(
+                            sv, cfg, seed, domain, t, first, count, &mut stack, &mut buf,
+                        );
+                    }
+                    match r {
+                        Ok(st) => {
+                            let out = buf[..st.photons as usize].to_vec();
+                            if let Ok(mut g) = results.lock() {
+                                g[c] = Some((out, st));
+                            }
+                        }
+                        Err(e) => {
+                            if let Ok(mut f) = failure.lock() {
+                                *f = Some(format!("photon pass: {e}"));
+                            }
+                            break;
+                        }
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = failure.into_inner().map_err(|e| e.to_string())? {
+        return Err(e);
+    }
+    let results = results.into_inner().map_err(|e| e.to_string())?;
+    let total: usize = results
+        .iter()
+        .map(|r| r.as_ref().map_or(0, |(p, _)| p.len()))
+        .sum();
+    let mut photons = Vec::with_capacity(total);
+    let mut stats = LightPassStats::default();
+    for r in results.into_iter().flatten() {
+        photons.extend_from_slice(&r.0);
+        stats.add(&r.1);
+    }
+    Ok((photons, stats, retraced.into_inner() as u64))
+}
+
+/// The camera pass of iteration `t`: fills `out` (row-major) with each pixel's mean over its
+/// N_B samples of `sample(rng, primary ray, primary hit, stack)`. Rows of 4×2 tiles are
+/// handed to workers; every pixel's value depends only on its keyed streams.
+pub fn camera_pass<F>(
+    sv: &SceneView<'_>,
+    settings: &RenderSettings,
+    t: u32,
+    out: &mut [[f32; 3]],
+    sample: F,
+) where
+    F: Fn(
+            &mut KeyedRng,
+            bdpm_core::geometry::Ray,
+            bdpm_core::geometry::Hit,
+            &mut [StackEntry],
+        ) -> [f32; 3]
+        + Sync,
+{
+    let cam = sv.camera;
+    let (w, h) = (cam.width(), cam.height());
+    let spp = settings.samples_per_pixel;
+    let (tiles_x, _) = cam.tiles_4x2();
+    let rows: Vec<(usize, &mut [[f32; 3]])> = out.chunks_mut(2 * w as usize).enumerate().collect();
+    let rows = Mutex::new(rows);
+    let inv_spp = 1.0 / spp as f32;
+    std::thread::scope(|s| {
+        for _ in 0..settings.threads {
+            s.spawn(|| {
+                let mut stack = vec![StackEntry::default(); sv.bvh.stack_len()];
+                let mut pstack = vec![PacketStackEntry::default(); sv.bvh.stack_len()];
+                while let Some((ty, row)) = rows.lock().ok().and_then(|mut r| r.pop()) {
+                    row.fill([0.0; 3]);
+                    for tx in 0..tiles_x {
+                        for si in 0..spp {
+                            let mut rngs: [Option<KeyedRng>; 8] = Default::default();
+                            let mut jitter = [[0.5f32; 2]; 8];
+                            for lane in 0..8u32 {
+                                let (x, y) = (tx * 4 + lane % 4, ty as u32 * 2 + lane / 4);
+                                if x >= w || y >= h {
+                                    continue;
+                                }
+                                let pixel = u64::from(y) * u64::from(w) + u64::from(x);
+                                let mut rng = KeyedRng::new(
+                                    settings.seed,
+                                    Domain::CameraPath,
+                                    t,
+                                    pixel * u64::from(spp) + u64::from(si),
+                                );
+                                jitter[lane as usize] = rng.next_2d();
+                                rngs[lane as usize] = Some(rng);
+                            }
+                            let packet = cam.packet_4x2(tx, ty as u32, &jitter);
+                            let hits = sv.bvh.intersect8(&packet, &mut pstack, &mut stack);
+                            for (lane, rng) in rngs.iter_mut().enumerate() {
+                                let Some(rng) = rng.as_mut() else {
+                                    continue;
+                                };
+                                let x = tx as usize * 4 + lane % 4;
+                                let local_y = lane / 4;
+                                let v = sample(rng, packet.ray(lane), hits.hit(lane), &mut stack);
+                                let px = &mut row[local_y * w as usize + x];
+                                for c in 0..3 {
+                                    px[c] += v[c] * inv_spp;
+                                }
+                            }
+                        }
+                    }
+                }
+            });
+        }
+    });
+}
