@@ -19,7 +19,10 @@
 //! * `hashgrid_vs_bruteforce` — photon grid queries vs a scan of every photon (multisets);
 //! * `fuzz_replay` — the committed fuzz corpora replayed through the fuzz targets' bodies;
 //! * `scenes` — built-in scenes, the TOML scene format and its errors, the OBJ loader;
-//! * `direct_light` — exact L0 of delta lights through the BVH against analytic irradiance.
+//! * `direct_light` — exact L0 of delta lights through the BVH against analytic irradiance;
+//! * `render` — the fixed-BDD renderer and the reference path tracer against known answers
+//!   (furnace, plane under a point light, BDD M vs M+1, BDPM vs PT, caustics), determinism
+//!   across thread counts, and what a scene leaves out.
 
 mod rays_gen;
 mod support;
@@ -35,4 +38,5 @@ mod malformed_bvh;
 mod no_std_link;
 mod packet_vs_scalar;
 mod regressions;
+mod render;
 mod scenes;
