@@ -431,3 +431,136 @@ fn photon_chunks_are_retraced_not_dropped() {
         a.stats.photons_by_kind.iter().sum::<u64>()
     );
 }
+
+#[test]
+fn bad_settings_and_arrays_are_refused() {
+    use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView, SceneViewError};
+    let scene = small(Scene::builtin("cornell").unwrap(), 8);
+    let good = RenderSettings::from_scene(&scene);
+    assert!(good.validate().is_ok());
+    let cases: Vec<(RenderSettings, &str)> = vec![
+        (
+            RenderSettings {
+                bdd: 0,
+                ..good.clone()
+            },
+            "bdd 0",
+        ),
+        (
+            RenderSettings {
+                radius: 0.0,
+                ..good.clone()
+            },
+            "radius 0",
+        ),
+        (
+            RenderSettings {
+                radius: f32::NAN,
+                ..good.clone()
+            },
+            "radius NaN",
+        ),
+        (
+            RenderSettings {
+                alpha: 2.0,
+                ..good.clone()
+            },
+            "alpha 2",
+        ),
+        (
+            RenderSettings {
+                light_paths: 0,
+                ..good.clone()
+            },
+            "photons 0",
+        ),
+        (
+            RenderSettings {
+                samples_per_pixel: 0,
+                ..good.clone()
+            },
+            "spp 0",
+        ),
+        (
+            RenderSettings {
+                threads: 0,
+                ..good.clone()
+            },
+            "threads 0",
+        ),
+        (
+            RenderSettings {
+                iterations: Some(0),
+                ..good.clone()
+            },
+            "iterations 0",
+        ),
+        (
+            RenderSettings {
+                iterations: None,
+                time: None,
+                ..good.clone()
+            },
+            "no budget",
+        ),
+    ];
+    let prepared = Prepared::new(&scene, bdpm_host::accel::BuildQuality::Medium).unwrap();
+    for (s, msg) in cases {
+        let e = s.validate().unwrap_err();
+        assert!(e.starts_with(msg), "{e} should name {msg}");
+        // The driver refuses them too, before any work.
+        assert_eq!(prepared.render(&s, |_| panic!("ran")).unwrap_err(), e);
+    }
+    // SceneView::new checks lengths and indices.
+    let view = prepared.wide.view().unwrap();
+    let cam = scene.core_camera().unwrap();
+    let n = scene.triangles.len();
+    let bsdfs = scene.core_bsdfs();
+    let lights = scene.core_lights();
+    let no_light = vec![NO_LIGHT; n];
+    let mut c1 = vec![0.0; lights.len()];
+    let mut c2 = vec![0.0; lights.len()];
+    let arrays = SceneArrays {
+        triangles: &scene.triangles,
+        shading_normals: &scene.normals[..n - 1],
+        material: &scene.material,
+        bsdfs: &bsdfs,
+        lights: &lights,
+        light_of_triangle: &no_light,
+    };
+    match SceneView::new(&view, arrays, cam, &mut c1, &mut c2) {
+        Err(SceneViewError::Capacity(e)) => assert_eq!((e.needed, e.available), (n, n - 1)),
+        other => panic!("{other:?}"),
+    }
+    let mut bad_material = scene.material.clone();
+    bad_material[3] = bsdfs.len() as u32;
+    let arrays = SceneArrays {
+        shading_normals: &scene.normals,
+        material: &bad_material,
+        ..arrays
+    };
+    match SceneView::new(&view, arrays, cam, &mut c1, &mut c2) {
+        Err(SceneViewError::Material { triangle: 3, .. }) => {}
+        other => panic!("{other:?}"),
+    }
+    let mut bad_light = no_light.clone();
+    bad_light[5] = lights.len() as u32;
+    let arrays = SceneArrays {
+        material: &scene.material,
+        light_of_triangle: &bad_light,
+        ..arrays
+    };
+    match SceneView::new(&view, arrays, cam, &mut c1, &mut c2) {
+        Err(SceneViewError::Light { triangle: 5, .. }) => {}
+        other => panic!("{other:?}"),
+    }
+    let mut short = vec![0.0; lights.len() - 1];
+    let arrays = SceneArrays {
+        light_of_triangle: &no_light,
+        ..arrays
+    };
+    assert!(matches!(
+        SceneView::new(&view, arrays, cam, &mut short, &mut c2),
+        Err(SceneViewError::Capacity(_))
+    ));
+}

@@ -3,9 +3,12 @@
 //! `no_std`, allocation-free kernels for bidirectional photon mapping with variance-optimal
 //! BDD/BDD+1 MIS weights (Ershov et al. 2020, see `shared/design/math.md`).
 //!
-//! This release holds the geometry layer: rays and 8-ray packets, a watertight ray–triangle
-//! test, and traversal of a binary BVH whose nodes the host builds (with `obvhs`) and lends
-//! to the core as flat `Pod` slices.
+//! This release holds the geometry layer (rays and 8-ray packets, a watertight ray–triangle
+//! test, binary and 8-wide BVH traversal over node arrays the host builds with `obvhs` and
+//! lends as flat `Pod` slices), the photon hash grid, BSDFs, lights and the camera, and the
+//! transport kernels of fixed-BDD bidirectional photon mapping: keyed random streams
+//! ([`rng`]), the borrowed scene ([`scene::SceneView`]), the photon pass, the camera pass and
+//! a reference path tracer ([`transport`]).
 //!
 //! ## Promises
 //!

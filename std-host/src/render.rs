@@ -250,17 +250,12 @@ impl<'s> Prepared<'s> {
         })
     }
 
-    /// Renders with `settings`, calling `on_iteration` after every iteration.
+    /// Calls `f` with the core's view of the scene (for benchmarks and embedders that drive
+    /// the passes themselves).
     ///
     /// # Errors
-    /// A message for invalid settings or a scene the core rejects.
-    pub fn render(
-        &self,
-        settings: &RenderSettings,
-        mut on_iteration: impl FnMut(&IterationReport<'_>),
-    ) -> Result<RenderOutput, String> {
-        settings.validate()?;
-        let start = Instant::now();
+    /// A message if the core rejects the scene.
+    pub fn with_view<R>(&self, f: impl FnOnce(&SceneView<'_>) -> R) -> Result<R, String> {
         let view = self.wide.view().map_err(|e| e.to_string())?;
         let camera = self
             .scene
@@ -278,10 +273,34 @@ impl<'s> Prepared<'s> {
         let mut cdf_nee = vec![0.0f32; self.lights.len()];
         let sv = SceneView::new(&view, arrays, camera, &mut cdf_emission, &mut cdf_nee)
             .map_err(|e| format!("{}: {e}", self.scene.source))?;
+        Ok(f(&sv))
+    }
+
+    /// Renders with `settings`, calling `on_iteration` after every iteration.
+    ///
+    /// # Errors
+    /// A message for invalid settings or a scene the core rejects.
+    pub fn render(
+        &self,
+        settings: &RenderSettings,
+        mut on_iteration: impl FnMut(&IterationReport<'_>),
+    ) -> Result<RenderOutput, String> {
+        settings.validate()?;
+        self.with_view(|sv| self.render_view(sv, settings, &mut on_iteration))?
+    }
+
+    fn render_view(
+        &self,
+        sv: &SceneView<'_>,
+        settings: &RenderSettings,
+        on_iteration: &mut impl FnMut(&IterationReport<'_>),
+    ) -> Result<RenderOutput, String> {
+        let start = Instant::now();
+        let camera = sv.camera;
         let (w, h) = (camera.width(), camera.height());
         let mut stats = RenderStats {
             bvh_build: self.build_time,
-            left_out: left_out(&sv, settings),
+            left_out: left_out(sv, settings),
             ..RenderStats::default()
         };
         let light_cfg = LightPathConfig {
@@ -305,7 +324,7 @@ impl<'s> Prepared<'s> {
                 Method::Bdpm => {
                     let ls = Instant::now();
                     let (photons, lstats, retraced) =
-                        light_pass(&sv, &light_cfg, settings, t, settings.threads)?;
+                        light_pass(sv, &light_cfg, settings, t, settings.threads)?;
                     stats.light.add(&lstats);
                     stats.retraced_chunks += retraced;
                     let (caustic, diffuse): (Vec<Photon>, Vec<Photon>) =
@@ -342,15 +361,15 @@ impl<'s> Prepared<'s> {
                         light_paths: settings.light_paths,
                     };
                     let cs = Instant::now();
-                    camera_pass(&sv, settings, t, &mut iter_img, |rng, ray, hit, stack| {
-                        trace_camera_sample(&sv, &maps, &cam_cfg, rng, ray, Some(hit), stack)
+                    camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, stack| {
+                        trace_camera_sample(sv, &maps, &cam_cfg, rng, ray, Some(hit), stack)
                     });
                     stats.camera_pass += cs.elapsed();
                 }
                 Method::PathTracer => {
                     let cs = Instant::now();
-                    camera_pass(&sv, settings, t, &mut iter_img, |rng, ray, hit, stack| {
-                        path_trace_sample(&sv, rng, ray, Some(hit), stack)
+                    camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, stack| {
+                        path_trace_sample(sv, rng, ray, Some(hit), stack)
                     });
                     stats.camera_pass += cs.elapsed();
                 }

@@ -118,9 +118,10 @@ struct RenderArgs {
     /// obvhs build preset.
     #[arg(long, value_enum, default_value = "medium")]
     quality: BuildQuality,
-    /// Output EXR; the PNG preview goes beside it (`.png`).
-    #[arg(long, default_value = "render.exr")]
-    out: PathBuf,
+    /// Output EXR (default: `<scene name>.exr` in the current directory); the PNG preview
+    /// goes beside it (`.png`).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -378,8 +379,12 @@ fn render(a: &RenderArgs) -> Result<(), String> {
     s.validate().map_err(|e| format!("--{e}"))?;
     let prepared = Prepared::new(&scene, s.quality)?;
     let out = prepared.render(&s, |_| {})?;
-    let exr = a.out.with_extension("exr");
-    let png = a.out.with_extension("png");
+    let out_path = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.desc.name)));
+    let exr = out_path.with_extension("exr");
+    let png = out_path.with_extension("png");
     bdpm_host::image_io::write_exr(&exr, out.width, out.height, &out.image)
         .map_err(|e| e.to_string())?;
     bdpm_host::image_io::write_png(&png, out.width, out.height, &out.image)
