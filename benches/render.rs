@@ -94,16 +94,27 @@ fn bench(c: &mut Criterion) {
             g.throughput(Throughput::Elements(pixels));
             g.bench_function("camera_pass", |b| {
                 b.iter(|| {
-                    camera_pass(sv, &settings, 0, &mut img, |rng, ray, hit, stack| {
-                        trace_camera_sample(sv, &maps, &cam_cfg, rng, ray, Some(hit), stack)
+                    camera_pass(sv, &settings, 0, &mut img, |rng, ray, hit, wk| {
+                        trace_camera_sample(
+                            sv,
+                            &maps,
+                            &cam_cfg,
+                            None,
+                            rng,
+                            ray,
+                            Some(hit),
+                            &mut wk.stack,
+                            &mut wk.terms,
+                        )
+                        .unwrap_or([0.0; 3])
                     });
                     black_box(img[0])
                 })
             });
             g.bench_function("path_tracer", |b| {
                 b.iter(|| {
-                    camera_pass(sv, &settings, 0, &mut img, |rng, ray, hit, stack| {
-                        path_trace_sample(sv, rng, ray, Some(hit), stack)
+                    camera_pass(sv, &settings, 0, &mut img, |rng, ray, hit, wk| {
+                        path_trace_sample(sv, rng, ray, Some(hit), &mut wk.stack)
                     });
                     black_box(img[0])
                 })

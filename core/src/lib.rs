@@ -45,6 +45,7 @@ pub mod direct;
 pub mod error;
 pub mod geometry;
 pub mod light;
+pub mod mis;
 pub mod photon;
 pub mod rng;
 pub mod sampling;

@@ -262,6 +262,49 @@ impl<'a> SceneView<'a> {
     }
 }
 
+impl SceneView<'_> {
+    /// The surface of triangle `prim` at `position` (a point on it, e.g. a stored light-path
+    /// vertex): barycentrics by projection onto the triangle's plane, then the same shading
+    /// normal and frame as [`Self::surface`]. `distance` is 0. `None` for an unknown or
+    /// degenerate triangle or a non-finite position.
+    ///
+    /// This is the one record of a vertex y that both sides of the MIS weight use
+    /// (`math_errata.md` item 12): the camera side for its continuation's hit, the photon side
+    /// for a photon's origin.
+    pub fn surface_at(&self, prim: u32, position: [f32; 3]) -> Option<SurfacePoint> {
+        if !position.iter().all(|c| c.is_finite()) {
+            return None;
+        }
+        let tri = self.arrays.triangles.get(prim as usize)?;
+        let ns = self.arrays.shading_normals.get(prim as usize)?;
+        let material = *self.arrays.material.get(prim as usize)?;
+        let e1 = sub(tri.v1, tri.v0);
+        let e2 = sub(tri.v2, tri.v0);
+        let d = sub(position, tri.v0);
+        let (d00, d01, d11) = (dot(e1, e1), dot(e1, e2), dot(e2, e2));
+        let (d20, d21) = (dot(d, e1), dot(d, e2));
+        let den = d00 * d11 - d01 * d01;
+        let (u, v) = if den > 0.0 && den.is_finite() {
+            ((d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den)
+        } else {
+            return None;
+        };
+        let (u, v) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
+        let w = 1.0 - u - v;
+        let ng = normalize(cross(e1, e2))?;
+        let n = [0, 1, 2].map(|a| w * ns[0][a] + u * ns[1][a] + v * ns[2][a]);
+        let n = normalize(n).unwrap_or(ng);
+        Some(SurfacePoint {
+            position,
+            geometric_normal: ng,
+            frame: Frame::from_normal(n),
+            prim,
+            material,
+            distance: 0.0,
+        })
+    }
+}
+
 /// A ray leaving the surface point `p` along `dir`, starting `SHADOW_EPSILON·|p|∞` away
 /// (the margin of [`Light::shadow_ray`], relative to the coordinate magnitude).
 #[inline]

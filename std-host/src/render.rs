@@ -26,16 +26,49 @@ use std::time::{Duration, Instant};
 use bdpm_core::bsdf::Bsdf;
 use bdpm_core::bvh::{PacketStackEntry, StackEntry};
 use bdpm_core::light::Light;
+use bdpm_core::mis::{BallTerm, Strategy};
 use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind};
 use bdpm_core::rng::{Domain, KeyedRng};
 use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
+use bdpm_core::transport::mixed::{frozen_entry, nu};
 use bdpm_core::transport::{
-    AreaDirect, CameraConfig, LightPassStats, LightPathConfig, PhotonMaps,
-    gathered_direct_or_caustic, path_trace_sample, trace_camera_sample, trace_light_paths,
+    AreaDirect, CameraConfig, FrozenEntry, FrozenMap, LightPassStats, LightPathConfig, Mixing,
+    PhotonMaps, gathered_direct_or_caustic, path_trace_sample, trace_camera_sample,
+    trace_light_paths,
 };
 
 use crate::accel::{BuildQuality, Bvh, WideBvh};
 use crate::scene::{MaterialKind, Scene};
+
+/// Parses a strategy name: `fixed`, `optimal`, `optimal-box`, `balance` or `constant:C`.
+///
+/// # Errors
+/// A message naming the value and the accepted forms.
+pub fn parse_strategy(text: &str) -> Result<Strategy, String> {
+    match text {
+        "fixed" => Ok(Strategy::Fixed),
+        "optimal" => Ok(Strategy::Optimal),
+        "optimal-box" => Ok(Strategy::OptimalBox),
+        "balance" => Ok(Strategy::Balance),
+        _ => match text.strip_prefix("constant:").map(str::parse::<f32>) {
+            Some(Ok(c)) if c.is_finite() => Ok(Strategy::Constant(c)),
+            _ => Err(format!(
+                "strategy '{text}': expected fixed, optimal, optimal-box, balance or constant:C (C a number)"
+            )),
+        },
+    }
+}
+
+/// The name [`parse_strategy`] reads back.
+pub fn strategy_name(s: Strategy) -> String {
+    match s {
+        Strategy::Fixed => "fixed".into(),
+        Strategy::Optimal => "optimal".into(),
+        Strategy::OptimalBox => "optimal-box".into(),
+        Strategy::Balance => "balance".into(),
+        Strategy::Constant(c) => format!("constant:{c}"),
+    }
+}
 
 /// Light paths per work item of the photon pass.
 pub const LIGHT_CHUNK: u64 = 4096;
@@ -76,7 +109,18 @@ pub struct RenderSettings {
     pub area_direct: AreaDirect,
     /// BVH build preset.
     pub quality: BuildQuality,
+    /// How BDD = M and M+1 are mixed ([`Strategy::Fixed`]: BDD = M alone).
+    pub strategy: Strategy,
+    /// Light paths N′ of the frozen map (pilot pass); 0 = the same as `light_paths`.
+    pub frozen_paths: u64,
+    /// Radius r′ of the frozen sums; 0 = twice `radius` (4× the photons per ball: smoother
+    /// weights; any r′ keeps the image unbiased, it only changes how close to optimal the
+    /// weights are).
+    pub frozen_radius: f32,
 }
+
+/// The frozen map's default radius, in units of the render radius.
+pub const FROZEN_RADIUS_FACTOR: f32 = 2.0;
 
 impl RenderSettings {
     /// The scene's suggested settings (its `[render]` table), one thread, seed 1.
@@ -95,6 +139,27 @@ impl RenderSettings {
             seed: 1,
             area_direct: AreaDirect::Nee,
             quality: BuildQuality::Medium,
+            strategy: Strategy::Fixed,
+            frozen_paths: 0,
+            frozen_radius: 0.0,
+        }
+    }
+
+    /// N′ actually used.
+    pub fn frozen_paths_used(&self) -> u64 {
+        if self.frozen_paths == 0 {
+            self.light_paths
+        } else {
+            self.frozen_paths
+        }
+    }
+
+    /// r′ actually used.
+    pub fn frozen_radius_used(&self) -> f32 {
+        if self.frozen_radius > 0.0 {
+            self.frozen_radius
+        } else {
+            FROZEN_RADIUS_FACTOR * self.radius
         }
     }
 
@@ -142,6 +207,26 @@ impl RenderSettings {
         if self.iterations.is_none() && self.time.is_none() {
             return Err("no budget: give iterations or time".into());
         }
+        if !(self.frozen_radius.is_finite() && self.frozen_radius >= 0.0) {
+            return Err(format!(
+                "frozen-radius {}: expected a finite value > 0 (0: default)",
+                self.frozen_radius
+            ));
+        }
+        if self.frozen_paths > 1 << 30 {
+            return Err(format!(
+                "frozen-photons {}: expected at most 2^30",
+                self.frozen_paths
+            ));
+        }
+        if let Strategy::Constant(c) = self.strategy
+            && !c.is_finite()
+        {
+            return Err(format!("strategy constant:{c}: expected a finite weight"));
+        }
+        if self.strategy != Strategy::Fixed && self.method == Method::PathTracer {
+            return Err("strategy: mixing needs --method bdpm".into());
+        }
         Ok(())
     }
 }
@@ -173,6 +258,12 @@ pub struct RenderStats {
     pub diffuse_map_bytes: usize,
     /// Camera samples traced.
     pub camera_samples: u64,
+    /// Frozen map: pilot pass, grid and per-photon caches (once).
+    pub frozen_build: Duration,
+    /// Photons in the frozen map.
+    pub frozen_photons: u64,
+    /// Camera samples retraced with a larger weight scratch.
+    pub retraced_samples: u64,
     /// What the scene let the renderer leave out, and why.
     pub left_out: Vec<String>,
 }
@@ -304,7 +395,8 @@ impl<'s> Prepared<'s> {
             ..RenderStats::default()
         };
         let light_cfg = LightPathConfig {
-            // Only the MIS weights need DIRECT photons of delta lights (origin records).
+            // DIRECT photons of delta lights are never gathered; the weights read them from
+            // the frozen map only (origins are recorded by triangle, not by photon).
             direct_delta: false,
             direct_area: settings.area_direct == AreaDirect::Photons,
             caustic: sv.features.specular,
@@ -317,6 +409,39 @@ impl<'s> Prepared<'s> {
         let npix = (w as usize) * (h as usize);
         let mut sum = vec![[0.0f64; 3]; npix];
         let mut iter_img = vec![[0.0f32; 3]; npix];
+        // The frozen map (math.md §4, math_errata.md item 15): a pilot pass in its own key
+        // domain, every kind stored, never added to the image.
+        let mixed = settings.method == Method::Bdpm && settings.strategy != Strategy::Fixed;
+        let fs = Instant::now();
+        let (frozen_photons, _, _) = if mixed {
+            trace_light_pass(
+                sv,
+                &LightPathConfig::ALL,
+                settings.seed,
+                Domain::Pilot,
+                0,
+                settings.frozen_paths_used(),
+                settings.threads,
+            )?
+        } else {
+            (Vec::new(), LightPassStats::default(), 0)
+        };
+        let frozen_radius = settings.frozen_radius_used();
+        let mut frozen_storage = GridStorage::new(frozen_photons.len());
+        let frozen_grid = if mixed && !frozen_photons.is_empty() {
+            Some(frozen_storage.build(&frozen_photons, frozen_radius)?)
+        } else {
+            None
+        };
+        let e0 = sv.emission.total();
+        let frozen_cache: Vec<FrozenEntry> = match &frozen_grid {
+            Some(g) => parallel_map(&frozen_photons, settings.threads, |p| {
+                frozen_entry(sv, g, frozen_radius, e0, settings.area_direct, p)
+            }),
+            None => Vec::new(),
+        };
+        stats.frozen_build = fs.elapsed();
+        stats.frozen_photons = frozen_photons.len() as u64;
         let mut t = 0u32;
         loop {
             let radius = settings.radius_at(t);
@@ -360,16 +485,71 @@ impl<'s> Prepared<'s> {
                         radius,
                         light_paths: settings.light_paths,
                     };
-                    let cs = Instant::now();
-                    camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, stack| {
-                        trace_camera_sample(sv, &maps, &cam_cfg, rng, ray, Some(hit), stack)
+                    let mixing = frozen_grid.as_ref().map(|g| Mixing {
+                        strategy: settings.strategy,
+                        frozen: FrozenMap {
+                            grid: g,
+                            cache: &frozen_cache,
+                            radius: frozen_radius,
+                            light_paths: settings.frozen_paths_used(),
+                            e0,
+                            area_direct: settings.area_direct,
+                        },
+                        nu: nu(
+                            settings.light_paths,
+                            radius,
+                            settings.frozen_paths_used(),
+                            frozen_radius,
+                        ),
                     });
+                    let mut cfg = cam_cfg;
+                    if mixed && mixing.is_none() {
+                        // No pilot photon at all: every weight would be 0, i.e. BDD = M.
+                        cfg.bdd = settings.bdd;
+                    }
+                    let cs = Instant::now();
+                    stats.retraced_samples +=
+                        camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, wk| {
+                            let saved = rng.clone();
+                            let first = trace_camera_sample(
+                                sv,
+                                &maps,
+                                &cfg,
+                                mixing.as_ref(),
+                                rng,
+                                ray,
+                                Some(hit),
+                                &mut wk.stack,
+                                &mut wk.terms,
+                            );
+                            match first {
+                                Ok(v) => v,
+                                Err(e) => {
+                                    // Deterministic retry: same stream, room for every term.
+                                    wk.retraced += 1;
+                                    wk.terms.resize(e.needed, BallTerm::default());
+                                    *rng = saved;
+                                    trace_camera_sample(
+                                        sv,
+                                        &maps,
+                                        &cfg,
+                                        mixing.as_ref(),
+                                        rng,
+                                        ray,
+                                        Some(hit),
+                                        &mut wk.stack,
+                                        &mut wk.terms,
+                                    )
+                                    .unwrap_or([0.0; 3])
+                                }
+                            }
+                        });
                     stats.camera_pass += cs.elapsed();
                 }
                 Method::PathTracer => {
                     let cs = Instant::now();
-                    camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, stack| {
-                        path_trace_sample(sv, rng, ray, Some(hit), stack)
+                    camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, wk| {
+                        path_trace_sample(sv, rng, ray, Some(hit), &mut wk.stack)
                     });
                     stats.camera_pass += cs.elapsed();
                 }
@@ -419,7 +599,9 @@ fn left_out(sv: &SceneView<'_>, s: &RenderSettings) -> Vec<String> {
         v.push(
             "DIRECT photons of point/directional lights (only the MIS weights read them)".into(),
         );
-        v.push("frozen map and weight solver (fixed BDD)".into());
+        if s.strategy == Strategy::Fixed {
+            v.push("frozen map and weight solver (fixed BDD)".into());
+        }
     }
     if !sv.features.delta_lights {
         v.push("L0 shadow rays (no point or directional light)".into());
@@ -609,21 +791,34 @@ pub fn trace_light_pass(
     Ok((photons, stats, retraced.into_inner() as u64))
 }
 
+/// Per-thread buffers of the camera pass.
+#[derive(Debug, Default)]
+pub struct Worker {
+    /// Traversal stack.
+    pub stack: Vec<StackEntry>,
+    /// Weight-context terms (grown on demand).
+    pub terms: Vec<BallTerm>,
+    /// Samples retraced with a larger `terms`.
+    pub retraced: u64,
+}
+
 /// The camera pass of iteration `t`: fills `out` (row-major) with each pixel's mean over its
-/// N_B samples of `sample(rng, primary ray, primary hit, stack)`. Rows of 4×2 tiles are
-/// handed to workers; every pixel's value depends only on its keyed streams.
+/// N_B samples of `sample(rng, primary ray, primary hit, worker)`. Rows of 4×2 tiles are
+/// handed to workers; every pixel's value depends only on its keyed streams. Returns the
+/// workers' summed `retraced` counts.
 pub fn camera_pass<F>(
     sv: &SceneView<'_>,
     settings: &RenderSettings,
     t: u32,
     out: &mut [[f32; 3]],
     sample: F,
-) where
+) -> u64
+where
     F: Fn(
             &mut KeyedRng,
             bdpm_core::geometry::Ray,
             bdpm_core::geometry::Hit,
-            &mut [StackEntry],
+            &mut Worker,
         ) -> [f32; 3]
         + Sync,
 {
@@ -634,10 +829,15 @@ pub fn camera_pass<F>(
     let rows: Vec<(usize, &mut [[f32; 3]])> = out.chunks_mut(2 * w as usize).enumerate().collect();
     let rows = Mutex::new(rows);
     let inv_spp = 1.0 / spp as f32;
+    let retraced = AtomicUsize::new(0);
     std::thread::scope(|s| {
         for _ in 0..settings.threads {
             s.spawn(|| {
-                let mut stack = vec![StackEntry::default(); sv.bvh.stack_len()];
+                let mut wk = Worker {
+                    stack: vec![StackEntry::default(); sv.bvh.stack_len()],
+                    terms: vec![BallTerm::default(); 256],
+                    retraced: 0,
+                };
                 let mut pstack = vec![PacketStackEntry::default(); sv.bvh.stack_len()];
                 while let Some((ty, row)) = rows.lock().ok().and_then(|mut r| r.pop()) {
                     row.fill([0.0; 3]);
@@ -661,14 +861,14 @@ pub fn camera_pass<F>(
                                 rngs[lane as usize] = Some(rng);
                             }
                             let packet = cam.packet_4x2(tx, ty as u32, &jitter);
-                            let hits = sv.bvh.intersect8(&packet, &mut pstack, &mut stack);
+                            let hits = sv.bvh.intersect8(&packet, &mut pstack, &mut wk.stack);
                             for (lane, rng) in rngs.iter_mut().enumerate() {
                                 let Some(rng) = rng.as_mut() else {
                                     continue;
                                 };
                                 let x = tx as usize * 4 + lane % 4;
                                 let local_y = lane / 4;
-                                let v = sample(rng, packet.ray(lane), hits.hit(lane), &mut stack);
+                                let v = sample(rng, packet.ray(lane), hits.hit(lane), &mut wk);
                                 let px = &mut row[local_y * w as usize + x];
                                 for c in 0..3 {
                                     px[c] += v[c] * inv_spp;
@@ -677,7 +877,30 @@ pub fn camera_pass<F>(
                         }
                     }
                 }
+                retraced.fetch_add(wk.retraced as usize, Ordering::Relaxed);
             });
         }
     });
+    retraced.into_inner() as u64
+}
+
+/// `f` over `items` on `threads` workers, results in item order.
+pub fn parallel_map<T: Sync, R: Send + Default + Clone>(
+    items: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let mut out = vec![R::default(); items.len()];
+    let chunk = items.len().div_ceil(threads.max(1)).max(1);
+    std::thread::scope(|s| {
+        for (src, dst) in items.chunks(chunk).zip(out.chunks_mut(chunk)) {
+            let f = &f;
+            s.spawn(move || {
+                for (a, b) in src.iter().zip(dst) {
+                    *b = f(a);
+                }
+            });
+        }
+    });
+    out
 }

@@ -19,16 +19,22 @@
 //! roulette (the BDD bounds their non-specular length; [`MAX_CAMERA_VERTICES`] bounds
 //! specular chains).
 
+use super::mixed::{Mixing, ZVertex, is_weighted};
 use super::{
-    AreaDirect, MAX_CAMERA_VERTICES, PhotonMaps, add_scaled, emission_mis_weight, gather_sum,
-    gathered_direct_or_caustic, mul3, nee_area,
+    AreaDirect, MAX_CAMERA_VERTICES, MAX_LIGHT_BOUNCES, PhotonMaps, add_scaled,
+    emission_mis_weight, gather_sum, gathered_direct_or_caustic, mul3, nee_area,
 };
+use crate::bsdf::Bsdf;
 use crate::bvh::StackEntry;
 use crate::direct::direct_delta;
+use crate::error::CapacityError;
 use crate::geometry::{Hit, Ray};
 use crate::light::Light;
+use crate::mis::{BallTerm, WeightContext};
+use crate::photon::Photon;
 use crate::photon::{KindMask, PhotonKind};
 use crate::rng::KeyedRng;
+use crate::scene::SurfacePoint;
 use crate::scene::{NO_LIGHT, SceneView, spawn_ray};
 
 /// Settings of the camera pass.
@@ -61,21 +67,46 @@ enum Came {
     Specular,
 }
 
-/// Radiance of one camera sample along `ray` (RGB), estimated by fixed-BDD BDPM.
+/// What happens after z_M.
+#[derive(Clone, Copy, Debug)]
+enum Tail {
+    /// Still walking towards z_M.
+    Walking,
+    /// z_M is done; the continuation is traced for the BSDF half of z_M's NEE only.
+    NeeHalf,
+    /// Mixed strategy: the continuation finds the third vertex; a non-specular one is
+    /// z_{M+1}, gathered with weight w1(z_M, v, z_{M+1}).
+    Mixed(WeightContext, ZVertex),
+}
+
+/// Radiance of one camera sample along `ray` (RGB), estimated by BDPM with BDD = M
+/// (`mixing = None`) or by the mixture of BDD = M and M+1 (`math.md` eq. 2 with
+/// `math_errata.md` Appendix A): DIFFUSE photons at z_M scaled by `w0 = 1 − w1(z_M, v, y_j)`
+/// (their origin y_j), and everything gathered at z_{M+1} — L0, NEE by light sampling only
+/// (nothing is traced beyond z_{M+1}), DIRECT/CAUSTIC/DIFFUSE photons with at most
+/// `MAX_LIGHT_BOUNCES − 1` bounces (item 6) — scaled by `w1(z_M, v, z_{M+1})`. Direct light,
+/// DIRECT and CAUSTIC photons at z_1..z_M, and the BSDF half of z_M's NEE keep weight 1.
 ///
 /// `first_hit` is the primary hit if the caller already traced it (e.g. as part of a packet;
 /// it must be the closest hit of `ray`), else `None`. `stack` needs `scene.bvh.stack_len()`
-/// entries (shorter: every ray misses). `rng` supplies the BSDF and NEE samples.
+/// entries (shorter: every ray misses). `rng` supplies the BSDF and NEE samples. `scratch`
+/// holds the weight context's terms (unused without mixing).
+///
+/// # Errors
+/// `CapacityError` when `scratch` is too short for the frozen photons around z_M; retry the
+/// sample from a copy of `rng` taken before the call with a scratch of `needed` entries.
 #[allow(clippy::too_many_arguments)]
 pub fn trace_camera_sample(
     scene: &SceneView<'_>,
     maps: &PhotonMaps<'_>,
     cfg: &CameraConfig,
+    mixing: Option<&Mixing<'_>>,
     rng: &mut KeyedRng,
     ray: Ray,
     first_hit: Option<Hit>,
     stack: &mut [StackEntry],
-) -> [f32; 3] {
+    scratch: &mut [BallTerm],
+) -> Result<[f32; 3], CapacityError> {
     let bdd = cfg.bdd.max(1);
     let nee_on = cfg.area_direct == AreaDirect::Nee && scene.features.area_lights;
     let photon_direct = cfg.area_direct == AreaDirect::Photons;
@@ -91,14 +122,14 @@ pub fn trace_camera_sample(
         Some(h) => h,
         None => scene.bvh.intersect1(&ray, stack),
     };
-    // Set once z_M is done and the continuation is traced for NEE's BSDF half only.
-    let mut last_segment = false;
+    let mut tail = Tail::Walking;
     for depth in 0..MAX_CAMERA_VERTICES {
         if depth > 0 {
             hit = scene.bvh.intersect1(&ray, stack);
         }
         let surface = scene.surface(&ray, &hit);
-        // Emission found by this segment (Appendix A, first and third rows; item 7).
+        // Emission found by this segment (Appendix A, first and third rows; item 7): weight
+        // 1, also on the segment leaving z_M.
         let emitter: Option<(u32, &Light, f32)> = match &surface {
             None => {
                 let env = scene.features.environment;
@@ -130,12 +161,56 @@ pub fn trace_camera_sample(
         let Some(sp) = surface else {
             break;
         };
-        if last_segment {
-            break;
-        }
         let bsdf = scene.bsdf(sp.material);
         let wo_world = [-ray.dir[0], -ray.dir[1], -ray.dir[2]];
         let wo = sp.frame.to_local(wo_world);
+        match tail {
+            Tail::Walking => {}
+            Tail::NeeHalf => break,
+            Tail::Mixed(ctx, z) => {
+                // The third vertex: Rule S (specular ⇒ w1 = 0, nothing gathered); back faces
+                // and black surfaces reflect nothing.
+                if bsdf.is_delta() || !bsdf.flags().is_non_specular() || wo[2] <= 0.0 {
+                    break;
+                }
+                let Some(mx) = mixing else {
+                    break;
+                };
+                let w1 = mx.weight_at(scene, &ctx, &z, sp.prim, sp.position) as f32;
+                if w1 != 0.0 {
+                    let t1 = throughput.map(|c| c * w1);
+                    add_direct(
+                        scene,
+                        cfg,
+                        stack,
+                        rng,
+                        &sp,
+                        &bsdf,
+                        wo,
+                        false,
+                        t1,
+                        &mut radiance,
+                    );
+                    let young = |p: &Photon| p.bounces < MAX_LIGHT_BOUNCES;
+                    if let Some(grid) = maps.caustic {
+                        let s = gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |p| {
+                            f32::from(u8::from(
+                                gathered_direct_or_caustic(p, cfg.area_direct) && young(p),
+                            ))
+                        });
+                        add_scaled(&mut radiance, t1, s.map(|c| c * scale));
+                    }
+                    if let Some(grid) = maps.diffuse {
+                        let kinds = KindMask::only(PhotonKind::Diffuse);
+                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |p| {
+                            f32::from(u8::from(young(p)))
+                        });
+                        add_scaled(&mut radiance, t1, s.map(|c| c * scale));
+                    }
+                }
+                break;
+            }
+        }
         if bsdf.is_delta() {
             let u = rng.next_2d();
             let Some(s) = bsdf.sample_f(wo, u, rng.next_f32()) else {
@@ -153,42 +228,60 @@ pub fn trace_camera_sample(
         }
         m += 1;
         // z_m: direct light (weight 1, m ≤ M).
-        if scene.features.delta_lights {
-            let l0 = direct_delta(
-                scene.arrays.lights,
-                scene.bvh,
-                stack,
-                sp.position,
-                &sp.frame,
-                &bsdf,
-                wo_world,
-            );
-            add_scaled(&mut radiance, throughput, l0);
-        }
-        if nee_on {
-            let l = nee_area(scene, stack, rng, &sp, &bsdf, wo, true);
-            add_scaled(&mut radiance, throughput, l);
-        }
+        add_direct(
+            scene,
+            cfg,
+            stack,
+            rng,
+            &sp,
+            &bsdf,
+            wo,
+            true,
+            throughput,
+            &mut radiance,
+        );
         // Photons: DIRECT (photon-owned lights) and CAUSTIC at every z_m …
         if let Some(grid) = maps.caustic
             && (scene.features.specular || photon_direct)
         {
             let s = gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |p| {
-                gathered_direct_or_caustic(p, cfg.area_direct)
+                f32::from(u8::from(gathered_direct_or_caustic(p, cfg.area_direct)))
             });
             add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
         }
-        // … and DIFFUSE photons at z_M only.
+        // … and DIFFUSE photons at z_M only: weight 1 for a fixed BDD, w0 = 1 − w1(z, v, y_j)
+        // when mixing.
         if m == bdd {
-            if let Some(grid) = maps.diffuse {
-                let kinds = KindMask::only(PhotonKind::Diffuse);
-                let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_| true);
-                add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+            match mixing {
+                None => {
+                    if let Some(grid) = maps.diffuse {
+                        let kinds = KindMask::only(PhotonKind::Diffuse);
+                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_| 1.0);
+                        add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+                    }
+                    if !nee_on {
+                        break;
+                    }
+                    tail = Tail::NeeHalf;
+                }
+                Some(mx) => {
+                    let z = ZVertex { sp, bsdf, wo };
+                    let ctx = mx.context_at(&z, scratch)?;
+                    if let Some(grid) = maps.diffuse {
+                        let kinds = KindMask::only(PhotonKind::Diffuse);
+                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |p| {
+                            if is_weighted(p) {
+                                (1.0 - mx.weight_at(scene, &ctx, &z, p.origin_prim, p.origin))
+                                    as f32
+                            } else {
+                                1.0
+                            }
+                        });
+                        add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+                    }
+                    tail = Tail::Mixed(ctx, z);
+                }
             }
-            if !nee_on {
-                break;
-            }
-            last_segment = true;
         }
         let u = rng.next_2d();
         let Some(s) = bsdf.sample_f(wo, u, rng.next_f32()) else {
@@ -198,5 +291,41 @@ pub fn trace_camera_sample(
         came = Came::NonSpecular(s.pdf);
         ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
     }
-    radiance
+    Ok(radiance)
+}
+
+/// Direct light at a camera vertex: L0 of the delta lights, and NEE of the area and
+/// environment lights when NEE owns them (`mis`: with the BSDF-sampled half, else light
+/// sampling only), times `throughput`, added to `radiance`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn add_direct(
+    scene: &SceneView<'_>,
+    cfg: &CameraConfig,
+    stack: &mut [StackEntry],
+    rng: &mut KeyedRng,
+    sp: &SurfacePoint,
+    bsdf: &Bsdf,
+    wo: [f32; 3],
+    mis: bool,
+    throughput: [f32; 3],
+    radiance: &mut [f32; 3],
+) {
+    if scene.features.delta_lights {
+        let wo_world = sp.frame.to_world(wo);
+        let l0 = direct_delta(
+            scene.arrays.lights,
+            scene.bvh,
+            stack,
+            sp.position,
+            &sp.frame,
+            bsdf,
+            wo_world,
+        );
+        add_scaled(radiance, throughput, l0);
+    }
+    if cfg.area_direct == AreaDirect::Nee && scene.features.area_lights {
+        let l = nee_area(scene, stack, rng, sp, bsdf, wo, mis);
+        add_scaled(radiance, throughput, l);
+    }
 }

@@ -24,6 +24,7 @@
 
 pub mod camera_path;
 pub mod light_path;
+pub mod mixed;
 pub mod reference;
 
 use crate::bsdf::Bsdf;
@@ -35,6 +36,7 @@ use crate::scene::{SceneView, SurfacePoint};
 
 pub use camera_path::{CameraConfig, trace_camera_sample};
 pub use light_path::{LightPassStats, LightPathConfig, trace_light_paths};
+pub use mixed::{FrozenEntry, FrozenMap, Mixing, ZVertex};
 pub use reference::path_trace_sample;
 
 /// The largest scattering count a light path reaches (`Photon::bounces` is a byte): a path
@@ -95,9 +97,9 @@ pub fn gathered_direct_or_caustic(p: &Photon, area_direct: AreaDirect) -> bool {
     }
 }
 
-/// `Σ f(z, u_j; v)·e_j` over the photons of `grid` within `radius` of `sp` that pass the
-/// orientation test and `accept` — the photon sum of `math.md` eq. (2) before the
-/// `1/(N_F π r²)` factor. `wo` is the local direction towards the camera.
+/// `Σ w_j f(z, u_j; v)·e_j` over the photons of `grid` within `radius` of `sp` that pass the
+/// orientation test, with `w_j = weight(photon)` (0 skips it) — the photon sum of `math.md`
+/// eq. (2) before the `1/(N_F π r²)` factor. `wo` is the local direction towards the camera.
 #[inline]
 pub fn gather_sum(
     grid: &HashGrid<'_>,
@@ -106,7 +108,7 @@ pub fn gather_sum(
     sp: &SurfacePoint,
     bsdf: &Bsdf,
     wo: [f32; 3],
-    mut accept: impl FnMut(&Photon) -> bool,
+    mut weight: impl FnMut(&Photon) -> f32,
 ) -> [f32; 3] {
     let photons = grid.photons();
     let filter = QueryFilter {
@@ -118,7 +120,8 @@ pub fn gather_sum(
         let Some(p) = photons.get(i as usize) else {
             return;
         };
-        if !accept(p) {
+        let w = weight(p);
+        if w == 0.0 {
             return;
         }
         // math_errata.md item 11: f(z, u_j; v) = eval(wo = v, wi = −u_j).
@@ -127,7 +130,7 @@ pub fn gather_sum(
             .to_local([-p.direction[0], -p.direction[1], -p.direction[2]]);
         let f = bsdf.f(wo, wi);
         for c in 0..3 {
-            let v = f[c] * p.power[c];
+            let v = w * f[c] * p.power[c];
             if v.is_finite() {
                 sum[c] += v;
             }

@@ -115,6 +115,15 @@ struct RenderArgs {
     /// Owner of the direct light of area and environment lights.
     #[arg(long, value_enum, default_value = "nee")]
     direct: DirectArg,
+    /// Mixing of BDD = M and M+1: fixed, optimal, optimal-box, balance or constant:C.
+    #[arg(long, default_value = "fixed")]
+    strategy: String,
+    /// Light paths of the frozen map (pilot pass; default: --photons).
+    #[arg(long)]
+    frozen_photons: Option<u64>,
+    /// Radius of the frozen map's sums (default: 2 × --radius).
+    #[arg(long)]
+    frozen_radius: Option<f32>,
     /// obvhs build preset.
     #[arg(long, value_enum, default_value = "medium")]
     quality: BuildQuality,
@@ -376,6 +385,19 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         DirectArg::Photons => AreaDirect::Photons,
     };
     s.quality = a.quality;
+    s.strategy = bdpm_host::render::parse_strategy(&a.strategy).map_err(|e| format!("--{e}"))?;
+    if let Some(n) = a.frozen_photons {
+        if n == 0 {
+            return Err("--frozen-photons 0: expected at least 1".into());
+        }
+        s.frozen_paths = n;
+    }
+    if let Some(r) = a.frozen_radius {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(format!("--frozen-radius {r}: expected a finite value > 0"));
+        }
+        s.frozen_radius = r;
+    }
     s.validate().map_err(|e| format!("--{e}"))?;
     let prepared = Prepared::new(&scene, s.quality)?;
     let out = prepared.render(&s, |_| {})?;
@@ -398,6 +420,10 @@ fn render(a: &RenderArgs) -> Result<(), String> {
             "width": out.width, "height": out.height,
             "method": format!("{:?}", s.method),
             "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha,
+            "strategy": bdpm_host::render::strategy_name(s.strategy),
+            "frozen_photons": st.frozen_photons, "frozen_radius": s.frozen_radius_used(),
+            "frozen_build_seconds": st.frozen_build.as_secs_f64(),
+            "retraced_samples": st.retraced_samples,
             "light_paths_per_iteration": s.light_paths,
             "spp": s.samples_per_pixel, "threads": s.threads, "seed": s.seed,
             "iterations": st.iterations,
@@ -419,12 +445,13 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         return Ok(());
     }
     println!(
-        "{}: {}x{} {:?}, BDD {}, r {} (alpha {}), {} light paths/iteration, {} spp, {} threads, seed {}",
+        "{}: {}x{} {:?}, BDD {} strategy {}, r {} (alpha {}), {} light paths/iteration, {} spp, {} threads, seed {}",
         scene.source,
         out.width,
         out.height,
         s.method,
         s.bdd,
+        bdpm_host::render::strategy_name(s.strategy),
         s.radius,
         s.alpha,
         s.light_paths,
@@ -432,6 +459,16 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         s.threads,
         s.seed
     );
+    if st.frozen_photons > 0 {
+        println!(
+            "  frozen map: {} light paths, {} photons, r' {}, built in {:.2} s; {} samples retraced for weight scratch",
+            s.frozen_paths_used(),
+            st.frozen_photons,
+            s.frozen_radius_used(),
+            st.frozen_build.as_secs_f64(),
+            st.retraced_samples
+        );
+    }
     let secs = |d: std::time::Duration| d.as_secs_f64();
     println!(
         "  {} iterations in {:.2} s: BVH build {:.2} s, photon pass {:.2} s, grid build {:.2} s, camera pass {:.2} s",

@@ -1,0 +1,456 @@
+//! The weight solver: variance-optimal MIS weights between BDD = M and BDD = M+1
+//! (`math.md` §3.7–§5.3 in the ρ-free q-form of `math_errata.md` item 9 and Appendix B).
+//!
+//! Everything here is a pure function of numbers the transport code gathers from the frozen
+//! map; nothing samples, allocates or reads global state, so a weight is a deterministic
+//! function of the join path (`math.md` §4). Sums accumulate in `f64`.
+//!
+//! Notation (errata item 9, with η for the photon density of item 16):
+//!
+//! ```text
+//! f(u)  = lum f(z,u;v)                  the BSDF at z_M for light arriving along u
+//! q(u)  = marginal pdf of the camera's continuation at z_M (no roulette on camera paths)
+//! h(u)  = f(u)·|u·n_s(z)|/q(u)          the throughput factor of the continuation
+//! D′(u) = κ f(u) + h(u)·(λ(y,u) + η(y,u))
+//! 𝔅     = ν Σ_k e′_k f_k/D′_k,   𝔄′ = ν Σ_k e′_k κ f_k²/D′_k      (k: weighted frozen photons at z)
+//! unconstrained   Ĝ = 𝔄′/(1 − 𝔅)                                  (guard: 𝔅 ≤ 1 − ε)
+//! box             Ĝ = the unique root of Ĝ = ν Σ_k e′_k f_k min(1, (κ f_k + Ĝ)/D′_k)
+//! w1(z,v,y) = (κ f(u) + Ĝ)/D′(u),  u = unit(z − y)  (box: min(1, ·) — part of the KKT solution)
+//! ```
+//!
+//! * Zero-pdf rule (item 9): where `f = 0` or `q = 0` the camera cannot produce the path, so
+//!   w1 = 0 (strategy M owns it alone); [`denominator`] returns ∞ there and every formula
+//!   gives 0 without a 0/0.
+//! * The box root (item 8): `F(Ĝ)` is concave, non-decreasing, `F(0) ≥ 0` and bounded by
+//!   `F_max = ν Σ e′ f`, so `F(Ĝ) − Ĝ` has exactly one root on `[0, F_max]` **even when the
+//!   noisy 𝔅̂ ≥ 1**. [`WeightContext::optimal_box`] finds it exactly by walking the sorted
+//!   breakpoints `b_k = D′_k − κ f_k` (caller-lent scratch, `Err` when short);
+//!   [`box_root_bisection`] is its scalar reference. No `1/(1 − 𝔅)` appears, and no plain
+//!   fixed-point iteration (it needs O(1/(1 − 𝔅)) steps).
+//! * The unconstrained form divides by `1 − 𝔅`, which the exact integrals keep in (0, 1] but
+//!   photon sums can push to ≤ 0; with `𝔅 > 1 − ε` ([`B_GUARD`]) the context uses `1 − 𝔅 := ε`,
+//!   so weights stay finite (they may exceed 1: w0 < 0 is optimal for photons from dim
+//!   directions, `math.md` §5.1).
+//! * Baselines: "balance" `κf/(κf + hλ)` — the N_S → 0 limit (η = 0, Ĝ = 0) — and a constant.
+
+use crate::error::CapacityError;
+
+/// `ε` of the unconstrained guard: `1 − 𝔅` is never taken below this.
+pub const B_GUARD: f64 = 1e-6;
+
+/// How the BDD = M and BDD = M+1 estimators are mixed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Strategy {
+    /// A fixed BDD (no mixing; w1 ≡ 0 at the given M).
+    Fixed,
+    /// The unconstrained optimum `(κf + Ĝ)/D′` with the `1 − 𝔅 ≥ ε` guard (may exceed 1).
+    Optimal,
+    /// The box-constrained optimum `min(1, (κf + Ĝ_c)/D′)` (`math.md` §5.3).
+    OptimalBox,
+    /// `κf/(κf + hλ)`: the N_S → 0 limit of the optimum.
+    Balance,
+    /// `w1 = C` wherever the camera can sample the direction (zero-pdf rule and Rule S still
+    /// give 0).
+    Constant(f32),
+}
+
+/// A weighted frozen photon k in the ball around z_M: its `f_k`, `D′_k` and energy `e′_k`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BallTerm {
+    /// `f_k = lum f(z, u_k; v)`.
+    pub f: f64,
+    /// `D′_k` ([`denominator`]); `+∞` for a direction the camera cannot sample.
+    pub d: f64,
+    /// `e′_k = lum(e_k)/ē′₀` (1 for luminance-analog photons).
+    pub e: f64,
+}
+
+/// `D′ = κ f + h (λ + η)` with `h = f |cos|/q`; `+∞` when `f ≤ 0`, `q ≤ 0` or any input is
+/// not finite (zero-pdf rule, `math_errata.md` item 9).
+#[inline]
+pub fn denominator(kappa: f64, f: f64, cos: f64, q: f64, lambda: f64, eta: f64) -> f64 {
+    if !(f > 0.0 && q > 0.0 && f.is_finite() && q.is_finite() && cos.is_finite()) {
+        return f64::INFINITY;
+    }
+    let h = f * cos.abs() / q;
+    let lam = if lambda.is_finite() && lambda > 0.0 {
+        lambda
+    } else {
+        0.0
+    };
+    let eta = if eta.is_finite() && eta > 0.0 {
+        eta
+    } else {
+        0.0
+    };
+    let d = kappa * f + h * (lam + eta);
+    if d > 0.0 && d.is_finite() {
+        d
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// `(η, λ)` from the raw frozen-map sums at (y, u) (`math_errata.md` Appendix B,
+/// `radiance_at`, Option A): `η = ν s1`, `λ = s2/s1`; with no photons (`s1 = 0`) `η = 0` and
+/// `λ = λ_prior`.
+#[inline]
+pub fn eta_lambda(nu: f64, s1: f64, s2: f64, lambda_prior: f64) -> (f64, f64) {
+    if s1 > 0.0 && s1.is_finite() {
+        let lam = s2 / s1;
+        (nu * s1, if lam.is_finite() { lam } else { 0.0 })
+    } else {
+        (
+            0.0,
+            if lambda_prior.is_finite() {
+                lambda_prior.max(0.0)
+            } else {
+                0.0
+            },
+        )
+    }
+}
+
+/// The per-(z_M, v) part of the weights: `Ĝ` and the strategy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WeightContext {
+    /// The strategy.
+    pub strategy: Strategy,
+    /// `Ĝ` (0 for the baselines).
+    pub g: f64,
+    /// `κ` (1 for luminance-analog photons).
+    pub kappa: f64,
+    /// `𝔅` of the unconstrained form (informational; 0 for the others).
+    pub b: f64,
+}
+
+impl WeightContext {
+    /// The unconstrained optimum over `terms` with `ν`: `Ĝ = 𝔄′/max(1 − 𝔅, ε)`.
+    pub fn optimal(terms: &[BallTerm], nu: f64, kappa: f64) -> Self {
+        let (mut b, mut a) = (0.0f64, 0.0f64);
+        for t in terms {
+            if t.d.is_finite() && t.d > 0.0 {
+                b += t.e * t.f / t.d;
+                a += t.e * kappa * t.f * t.f / t.d;
+            }
+        }
+        let (b, a) = (nu * b, nu * a);
+        let one_minus_b = (1.0 - b).max(B_GUARD);
+        let g = a / one_minus_b;
+        Self {
+            strategy: Strategy::Optimal,
+            g: if g.is_finite() && g > 0.0 { g } else { 0.0 },
+            kappa,
+            b,
+        }
+    }
+
+    /// The box-constrained optimum by the sorted-breakpoint walk of `math_errata.md` item 8
+    /// (exact up to rounding). `scratch` must hold `terms.len()` entries; it is overwritten.
+    ///
+    /// # Errors
+    /// `CapacityError { needed: terms.len(), available: scratch.len() }`.
+    pub fn optimal_box(
+        terms: &[BallTerm],
+        nu: f64,
+        kappa: f64,
+        scratch: &mut [BallTerm],
+    ) -> Result<Self, CapacityError> {
+        let g = box_root_breakpoints(terms, nu, kappa, scratch)?;
+        Ok(Self {
+            strategy: Strategy::OptimalBox,
+            g,
+            kappa,
+            b: 0.0,
+        })
+    }
+
+    /// [`Self::optimal_box`] sorting `terms` in place (no scratch).
+    pub fn optimal_box_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> Self {
+        Self {
+            strategy: Strategy::OptimalBox,
+            g: box_root_in_place(terms, nu, kappa),
+            kappa,
+            b: 0.0,
+        }
+    }
+
+    /// The balance baseline `κf/(κf + hλ)`.
+    pub fn balance(kappa: f64) -> Self {
+        Self {
+            strategy: Strategy::Balance,
+            g: 0.0,
+            kappa,
+            b: 0.0,
+        }
+    }
+
+    /// A constant `w1 = c` (and the fixed strategy, `c = 0`).
+    pub fn constant(c: f32) -> Self {
+        Self {
+            strategy: Strategy::Constant(c),
+            g: 0.0,
+            kappa: 1.0,
+            b: 0.0,
+        }
+    }
+
+    /// `w1` for a direction with `f`, `|cos|`, `q` at z and `(λ, η)` at y. Zero-pdf directions
+    /// give 0; the box strategy stays in `[0, 1]`, the others are finite.
+    #[inline]
+    pub fn weight(&self, f: f64, cos: f64, q: f64, lambda: f64, eta: f64) -> f64 {
+        match self.strategy {
+            Strategy::Fixed => 0.0,
+            Strategy::Constant(c) => {
+                if f > 0.0 && q > 0.0 && f.is_finite() && q.is_finite() {
+                    f64::from(c)
+                } else {
+                    0.0
+                }
+            }
+            Strategy::Balance => {
+                let d = denominator(self.kappa, f, cos, q, lambda, 0.0);
+                ratio(self.kappa * f, d)
+            }
+            Strategy::Optimal => {
+                let d = denominator(self.kappa, f, cos, q, lambda, eta);
+                ratio(self.kappa * f + self.g, d)
+            }
+            Strategy::OptimalBox => {
+                let d = denominator(self.kappa, f, cos, q, lambda, eta);
+                ratio(self.kappa * f + self.g, d).min(1.0)
+            }
+        }
+    }
+}
+
+/// `num/d` for `d ∈ (0, ∞]`, 0 for `d = ∞` or a non-finite result.
+#[inline]
+fn ratio(num: f64, d: f64) -> f64 {
+    if d.is_nan() || d <= 0.0 || d.is_infinite() {
+        return 0.0;
+    }
+    let w = num / d;
+    if w.is_finite() { w.max(0.0) } else { 0.0 }
+}
+
+/// `F(g) = ν Σ e′ f min(1, (κ f + g)/D′)` of the box problem.
+#[inline]
+pub fn box_map(terms: &[BallTerm], nu: f64, kappa: f64, g: f64) -> f64 {
+    let mut s = 0.0f64;
+    for t in terms {
+        if t.d.is_finite() && t.d > 0.0 {
+            s += t.e * t.f * ((kappa * t.f + g) / t.d).min(1.0);
+        }
+    }
+    nu * s
+}
+
+/// The box root by bisection on `[0, F_max]` (the scalar reference of the breakpoint walk):
+/// 200 halvings or until the bracket stops shrinking.
+pub fn box_root_bisection(terms: &[BallTerm], nu: f64, kappa: f64) -> f64 {
+    let mut hi = 0.0f64;
+    for t in terms {
+        if t.d.is_finite() && t.d > 0.0 {
+            hi += t.e * t.f;
+        }
+    }
+    hi *= nu;
+    if !(hi > 0.0 && hi.is_finite()) {
+        return 0.0;
+    }
+    let mut lo = 0.0f64;
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if box_map(terms, nu, kappa, mid) > mid {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The box root by the sorted-breakpoint walk (`math_errata.md` item 8, step 4).
+///
+/// On `[b_(i), b_(i+1))` with `b_k = D′_k − κ f_k`, the terms with `b_k ≤ g` are saturated
+/// (`min = 1`), so `F(g) = α_i + β_i g` with `α_i = ν[Σ_sat e′f + Σ_unsat e′ f κ f/D′]`,
+/// `β_i = ν Σ_unsat e′ f/D′`; the root is the first interval where `F(b_(i+1)) ≤ b_(i+1)`,
+/// at `g = α_i/(1 − β_i)` clipped into the interval.
+///
+/// # Errors
+/// `CapacityError` when `scratch` is shorter than `terms`.
+pub fn box_root_breakpoints(
+    terms: &[BallTerm],
+    nu: f64,
+    kappa: f64,
+    scratch: &mut [BallTerm],
+) -> Result<f64, CapacityError> {
+    let Some(s) = scratch.get_mut(..terms.len()) else {
+        return Err(CapacityError {
+            needed: terms.len(),
+            available: scratch.len(),
+        });
+    };
+    s.copy_from_slice(terms);
+    Ok(box_root_in_place(s, nu, kappa))
+}
+
+/// [`box_root_breakpoints`] working in `terms` itself (reordered and compacted; no scratch).
+pub fn box_root_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> f64 {
+    // Keep the usable terms at the front.
+    let mut m = 0usize;
+    for i in 0..terms.len() {
+        let t = terms[i];
+        if t.d.is_finite()
+            && t.d > 0.0
+            && t.f > 0.0
+            && t.e > 0.0
+            && t.f.is_finite()
+            && t.e.is_finite()
+        {
+            terms[m] = t;
+            m += 1;
+        }
+    }
+    let s = &mut terms[..m];
+    if m == 0 || !(nu > 0.0 && nu.is_finite()) {
+        return 0.0;
+    }
+    let bp = |t: &BallTerm| (t.d - kappa * t.f).max(0.0);
+    sort_by_key(s, bp);
+    // Start with every term unsaturated: α = ν Σ e′ f κ f/D′, β = ν Σ e′ f/D′.
+    let (mut alpha, mut beta) = (0.0f64, 0.0f64);
+    for t in s.iter() {
+        alpha += t.e * t.f * kappa * t.f / t.d;
+        beta += t.e * t.f / t.d;
+    }
+    alpha *= nu;
+    beta *= nu;
+    let mut lo = 0.0f64;
+    let mut i = 0usize;
+    loop {
+        // Saturate every term whose breakpoint is ≤ lo.
+        while i < m && bp(&s[i]) <= lo {
+            let t = s[i];
+            alpha += nu * (t.e * t.f - t.e * t.f * kappa * t.f / t.d);
+            beta -= nu * t.e * t.f / t.d;
+            i += 1;
+        }
+        let hi = if i < m { bp(&s[i]) } else { f64::INFINITY };
+        // On [lo, hi): F(g) = α + β g; the root solves α + β g = g.
+        let beta_c = beta.max(0.0);
+        if hi.is_infinite() || alpha + beta_c * hi <= hi {
+            let g = if beta_c < 1.0 {
+                alpha / (1.0 - beta_c)
+            } else {
+                // Only possible through rounding at an interval end: the root is at `hi`.
+                hi
+            };
+            let g = g.clamp(lo, hi.min(f64::MAX));
+            return if g.is_finite() { g } else { 0.0 };
+        }
+        lo = hi;
+    }
+}
+
+/// Sorts `s` by `key` ascending (heap sort; insertion sort below 16 entries).
+fn sort_by_key(s: &mut [BallTerm], key: impl Fn(&BallTerm) -> f64) {
+    let n = s.len();
+    if n < 16 {
+        for i in 1..n {
+            let mut j = i;
+            while j > 0 && key(&s[j - 1]) > key(&s[j]) {
+                s.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        return;
+    }
+    let sift = |s: &mut [BallTerm], mut root: usize, end: usize| loop {
+        let mut child = 2 * root + 1;
+        if child >= end {
+            break;
+        }
+        if child + 1 < end && key(&s[child]) < key(&s[child + 1]) {
+            child += 1;
+        }
+        if key(&s[root]) < key(&s[child]) {
+            s.swap(root, child);
+            root = child;
+        } else {
+            break;
+        }
+    };
+    for start in (0..n / 2).rev() {
+        sift(s, start, n);
+    }
+    for end in (1..n).rev() {
+        s.swap(0, end);
+        sift(s, 0, end);
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+
+    #[test]
+    fn breakpoints_equal_bisection_and_are_a_root() {
+        let mut seed = 7u64;
+        let mut scratch = vec![BallTerm::default(); 300];
+        for case in 0..500 {
+            let n = 1 + (lcg(&mut seed) * 200.0) as usize;
+            let nu = 10f64.powf(-3.0 + 6.0 * lcg(&mut seed));
+            let terms: Vec<BallTerm> = (0..n)
+                .map(|_| {
+                    let f = 10f64.powf(-2.0 + 3.0 * lcg(&mut seed));
+                    let h = lcg(&mut seed) * 2.0;
+                    let lam = lcg(&mut seed);
+                    let eta = 10f64.powf(-3.0 + 4.0 * lcg(&mut seed));
+                    BallTerm {
+                        f,
+                        d: f + h * (lam + eta),
+                        e: 1.0,
+                    }
+                })
+                .collect();
+            let a = box_root_breakpoints(&terms, nu, 1.0, &mut scratch).unwrap();
+            let b = box_root_bisection(&terms, nu, 1.0);
+            let fa = box_map(&terms, nu, 1.0, a);
+            assert!(
+                (fa - a).abs() <= 1e-9 * (1.0 + a),
+                "case {case}: F({a}) = {fa}"
+            );
+            assert!((a - b).abs() <= 1e-9 * (1.0 + a), "case {case}: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn short_scratch_is_an_error() {
+        let t = [BallTerm {
+            f: 1.0,
+            d: 2.0,
+            e: 1.0,
+        }; 3];
+        let mut s = [BallTerm::default(); 2];
+        assert_eq!(
+            box_root_breakpoints(&t, 1.0, 1.0, &mut s),
+            Err(CapacityError {
+                needed: 3,
+                available: 2
+            })
+        );
+    }
+}

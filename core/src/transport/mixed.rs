@@ -1,0 +1,312 @@
+//! Mixing BDD = M and BDD = M+1 with MIS weights read from a frozen photon map
+//! (`math.md` §2.3–§2.4, §4; `math_errata.md` Appendix A and B).
+//!
+//! * The **frozen map** F is a pilot light pass in its own key domain, never added to the
+//!   image (item 15), with every photon kind stored (Option A of item 3 counts DIRECT photons
+//!   of every light in η). For each weighted F-photon k (DIFFUSE, non-specular origin) the raw,
+//!   ν-free sums `s1, s2` at its origin y_k in its own direction u_k are computed **once**,
+//!   leaving out its own light path ([`FrozenEntry`], [`frozen_entry`]).
+//! * **One function of (z, v, y)**: [`Mixing::weight_at`] gives w1 for the camera side
+//!   (y = the continuation's first hit) and the photon side (y = a current photon's origin)
+//!   from the same record of y ([`SceneView::surface_at`] of its triangle and position), so
+//!   `w0 + w1 = 1` per join path holds exactly (items 4, 12). Rule S (item 5): a specular y
+//!   gives w1 = 0 on both sides. The zero-pdf rule (item 9) is in [`crate::mis`].
+//! * [`Mixing::context_at`] builds the per-(z_M, v) [`WeightContext`] from the F-photons in
+//!   the ball around z_M, with `ν_t = N S_t/(N′ S′)` recomputed by the caller every
+//!   iteration (item 14): only raw sums are cached.
+//!
+//! `radiance_at` of Appendix B is [`radiance_sums`]: `s1 = Σ_ball c_m` over every F-photon,
+//! `s2 = Σ_{ball, gathered} c_m²`, `c_m = lum(e_m ⊙ f(y, u_m; u))/ē′₀` with
+//! `f(y, u_m; u) = eval(y, wo = u, wi = −u_m)` (item 11).
+
+use super::{AreaDirect, gathered_direct_or_caustic};
+use crate::bsdf::Bsdf;
+use crate::error::CapacityError;
+use crate::mis::{BallTerm, Strategy, WeightContext, denominator, eta_lambda};
+use crate::photon::{FLAG_SPECULAR_ORIGIN, HashGrid, NO_PRIM, Photon, PhotonKind, QueryFilter};
+use crate::sampling::lum;
+use crate::scene::{SceneView, SurfacePoint, normalize, sub};
+
+/// The cached raw sums of one frozen photon at its origin (16 bytes, `Pod`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct FrozenEntry {
+    /// `s1 = Σ c_m` around y_k in direction u_k, own path excluded.
+    pub s1: f32,
+    /// `s2 = Σ_gathered c_m²`.
+    pub s2: f32,
+    /// `λ_prior(y_k, u_k)` (used when `s1 = 0`).
+    pub lambda_prior: f32,
+    /// 1 when the photon is weighted (DIFFUSE with a non-specular origin), else 0.
+    pub weighted: u32,
+}
+
+/// The frozen map: its grid (over every pilot photon), the per-photon caches (parallel to
+/// `grid.photons()`), and its normalisation.
+#[derive(Clone, Copy, Debug)]
+pub struct FrozenMap<'a> {
+    /// Grid over the pilot photons.
+    pub grid: &'a HashGrid<'a>,
+    /// One entry per photon of `grid.photons()`.
+    pub cache: &'a [FrozenEntry],
+    /// Radius r′ of the frozen sums.
+    pub radius: f32,
+    /// Light paths N′ of the pilot pass.
+    pub light_paths: u64,
+    /// ē′₀: the luminance of a freshly emitted photon's power (`LightDistribution::total`).
+    pub e0: f32,
+    /// Direct-light ownership (decides which DIRECT photons count as gathered in `s2`).
+    pub area_direct: AreaDirect,
+}
+
+/// The camera-side data at z_M that every weight of a camera path shares.
+#[derive(Clone, Copy, Debug)]
+pub struct ZVertex {
+    /// The surface at z_M.
+    pub sp: SurfacePoint,
+    /// Its BSDF.
+    pub bsdf: Bsdf,
+    /// The direction towards the camera v, local to `sp.frame`.
+    pub wo: [f32; 3],
+}
+
+/// A mixed strategy for one iteration: the strategy, the frozen map and `ν_t`.
+#[derive(Clone, Copy, Debug)]
+pub struct Mixing<'a> {
+    /// The strategy (not [`Strategy::Fixed`]).
+    pub strategy: Strategy,
+    /// The frozen map.
+    pub frozen: FrozenMap<'a>,
+    /// `ν_t = N_t S_t/(N′ S′)` of this iteration.
+    pub nu: f64,
+}
+
+/// True when the photon is weighted by w0 at z_M: DIFFUSE, with a non-specular origin on a
+/// known triangle (`math_errata.md` Appendix B, `weighted(m)`).
+#[inline]
+pub fn is_weighted(p: &Photon) -> bool {
+    p.kind() == PhotonKind::Diffuse
+        && p.flags & FLAG_SPECULAR_ORIGIN == 0
+        && p.origin_prim != NO_PRIM
+}
+
+/// `ν = N S/(N′ S′)` for render paths `n`, radius `r` and the frozen map; 0 when undefined.
+#[inline]
+pub fn nu(n: u64, r: f32, frozen_paths: u64, frozen_radius: f32) -> f64 {
+    let v = (n as f64 * f64::from(r) * f64::from(r))
+        / (frozen_paths as f64 * f64::from(frozen_radius) * f64::from(frozen_radius));
+    if v.is_finite() && v > 0.0 { v } else { 0.0 }
+}
+
+/// The raw sums `(s1, s2)` at the surface `y` for the outgoing direction `wo_y` (local to
+/// `y.frame`), over the photons of `grid` within `radius` that pass the orientation test,
+/// leaving out light path `exclude` if given.
+#[allow(clippy::too_many_arguments)]
+pub fn radiance_sums(
+    grid: &HashGrid<'_>,
+    radius: f32,
+    e0: f32,
+    area_direct: AreaDirect,
+    y: &SurfacePoint,
+    bsdf_y: &Bsdf,
+    wo_y: [f32; 3],
+    exclude: Option<u32>,
+) -> (f64, f64) {
+    let photons = grid.photons();
+    let filter = QueryFilter {
+        kinds: crate::photon::KindMask::ALL,
+        normal: Some((y.geometric_normal, 0.0)),
+    };
+    let inv_e0 = 1.0 / f64::from(e0);
+    if !(inv_e0.is_finite() && inv_e0 > 0.0) || wo_y[2] <= 0.0 && !bsdf_y.is_delta() {
+        // A back-facing y (one-sided BSDFs) reflects nothing towards z.
+        return (0.0, 0.0);
+    }
+    let (mut s1, mut s2) = (0.0f64, 0.0f64);
+    grid.query(y.position, radius, &filter, |i, _| {
+        let Some(p) = photons.get(i as usize) else {
+            return;
+        };
+        if exclude == Some(p.path) {
+            return;
+        }
+        let wi = y
+            .frame
+            .to_local([-p.direction[0], -p.direction[1], -p.direction[2]]);
+        let f = bsdf_y.f(wo_y, wi);
+        let c = f64::from(lum([
+            p.power[0] * f[0],
+            p.power[1] * f[1],
+            p.power[2] * f[2],
+        ])) * inv_e0;
+        if !(c.is_finite() && c > 0.0) {
+            return;
+        }
+        s1 += c;
+        if p.kind() != PhotonKind::Direct || gathered_direct_or_caustic(p, area_direct) {
+            s2 += c * c;
+        }
+    });
+    (s1, s2)
+}
+
+/// The cache entry of frozen photon `p` (computed once per frozen map).
+pub fn frozen_entry(
+    scene: &SceneView<'_>,
+    grid: &HashGrid<'_>,
+    radius: f32,
+    e0: f32,
+    area_direct: AreaDirect,
+    p: &Photon,
+) -> FrozenEntry {
+    if !is_weighted(p) {
+        return FrozenEntry::default();
+    }
+    let Some(y) = scene.surface_at(p.origin_prim, p.origin) else {
+        return FrozenEntry::default();
+    };
+    let bsdf = scene.bsdf(y.material);
+    if bsdf.is_delta() {
+        return FrozenEntry::default();
+    }
+    let wo_y = y.frame.to_local(p.direction);
+    let (s1, s2) = radiance_sums(grid, radius, e0, area_direct, &y, &bsdf, wo_y, Some(p.path));
+    FrozenEntry {
+        s1: s1 as f32,
+        s2: s2 as f32,
+        lambda_prior: if wo_y[2] > 0.0 {
+            bsdf.lambda_prior(wo_y)
+        } else {
+            0.0
+        },
+        weighted: 1,
+    }
+}
+
+impl Mixing<'_> {
+    /// The [`WeightContext`] at z_M (`math_errata.md` Appendix B, `weight_context`): for the
+    /// optimal strategies, one term per weighted F-photon in the ball of radius r′ around
+    /// z_M, written to `scratch`.
+    ///
+    /// # Errors
+    /// `CapacityError { needed, available }` when `scratch` cannot hold every term (the
+    /// caller retries with a larger one).
+    pub fn context_at(
+        &self,
+        z: &ZVertex,
+        scratch: &mut [BallTerm],
+    ) -> Result<WeightContext, CapacityError> {
+        let kappa = 1.0;
+        match self.strategy {
+            Strategy::Fixed => return Ok(WeightContext::constant(0.0)),
+            Strategy::Constant(c) => return Ok(WeightContext::constant(c)),
+            Strategy::Balance => return Ok(WeightContext::balance(kappa)),
+            Strategy::Optimal | Strategy::OptimalBox => {}
+        }
+        let fm = &self.frozen;
+        let photons = fm.grid.photons();
+        let filter = QueryFilter {
+            kinds: crate::photon::KindMask::only(PhotonKind::Diffuse),
+            normal: Some((z.sp.geometric_normal, 0.0)),
+        };
+        let inv_e0 = 1.0 / f64::from(fm.e0);
+        let mut n = 0usize;
+        fm.grid.query(z.sp.position, fm.radius, &filter, |i, _| {
+            let (Some(p), Some(c)) = (photons.get(i as usize), fm.cache.get(i as usize)) else {
+                return;
+            };
+            if c.weighted == 0 {
+                return;
+            }
+            let wi =
+                z.sp.frame
+                    .to_local([-p.direction[0], -p.direction[1], -p.direction[2]]);
+            let f = f64::from(lum(z.bsdf.f(z.wo, wi)));
+            let q = f64::from(z.bsdf.pdf(z.wo, wi));
+            let (eta, lam) = eta_lambda(
+                self.nu,
+                f64::from(c.s1),
+                f64::from(c.s2),
+                f64::from(c.lambda_prior),
+            );
+            let d = denominator(kappa, f, f64::from(wi[2]), q, lam, eta);
+            if d.is_infinite() {
+                return;
+            }
+            if let Some(slot) = scratch.get_mut(n) {
+                *slot = BallTerm {
+                    f,
+                    d,
+                    e: f64::from(lum(p.power)) * inv_e0,
+                };
+            }
+            n += 1;
+        });
+        if n > scratch.len() {
+            return Err(CapacityError {
+                needed: n,
+                available: scratch.len(),
+            });
+        }
+        let terms = &mut scratch[..n];
+        Ok(match self.strategy {
+            Strategy::Optimal => WeightContext::optimal(terms, self.nu, kappa),
+            _ => WeightContext::optimal_box_in_place(terms, self.nu, kappa),
+        })
+    }
+
+    /// w1(z_M, v, y) for the vertex y on triangle `y_prim` at `y_position` — the one weight
+    /// function both sides call (`math_errata.md` Appendix B, `weight`). 0 for a specular or
+    /// unknown y (Rule S) and for directions the camera cannot sample.
+    pub fn weight_at(
+        &self,
+        scene: &SceneView<'_>,
+        ctx: &WeightContext,
+        z: &ZVertex,
+        y_prim: u32,
+        y_position: [f32; 3],
+    ) -> f64 {
+        if self.strategy == Strategy::Fixed {
+            return 0.0;
+        }
+        let Some(y) = scene.surface_at(y_prim, y_position) else {
+            return 0.0;
+        };
+        let bsdf_y = scene.bsdf(y.material);
+        if bsdf_y.is_delta() {
+            return 0.0;
+        }
+        // u: the light-flow direction from y to z; the camera samples −u at z.
+        let Some(u) = normalize(sub(z.sp.position, y.position)) else {
+            return 0.0;
+        };
+        let wi = z.sp.frame.to_local([-u[0], -u[1], -u[2]]);
+        let f = f64::from(lum(z.bsdf.f(z.wo, wi)));
+        let q = f64::from(z.bsdf.pdf(z.wo, wi));
+        if !(f > 0.0 && q > 0.0) {
+            return 0.0;
+        }
+        if let Strategy::Constant(_) = self.strategy {
+            return ctx.weight(f, f64::from(wi[2]), q, 0.0, 0.0);
+        }
+        let fm = &self.frozen;
+        let wo_y = y.frame.to_local(u);
+        let (s1, s2) = radiance_sums(
+            fm.grid,
+            fm.radius,
+            fm.e0,
+            fm.area_direct,
+            &y,
+            &bsdf_y,
+            wo_y,
+            None,
+        );
+        let prior = if s1 > 0.0 || wo_y[2] <= 0.0 {
+            0.0
+        } else {
+            f64::from(bsdf_y.lambda_prior(wo_y))
+        };
+        let (eta, lam) = eta_lambda(self.nu, s1, s2, prior);
+        ctx.weight(f, f64::from(wi[2]), q, lam, eta)
+    }
+}
