@@ -27,6 +27,7 @@
 mod rays_gen;
 mod support;
 
+mod adaptive;
 mod bad_input;
 mod bvh_vs_bruteforce;
 mod direct_light;
@@ -35,6 +36,7 @@ mod hand_built;
 mod harness_self_test;
 mod hashgrid_vs_bruteforce;
 mod malformed_bvh;
+mod mis;
 mod no_std_link;
 mod packet_vs_scalar;
 mod regressions;

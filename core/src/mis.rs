@@ -35,8 +35,29 @@
 
 use crate::error::CapacityError;
 
-/// `ε` of the unconstrained guard: `1 − 𝔅` is never taken below this.
-pub const B_GUARD: f64 = 1e-6;
+/// The numerical floor of `1 − 𝔅` in the unconstrained form: the exact `1 − 𝔅` lies in
+/// (0, 1] but is `O(1/N_S)` for a fully lit lobe (`math.md` §5.2), about 2·10⁻⁸ at
+/// N_S = 10⁹, and `f64` sums resolve it to ~10⁻¹⁵.
+pub const B_GUARD: f64 = 1e-12;
+
+/// The statistical floor of `1 − 𝔅̂` for a photon estimate over `k` terms:
+/// `max(B_GUARD, 2 𝔅̂/√k)`.
+///
+/// `𝔅̂ = ν Σ e′f/D′` carries the Poisson noise of the number of frozen photons in the ball
+/// around z_M (relative `1/√k`), which pushes `𝔅̂` past 1 wherever the exact `1 − 𝔅` is
+/// smaller than that noise (a fully lit lobe at high photon density: 0.03 on the two-albedo
+/// sphere at n̄ = 200, against 5 % noise at 400 photons). There the unconstrained form's
+/// `1/(1 − 𝔅̂)` is the "catastrophic difference" of `math.md` §5.3; flooring `1 − 𝔅̂` at two
+/// standard deviations of `𝔅̂` keeps `Ĝ` within what the photons resolve (the weights stay
+/// deterministic, so the image stays unbiased; they only lose optimality where the floor
+/// binds). The box form ([`Strategy::OptimalBox`]) needs no such floor and is recommended.
+#[inline]
+pub fn statistical_floor(b: f64, k: usize) -> f64 {
+    if k == 0 {
+        return B_GUARD;
+    }
+    (2.0 * b.abs() / crate::simd::sqrt64(k as f64)).max(B_GUARD)
+}
 
 /// How the BDD = M and BDD = M+1 estimators are mixed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -125,8 +146,14 @@ pub struct WeightContext {
 }
 
 impl WeightContext {
-    /// The unconstrained optimum over `terms` with `ν`: `Ĝ = 𝔄′/max(1 − 𝔅, ε)`.
+    /// The unconstrained optimum over `terms` with `ν`: `Ĝ = 𝔄′/max(1 − 𝔅, B_GUARD)` (exact
+    /// inputs; see [`Self::optimal_floored`] for photon estimates).
     pub fn optimal(terms: &[BallTerm], nu: f64, kappa: f64) -> Self {
+        Self::optimal_floored(terms, nu, kappa, B_GUARD)
+    }
+
+    /// The unconstrained optimum with `1 − 𝔅` floored at `floor` (e.g. [`statistical_floor`]).
+    pub fn optimal_floored(terms: &[BallTerm], nu: f64, kappa: f64, floor: f64) -> Self {
         let (mut b, mut a) = (0.0f64, 0.0f64);
         for t in terms {
             if t.d.is_finite() && t.d > 0.0 {
@@ -135,7 +162,7 @@ impl WeightContext {
             }
         }
         let (b, a) = (nu * b, nu * a);
-        let one_minus_b = (1.0 - b).max(B_GUARD);
+        let one_minus_b = (1.0 - b).max(floor.max(B_GUARD));
         let g = a / one_minus_b;
         Self {
             strategy: Strategy::Optimal,
@@ -344,6 +371,18 @@ pub fn box_root_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> f64 {
         // On [lo, hi): F(g) = α + β g; the root solves α + β g = g.
         let beta_c = beta.max(0.0);
         if hi.is_infinite() || alpha + beta_c * hi <= hi {
+            // The running α, β carry the rounding of every update: recompute them for this
+            // interval by direct summation (terms [0, i) saturated).
+            let (mut a_sat, mut a_un, mut b_un) = (0.0f64, 0.0f64, 0.0f64);
+            for (k, t) in s.iter().enumerate() {
+                if k < i {
+                    a_sat += t.e * t.f;
+                } else {
+                    a_un += t.e * t.f * kappa * t.f / t.d;
+                    b_un += t.e * t.f / t.d;
+                }
+            }
+            let (alpha, beta_c) = (nu * (a_sat + a_un), (nu * b_un).max(0.0));
             let g = if beta_c < 1.0 {
                 alpha / (1.0 - beta_c)
             } else {

@@ -117,6 +117,9 @@ pub struct RenderSettings {
     /// weights; any r′ keeps the image unbiased, it only changes how close to optimal the
     /// weights are).
     pub frozen_radius: f32,
+    /// Seed of the pilot pass (`None`: `seed`). Fixing it lets independent renders share one
+    /// frozen map (the image is unbiased conditional on it).
+    pub frozen_seed: Option<u64>,
 }
 
 /// The frozen map's default radius, in units of the render radius.
@@ -142,6 +145,7 @@ impl RenderSettings {
             strategy: Strategy::Fixed,
             frozen_paths: 0,
             frozen_radius: 0.0,
+            frozen_seed: None,
         }
     }
 
@@ -377,13 +381,38 @@ impl<'s> Prepared<'s> {
         mut on_iteration: impl FnMut(&IterationReport<'_>),
     ) -> Result<RenderOutput, String> {
         settings.validate()?;
-        self.with_view(|sv| self.render_view(sv, settings, &mut on_iteration))?
+        self.with_view(|sv| self.render_view(sv, settings, None, &mut on_iteration))?
+    }
+
+    /// [`Self::render`] reusing a frozen map built by [`Self::build_frozen`] (for many renders
+    /// that share one; the settings' strategy must not be fixed for it to be read).
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    pub fn render_with_frozen(
+        &self,
+        settings: &RenderSettings,
+        frozen: &mut FrozenStore,
+        mut on_iteration: impl FnMut(&IterationReport<'_>),
+    ) -> Result<RenderOutput, String> {
+        settings.validate()?;
+        self.with_view(|sv| self.render_view(sv, settings, Some(frozen), &mut on_iteration))?
+    }
+
+    /// The frozen map of `settings` (pilot pass keyed by `frozen_seed` or the seed).
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    pub fn build_frozen(&self, settings: &RenderSettings) -> Result<FrozenStore, String> {
+        settings.validate()?;
+        self.with_view(|sv| FrozenStore::build(sv, settings))?
     }
 
     fn render_view(
         &self,
         sv: &SceneView<'_>,
         settings: &RenderSettings,
+        frozen: Option<&mut FrozenStore>,
         on_iteration: &mut impl FnMut(&IterationReport<'_>),
     ) -> Result<RenderOutput, String> {
         let start = Instant::now();
@@ -413,35 +442,25 @@ impl<'s> Prepared<'s> {
         // domain, every kind stored, never added to the image.
         let mixed = settings.method == Method::Bdpm && settings.strategy != Strategy::Fixed;
         let fs = Instant::now();
-        let (frozen_photons, _, _) = if mixed {
-            trace_light_pass(
-                sv,
-                &LightPathConfig::ALL,
-                settings.seed,
-                Domain::Pilot,
-                0,
-                settings.frozen_paths_used(),
-                settings.threads,
-            )?
-        } else {
-            (Vec::new(), LightPassStats::default(), 0)
-        };
-        let frozen_radius = settings.frozen_radius_used();
-        let mut frozen_storage = GridStorage::new(frozen_photons.len());
-        let frozen_grid = if mixed && !frozen_photons.is_empty() {
-            Some(frozen_storage.build(&frozen_photons, frozen_radius)?)
+        let mut own_store = if mixed && frozen.is_none() {
+            Some(FrozenStore::build(sv, settings)?)
         } else {
             None
         };
+        let store: Option<&mut FrozenStore> = match (mixed, frozen) {
+            (false, _) => None,
+            (true, Some(f)) => Some(f),
+            (true, None) => own_store.as_mut(),
+        };
+        let frozen_radius = settings.frozen_radius_used();
         let e0 = sv.emission.total();
-        let frozen_cache: Vec<FrozenEntry> = match &frozen_grid {
-            Some(g) => parallel_map(&frozen_photons, settings.threads, |p| {
-                frozen_entry(sv, g, frozen_radius, e0, settings.area_direct, p)
-            }),
-            None => Vec::new(),
+        stats.frozen_photons = store.as_ref().map_or(0, |f| f.photons.len() as u64);
+        let frozen_paths = store.as_ref().map_or(0, |f| f.paths);
+        let frozen_map = match store {
+            Some(f) if !f.photons.is_empty() => Some(f.map()?),
+            _ => None,
         };
         stats.frozen_build = fs.elapsed();
-        stats.frozen_photons = frozen_photons.len() as u64;
         let mut t = 0u32;
         loop {
             let radius = settings.radius_at(t);
@@ -485,22 +504,17 @@ impl<'s> Prepared<'s> {
                         radius,
                         light_paths: settings.light_paths,
                     };
-                    let mixing = frozen_grid.as_ref().map(|g| Mixing {
+                    let mixing = frozen_map.as_ref().map(|(g, cache)| Mixing {
                         strategy: settings.strategy,
                         frozen: FrozenMap {
                             grid: g,
-                            cache: &frozen_cache,
+                            cache,
                             radius: frozen_radius,
-                            light_paths: settings.frozen_paths_used(),
+                            light_paths: frozen_paths,
                             e0,
                             area_direct: settings.area_direct,
                         },
-                        nu: nu(
-                            settings.light_paths,
-                            radius,
-                            settings.frozen_paths_used(),
-                            frozen_radius,
-                        ),
+                        nu: nu(settings.light_paths, radius, frozen_paths, frozen_radius),
                     });
                     let mut cfg = cam_cfg;
                     if mixed && mixing.is_none() {
@@ -634,6 +648,74 @@ fn split_maps(photons: &[Photon], area_direct: AreaDirect) -> (Vec<Photon>, Vec<
         }
     }
     (caustic, diffuse)
+}
+
+/// A frozen map with its per-photon caches, owned; [`FrozenStore::map`] lends the grid.
+#[derive(Debug)]
+pub struct FrozenStore {
+    /// Pilot photons, in path order.
+    pub photons: Vec<Photon>,
+    /// One cache entry per photon.
+    pub cache: Vec<FrozenEntry>,
+    /// Radius r′ of the sums.
+    pub radius: f32,
+    /// Light paths N′.
+    pub paths: u64,
+    storage: GridStorage,
+}
+
+impl FrozenStore {
+    /// Traces the pilot pass (`Domain::Pilot`, every photon kind), builds its grid and the
+    /// leave-one-out caches of `math_errata.md` item 15.
+    ///
+    /// # Errors
+    /// A message if a pass or the grid fails.
+    pub fn build(sv: &SceneView<'_>, settings: &RenderSettings) -> Result<Self, String> {
+        let paths = settings.frozen_paths_used();
+        let radius = settings.frozen_radius_used();
+        let (photons, _, _) = trace_light_pass(
+            sv,
+            &LightPathConfig::ALL,
+            settings.frozen_seed.unwrap_or(settings.seed),
+            Domain::Pilot,
+            0,
+            paths,
+            settings.threads,
+        )?;
+        let mut storage = GridStorage::new(photons.len());
+        let cache = if photons.is_empty() {
+            Vec::new()
+        } else {
+            let grid = storage.build(&photons, radius)?;
+            let e0 = sv.emission.total();
+            parallel_map(&photons, settings.threads, |p| {
+                frozen_entry(sv, &grid, radius, e0, settings.area_direct, p)
+            })
+        };
+        Ok(Self {
+            photons,
+            cache,
+            radius,
+            paths,
+            storage,
+        })
+    }
+
+    /// The grid over the photons (rebuilt into the owned buffers; deterministic) and the
+    /// caches.
+    ///
+    /// # Errors
+    /// The grid's error as a message.
+    pub fn map(&mut self) -> Result<(HashGrid<'_>, &[FrozenEntry]), String> {
+        let Self {
+            photons,
+            cache,
+            radius,
+            storage,
+            ..
+        } = self;
+        Ok((storage.build(photons, *radius)?, cache))
+    }
 }
 
 /// Owned buffers of one hash grid.

@@ -19,7 +19,7 @@
 //! roulette (the BDD bounds their non-specular length; [`MAX_CAMERA_VERTICES`] bounds
 //! specular chains).
 
-use super::mixed::{Mixing, ZVertex, is_weighted};
+use super::mixed::{Mixing, ZVertex};
 use super::{
     AreaDirect, MAX_CAMERA_VERTICES, MAX_LIGHT_BOUNCES, PhotonMaps, add_scaled,
     emission_mis_weight, gather_sum, gathered_direct_or_caustic, mul3, nee_area,
@@ -176,7 +176,7 @@ pub fn trace_camera_sample(
                 let Some(mx) = mixing else {
                     break;
                 };
-                let w1 = mx.weight_at(scene, &ctx, &z, sp.prim, sp.position) as f32;
+                let w1 = mx.continuation_w1(scene, &ctx, &z, &sp) as f32;
                 if w1 != 0.0 {
                     let t1 = throughput.map(|c| c * w1);
                     add_direct(
@@ -270,12 +270,7 @@ pub fn trace_camera_sample(
                     if let Some(grid) = maps.diffuse {
                         let kinds = KindMask::only(PhotonKind::Diffuse);
                         let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |p| {
-                            if is_weighted(p) {
-                                (1.0 - mx.weight_at(scene, &ctx, &z, p.origin_prim, p.origin))
-                                    as f32
-                            } else {
-                                1.0
-                            }
+                            mx.photon_w0(scene, &ctx, &z, p) as f32
                         });
                         add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
                     }

@@ -22,7 +22,7 @@
 use super::{AreaDirect, gathered_direct_or_caustic};
 use crate::bsdf::Bsdf;
 use crate::error::CapacityError;
-use crate::mis::{BallTerm, Strategy, WeightContext, denominator, eta_lambda};
+use crate::mis::{BallTerm, Strategy, WeightContext, denominator, eta_lambda, statistical_floor};
 use crate::photon::{FLAG_SPECULAR_ORIGIN, HashGrid, NO_PRIM, Photon, PhotonKind, QueryFilter};
 use crate::sampling::lum;
 use crate::scene::{SceneView, SurfacePoint, normalize, sub};
@@ -250,9 +250,41 @@ impl Mixing<'_> {
         }
         let terms = &mut scratch[..n];
         Ok(match self.strategy {
-            Strategy::Optimal => WeightContext::optimal(terms, self.nu, kappa),
+            Strategy::Optimal => {
+                let un = WeightContext::optimal(terms, self.nu, kappa);
+                WeightContext::optimal_floored(terms, self.nu, kappa, statistical_floor(un.b, n))
+            }
             _ => WeightContext::optimal_box_in_place(terms, self.nu, kappa),
         })
+    }
+
+    /// w0 of a current photon gathered at z_M: `1 − w1(z_M, v, y_j)` for a weighted photon
+    /// (DIFFUSE, non-specular origin), 1 otherwise (Rule S; DIRECT and CAUSTIC photons are
+    /// not mixed). The photon side of the join path.
+    pub fn photon_w0(
+        &self,
+        scene: &SceneView<'_>,
+        ctx: &WeightContext,
+        z: &ZVertex,
+        p: &Photon,
+    ) -> f64 {
+        if is_weighted(p) {
+            1.0 - self.weight_at(scene, ctx, z, p.origin_prim, p.origin)
+        } else {
+            1.0
+        }
+    }
+
+    /// w1 of the camera continuation from z_M whose first hit is `y` — the camera side of the
+    /// join path (0 for a specular y: Rule S).
+    pub fn continuation_w1(
+        &self,
+        scene: &SceneView<'_>,
+        ctx: &WeightContext,
+        z: &ZVertex,
+        y: &SurfacePoint,
+    ) -> f64 {
+        self.weight_at(scene, ctx, z, y.prim, y.position)
     }
 
     /// w1(z_M, v, y) for the vertex y on triangle `y_prim` at `y_position` — the one weight
