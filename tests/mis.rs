@@ -228,7 +228,7 @@ fn stiff_and_extreme_inputs_stay_finite_and_in_range() {
             n: 10f64.powf(5.0 * rnd()) as f32,
         };
         let nu = 10f64.powf(-6.0 + 15.0 * rnd());
-        let theta_o = rnd() * 1.5707;
+        let theta_o = rnd() * 0.9999 * std::f64::consts::FRAC_PI_2;
         let wo = [theta_o.sin() as f32, 0.0, theta_o.cos() as f32];
         let n = match case % 5 {
             0 => 0,
