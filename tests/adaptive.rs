@@ -382,3 +382,86 @@ fn mixed_renders_are_deterministic_across_thread_counts() {
     assert!(!a.stats.left_out.iter().any(|l| l.contains("frozen map")));
     let _ = Method::Bdpm;
 }
+
+#[test]
+fn variance_ratios_on_the_two_albedo_sphere_match_the_table() {
+    // math.md §7.3, n̄ = 20 (N = 1040, r = 0.2, M = 1, DIRECT photons own the cap): the
+    // variance of a pixel relative to the optimal weights is 1.198 for w1 ≡ 0 (BDD 1),
+    // 5.03 for w1 ≡ 1 (BDD 2), 1.876 for w1 ≡ ½ and 1.014 for the box optimum. Every
+    // strategy renders the same R = 480 seeds (common random numbers) with one shared
+    // frozen map (N′ = 40 000, r′ = 0.2); per-pixel variances over the seeds are averaged
+    // over the 64 pixels. Error bars: the ratio in 12 batches of 40 seeds, standard error of
+    // the batch mean. Tolerance: 4 standard errors plus 8 % (the frozen-map weights are
+    // estimates; at n̄ = 20 they sit about 1 standard error of 5 % above the exact ones, which
+    // moves the ratios by a few per cent).
+    let scene = small("two-albedo-sphere", 8);
+    let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
+    let mut s = RenderSettings::from_scene(&scene);
+    s.light_paths = 1040;
+    s.radius = 0.2;
+    s.iterations = Some(1);
+    s.area_direct = AreaDirect::Photons;
+    s.frozen_paths = 40_000;
+    s.frozen_radius = 0.2;
+    s.frozen_seed = Some(7);
+    s.threads = 2;
+    s.strategy = Strategy::Optimal;
+    let mut store = prepared.build_frozen(&s).unwrap();
+    let runs = 480u64;
+    let batches = 12usize;
+    let images = |strategy: Strategy, store: &mut FrozenStore| -> Vec<Vec<f64>> {
+        let mut s = s.clone();
+        s.strategy = strategy;
+        (1..=runs)
+            .map(|seed| {
+                s.seed = seed;
+                let out = if strategy == Strategy::Fixed {
+                    prepared.render(&s, |_| {}).unwrap()
+                } else {
+                    prepared.render_with_frozen(&s, store, |_| {}).unwrap()
+                };
+                out.image
+                    .iter()
+                    .map(|p| f64::from(bdpm_core::sampling::lum(*p)))
+                    .collect()
+            })
+            .collect()
+    };
+    // Mean over pixels of the per-pixel variance over the runs of one batch.
+    let batch_var = |imgs: &[Vec<f64>]| -> f64 {
+        let n = imgs.len() as f64;
+        let px = imgs[0].len();
+        (0..px)
+            .map(|p| {
+                let m = imgs.iter().map(|i| i[p]).sum::<f64>() / n;
+                imgs.iter().map(|i| (i[p] - m).powi(2)).sum::<f64>() / (n - 1.0)
+            })
+            .sum::<f64>()
+            / px as f64
+    };
+    let reference = images(Strategy::Optimal, &mut store);
+    let per = runs as usize / batches;
+    for (strategy, expected) in [
+        (Strategy::Fixed, 1.198),
+        (Strategy::Constant(1.0), 5.03),
+        (Strategy::Constant(0.5), 1.876),
+        (Strategy::OptimalBox, 1.014),
+    ] {
+        let other = images(strategy, &mut store);
+        let ratios: Vec<f64> = (0..batches)
+            .map(|b| {
+                let r = b * per..(b + 1) * per;
+                batch_var(&other[r.clone()]) / batch_var(&reference[r])
+            })
+            .collect();
+        let (m, se) = mean_se(&ratios);
+        let tol = 4.0 * se + 0.08 * expected;
+        eprintln!(
+            "Var({strategy:?})/Var(optimal) = {m:.3} ± {se:.3}, table {expected}, tolerance {tol:.3}"
+        );
+        assert!(
+            (m - expected).abs() <= tol,
+            "{strategy:?}: {m} vs {expected} ± {tol}"
+        );
+    }
+}
