@@ -7,6 +7,7 @@
 
 pub mod accel;
 pub mod bench_rays;
+pub mod compare;
 pub mod image_io;
 pub mod mesh;
 pub mod preview;

@@ -24,6 +24,44 @@ enum Command {
     /// Render a scene with bidirectional photon mapping (or the reference path tracer) and
     /// write a linear float RGB EXR plus a PNG preview beside it.
     Render(RenderArgs),
+    /// Compare strategies at equal sample count: R independent renders each, per-pixel
+    /// variance, time per render and efficiency (1/(variance × time)), as a markdown table.
+    Compare {
+        /// Built-in scene name or scene file.
+        #[arg(long, default_value = "svcm-point")]
+        scene: String,
+        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, constant:C.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "fixed:1,fixed:2,balance,optimal,optimal-box"
+        )]
+        strategies: Vec<String>,
+        /// BDD M of the mixed entries (they mix M and M+1).
+        #[arg(long, default_value_t = 1)]
+        bdd: u32,
+        /// Independent renders per entry.
+        #[arg(long, default_value_t = 16)]
+        runs: u64,
+        /// Iterations per render.
+        #[arg(long, default_value_t = 1)]
+        iterations: u32,
+        /// Light paths per iteration (default: the scene's).
+        #[arg(long)]
+        photons: Option<u64>,
+        /// Gather radius (default: the scene's).
+        #[arg(long)]
+        radius: Option<f32>,
+        /// Image side (square; default: the scene's size).
+        #[arg(long)]
+        side: Option<u32>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Owner of area/environment direct light.
+        #[arg(long, value_enum, default_value = "nee")]
+        direct: DirectArg,
+    },
     /// Trace the primary rays of a scene and write a normal-shaded EXR + PNG (geometry
     /// preview; the photon-mapping renderer is not in this release).
     Preview {
@@ -161,6 +199,29 @@ fn main() -> ExitCode {
             )
         }),
         Command::Render(args) => render(&args),
+        Command::Compare {
+            scene,
+            strategies,
+            bdd,
+            runs,
+            iterations,
+            photons,
+            radius,
+            side,
+            threads,
+            direct,
+        } => compare(
+            &scene,
+            &strategies,
+            bdd,
+            runs,
+            iterations,
+            photons,
+            radius,
+            side,
+            threads,
+            direct,
+        ),
         Command::Scenes { export } => scenes(export.as_deref()),
         Command::Check { scene } => check(&scene),
         Command::BenchRays {
@@ -494,5 +555,67 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         println!("  left out: {l}");
     }
     println!("wrote {} and {}", exr.display(), png.display());
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn compare(
+    scene: &str,
+    strategies: &[String],
+    bdd: u32,
+    runs: u64,
+    iterations: u32,
+    photons: Option<u64>,
+    radius: Option<f32>,
+    side: Option<u32>,
+    threads: Option<usize>,
+    direct: DirectArg,
+) -> Result<(), String> {
+    use bdpm_host::compare::{Entry, compare, table};
+    use bdpm_host::render::{Prepared, RenderSettings};
+    let mut scene = bdpm_host::scene::Scene::resolve(scene).map_err(|e| e.to_string())?;
+    if let Some(n) = side {
+        if !(4..=4096).contains(&n) {
+            return Err(format!("--side {n}: expected 4 to 4096"));
+        }
+        scene.desc.camera.width = n;
+        scene.desc.camera.height = n;
+    }
+    let entries = strategies
+        .iter()
+        .map(|t| Entry::parse(t, bdd).map_err(|e| format!("--strategies {e}")))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut s = RenderSettings::from_scene(&scene);
+    s.iterations = Some(iterations);
+    if let Some(n) = photons {
+        s.light_paths = n;
+    }
+    if let Some(r) = radius {
+        s.radius = r;
+    }
+    s.threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    s.area_direct = match direct {
+        DirectArg::Nee => bdpm_core::transport::AreaDirect::Nee,
+        DirectArg::Photons => bdpm_core::transport::AreaDirect::Photons,
+    };
+    s.validate().map_err(|e| format!("--{e}"))?;
+    let prepared = Prepared::new(&scene, s.quality)?;
+    let ms = compare(&prepared, &s, &entries, runs, 4, |msg| {
+        eprint!("\r{msg:<40}")
+    })?;
+    eprintln!();
+    println!(
+        "{}: {}x{}, {} light paths x {} iterations per render, r {}, {} renders per strategy, {} threads",
+        scene.source,
+        scene.desc.camera.width,
+        scene.desc.camera.height,
+        s.light_paths,
+        iterations,
+        s.radius,
+        runs,
+        s.threads
+    );
+    print!("{}", table(&ms));
     Ok(())
 }

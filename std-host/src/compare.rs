@@ -1,0 +1,199 @@
+//! Strategy comparison at equal sample count: R independent renders (seeds 1..=R) of each
+//! strategy with the same settings, the per-pixel variance over the renders (luminance,
+//! averaged over the image), the wall time per render, and the efficiency 1/(variance ×
+//! time) — the inverse of the variance an equal-time budget would leave, since the variance
+//! of a mean falls as 1/time. This is what `bdpm compare` prints and the README's "Does it
+//! pay?" table holds (issue #6); error against a reference image over time is `bdpm
+//! converge` (issue #7).
+//!
+//! Every strategy renders the same seeds, so the light and camera samples are the same
+//! random numbers in all of them (common random numbers): the variance ratios are much more
+//! precise than the variances. Their error bars come from splitting the R renders into
+//! batches.
+
+use std::time::{Duration, Instant};
+
+use bdpm_core::mis::Strategy;
+use bdpm_core::sampling::lum;
+
+use crate::render::{FrozenStore, Prepared, RenderSettings, parse_strategy, strategy_name};
+
+/// One entry of a comparison: a strategy and its BDD.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Entry {
+    /// The mixing strategy.
+    pub strategy: Strategy,
+    /// The BDD M (for a mixed strategy: mixes M and M+1).
+    pub bdd: u32,
+}
+
+impl Entry {
+    /// `fixed:M`, or a strategy name of [`parse_strategy`] with `default_bdd`.
+    ///
+    /// # Errors
+    /// A message naming the text.
+    pub fn parse(text: &str, default_bdd: u32) -> Result<Self, String> {
+        if let Some(m) = text.strip_prefix("fixed:") {
+            let bdd = m
+                .parse::<u32>()
+                .ok()
+                .filter(|&b| (1..=16).contains(&b))
+                .ok_or_else(|| format!("'{text}': expected fixed:M with M from 1 to 16"))?;
+            return Ok(Self {
+                strategy: Strategy::Fixed,
+                bdd,
+            });
+        }
+        Ok(Self {
+            strategy: parse_strategy(text)?,
+            bdd: default_bdd,
+        })
+    }
+
+    /// `fixed:M` or the strategy's name with its BDDs (`optimal-box (1/2)`).
+    pub fn label(&self) -> String {
+        match self.strategy {
+            Strategy::Fixed => format!("fixed:{}", self.bdd),
+            s => format!("{} ({}/{})", strategy_name(s), self.bdd, self.bdd + 1),
+        }
+    }
+}
+
+/// What one entry measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measurement {
+    /// The entry.
+    pub entry: Entry,
+    /// Mean over pixels of the per-pixel variance over the renders.
+    pub variance: f64,
+    /// Mean wall time of one render (frozen map excluded: built once, shared).
+    pub seconds: f64,
+    /// Wall time of the frozen map (0 for fixed strategies).
+    pub frozen_seconds: f64,
+    /// Mean luminance of the mean image (a check that the strategies agree).
+    pub mean: f64,
+    /// Per-batch variances (for error bars of ratios).
+    pub batch_variances: Vec<f64>,
+}
+
+/// Renders `runs` seeds of every entry and measures them. `batches` splits the runs for
+/// error bars (at least 2 runs per batch).
+///
+/// # Errors
+/// Settings or render failures, as messages.
+pub fn compare(
+    prepared: &Prepared<'_>,
+    base: &RenderSettings,
+    entries: &[Entry],
+    runs: u64,
+    batches: usize,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<Measurement>, String> {
+    if runs < 4 {
+        return Err(format!("runs {runs}: expected at least 4"));
+    }
+    let batches = batches.clamp(1, (runs / 2) as usize);
+    let mut out = Vec::new();
+    for &entry in entries {
+        let mut s = base.clone();
+        s.strategy = entry.strategy;
+        s.bdd = entry.bdd;
+        s.frozen_seed = Some(base.frozen_seed.unwrap_or(0x5EED));
+        let fs = Instant::now();
+        let mut store: Option<FrozenStore> = if entry.strategy == Strategy::Fixed {
+            None
+        } else {
+            Some(prepared.build_frozen(&s)?)
+        };
+        let frozen_seconds = fs.elapsed().as_secs_f64();
+        let mut images: Vec<Vec<f64>> = Vec::with_capacity(runs as usize);
+        let mut time = Duration::ZERO;
+        for seed in 1..=runs {
+            s.seed = seed;
+            let t0 = Instant::now();
+            let img = match store.as_mut() {
+                Some(f) => prepared.render_with_frozen(&s, f, |_| {})?,
+                None => prepared.render(&s, |_| {})?,
+            };
+            time += t0.elapsed();
+            images.push(img.image.iter().map(|p| f64::from(lum(*p))).collect());
+            progress(&format!("{} run {seed}/{runs}", entry.label()));
+        }
+        let per = runs as usize / batches;
+        let batch_variances: Vec<f64> = (0..batches)
+            .map(|b| pixel_variance(&images[b * per..(b + 1) * per]))
+            .collect();
+        let npx = images[0].len().max(1);
+        let mean = images.iter().flatten().sum::<f64>() / (images.len() * npx) as f64;
+        out.push(Measurement {
+            entry,
+            variance: pixel_variance(&images),
+            seconds: time.as_secs_f64() / runs as f64,
+            frozen_seconds,
+            mean,
+            batch_variances,
+        });
+    }
+    Ok(out)
+}
+
+/// Mean over pixels of the per-pixel sample variance over `images`.
+pub fn pixel_variance(images: &[Vec<f64>]) -> f64 {
+    let n = images.len() as f64;
+    let Some(first) = images.first() else {
+        return 0.0;
+    };
+    let px = first.len();
+    if px == 0 || images.len() < 2 {
+        return 0.0;
+    }
+    (0..px)
+        .map(|p| {
+            let m = images.iter().map(|i| i[p]).sum::<f64>() / n;
+            images.iter().map(|i| (i[p] - m).powi(2)).sum::<f64>() / (n - 1.0)
+        })
+        .sum::<f64>()
+        / px as f64
+}
+
+/// The ratio `a/b` of two measurements' variances with its batch standard error.
+pub fn variance_ratio(a: &Measurement, b: &Measurement) -> (f64, f64) {
+    let r: Vec<f64> = a
+        .batch_variances
+        .iter()
+        .zip(&b.batch_variances)
+        .map(|(x, y)| x / y)
+        .collect();
+    let n = r.len() as f64;
+    let m = r.iter().sum::<f64>() / n;
+    if r.len() < 2 {
+        return (a.variance / b.variance, f64::NAN);
+    }
+    let var = r.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (a.variance / b.variance, (var / n).sqrt())
+}
+
+/// A markdown table: variance relative to the first entry (± batch error), time per render,
+/// and efficiency relative to the first entry.
+pub fn table(ms: &[Measurement]) -> String {
+    let mut s = String::from(
+        "| strategy | variance vs first (equal samples) | s / render | efficiency vs first (equal time) | mean |\n|---|---|---|---|---|\n",
+    );
+    let Some(first) = ms.first() else {
+        return s;
+    };
+    for m in ms {
+        let (r, se) = variance_ratio(m, first);
+        let eff = (first.variance * first.seconds) / (m.variance * m.seconds);
+        s.push_str(&format!(
+            "| {} | {:.3} ± {:.3} | {:.3} | {:.2} | {:.5} |\n",
+            m.entry.label(),
+            r,
+            se,
+            m.seconds,
+            eff,
+            m.mean
+        ));
+    }
+    s
+}
