@@ -5,19 +5,26 @@
 //! baseline. Throughputs are paths per second; the share of each pass follows from the
 //! per-pass times.
 //!
-//! Groups: `render/svcm-point-512/{light_pass,grid_build,camera_pass,iteration,path_tracer}`.
+//! Groups: `render/svcm-point-512/{light_pass,grid_build,camera_pass,camera_pass_fixed_bdd2,
+//! camera_pass_optimal_box,iteration,path_tracer}` — the mixed pass against fixed BDD 1 and 2
+//! gives the weight solver's share (issue #6).
 //! Run: `cargo bench -p bdpm-benches --bench render` (about 2 minutes here).
 
 use std::hint::black_box;
 use std::time::Duration;
 
+use bdpm_core::mis::Strategy;
 use bdpm_core::photon::PhotonKind;
 use bdpm_core::rng::Domain;
+use bdpm_core::transport::mixed::nu;
 use bdpm_core::transport::{
-    AreaDirect, CameraConfig, LightPathConfig, PhotonMaps, path_trace_sample, trace_camera_sample,
+    AreaDirect, CameraConfig, FrozenMap, LightPathConfig, Mixing, PhotonMaps, path_trace_sample,
+    trace_camera_sample,
 };
 use bdpm_host::accel::BuildQuality;
-use bdpm_host::render::{GridStorage, Prepared, RenderSettings, camera_pass, trace_light_pass};
+use bdpm_host::render::{
+    FrozenStore, GridStorage, Prepared, RenderSettings, camera_pass, trace_light_pass,
+};
 use bdpm_host::scene::Scene;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
@@ -99,6 +106,66 @@ fn bench(c: &mut Criterion) {
                             sv,
                             &maps,
                             &cam_cfg,
+                            None,
+                            rng,
+                            ray,
+                            Some(hit),
+                            &mut wk.stack,
+                            &mut wk.terms,
+                        )
+                        .unwrap_or([0.0; 3])
+                    });
+                    black_box(img[0])
+                })
+            });
+            // The same pass mixing BDD 1 and 2 with the box-optimal weights (issue #6: the
+            // solver's cost), over a frozen map of the same size and r′ = 2r.
+            let mut mixed = settings.clone();
+            mixed.strategy = Strategy::OptimalBox;
+            let mut store = FrozenStore::build(sv, &mixed).unwrap();
+            let fr = store.radius;
+            let fpaths = store.paths;
+            let (fgrid, fcache) = store.map().unwrap();
+            let mixing = Mixing {
+                strategy: Strategy::OptimalBox,
+                frozen: FrozenMap {
+                    grid: &fgrid,
+                    cache: fcache,
+                    radius: fr,
+                    light_paths: fpaths,
+                    e0: sv.emission.total(),
+                    area_direct: AreaDirect::Nee,
+                },
+                nu: nu(pixels, RADIUS, fpaths, fr),
+                origin_cache: None,
+            };
+            g.bench_function("camera_pass_optimal_box", |b| {
+                b.iter(|| {
+                    camera_pass(sv, &settings, 0, &mut img, |rng, ray, hit, wk| {
+                        trace_camera_sample(
+                            sv,
+                            &maps,
+                            &cam_cfg,
+                            Some(&mixing),
+                            rng,
+                            ray,
+                            Some(hit),
+                            &mut wk.stack,
+                            &mut wk.terms,
+                        )
+                        .unwrap_or([0.0; 3])
+                    });
+                    black_box(img[0])
+                })
+            });
+            let cam2 = CameraConfig { bdd: 2, ..cam_cfg };
+            g.bench_function("camera_pass_fixed_bdd2", |b| {
+                b.iter(|| {
+                    camera_pass(sv, &settings, 0, &mut img, |rng, ray, hit, wk| {
+                        trace_camera_sample(
+                            sv,
+                            &maps,
+                            &cam2,
                             None,
                             rng,
                             ray,

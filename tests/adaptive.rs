@@ -10,7 +10,7 @@
 use bdpm_core::mis::Strategy;
 use bdpm_core::photon::{FLAG_SPECULAR_ORIGIN, Photon, PhotonKind};
 use bdpm_core::scene::spawn_ray;
-use bdpm_core::transport::mixed::nu;
+use bdpm_core::transport::mixed::{nu, origin_entry};
 use bdpm_core::transport::{AreaDirect, FrozenMap, Mixing, ZVertex};
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::render::{FrozenStore, Method, Prepared, RenderSettings};
@@ -53,6 +53,7 @@ fn with_mixing<R>(
                     area_direct: settings.area_direct,
                 },
                 nu: nu(settings.light_paths, settings.radius, paths, radius),
+                origin_cache: None,
             };
             f(sv, &mx)
         })
@@ -77,7 +78,7 @@ fn one_join_path_gets_w0_plus_w1_equal_to_one_exactly() {
         with_mixing(&prepared, &s, &mut store, |sv, mx| {
             let mut stack = vec![Default::default(); sv.bvh.stack_len()];
             let mut scratch = vec![Default::default(); 4096];
-            let (mut checked, mut specular) = (0, 0);
+            let (mut checked, mut specular, mut cached) = (0, 0, 0);
             for py in [20.0f32, 26.0, 30.0] {
                 for px in [4.0f32, 12.0, 20.0, 28.0] {
                     let ray = sv.camera.ray(px, py);
@@ -114,6 +115,15 @@ fn one_join_path_gets_w0_plus_w1_equal_to_one_exactly() {
                         p.origin_prim = y.prim;
                         p.bounces = 1;
                         let w0 = mx.photon_w0(sv, &ctx, &z, &p);
+                        // The Lambertian-origin cache (math_errata.md item 4) gives the same
+                        // bits as the on-demand evaluation.
+                        let entry = origin_entry(sv, &mx.frozen, &p);
+                        if matches!(sv.bsdf(y.material), bdpm_core::bsdf::Bsdf::Lambert { .. }) {
+                            assert_eq!(entry.weighted, 1);
+                            cached += 1;
+                        }
+                        let w0c = mx.photon_w0_cached(sv, &ctx, &z, &p, Some(&entry));
+                        assert_eq!(w0c.to_bits(), w0.to_bits(), "cache {w0c} vs {w0}");
                         assert!(w1.is_finite() && w0.is_finite());
                         assert_eq!(w0 + w1, 1.0, "{strategy:?}: w0 {w0} + w1 {w1}");
                         if sv.bsdf(y.material).is_delta() {

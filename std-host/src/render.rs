@@ -30,7 +30,7 @@ use bdpm_core::mis::{BallTerm, Strategy};
 use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind};
 use bdpm_core::rng::{Domain, KeyedRng};
 use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
-use bdpm_core::transport::mixed::{frozen_entry, nu};
+use bdpm_core::transport::mixed::{frozen_entry, nu, origin_entry};
 use bdpm_core::transport::{
     AreaDirect, CameraConfig, FrozenEntry, FrozenMap, LightPassStats, LightPathConfig, Mixing,
     PhotonMaps, gathered_direct_or_caustic, path_trace_sample, trace_camera_sample,
@@ -473,6 +473,8 @@ impl<'s> Prepared<'s> {
                     stats.retraced_chunks += retraced;
                     let (caustic, diffuse): (Vec<Photon>, Vec<Photon>) =
                         split_maps(&photons, settings.area_direct);
+                    let caustic = bucket_order(caustic, radius)?;
+                    let diffuse = bucket_order(diffuse, radius)?;
                     for p in &photons {
                         stats.photons_by_kind[(p.kind as usize).min(2)] += 1;
                     }
@@ -504,7 +506,7 @@ impl<'s> Prepared<'s> {
                         radius,
                         light_paths: settings.light_paths,
                     };
-                    let mixing = frozen_map.as_ref().map(|(g, cache)| Mixing {
+                    let mut mixing = frozen_map.as_ref().map(|(g, cache)| Mixing {
                         strategy: settings.strategy,
                         frozen: FrozenMap {
                             grid: g,
@@ -515,7 +517,26 @@ impl<'s> Prepared<'s> {
                             area_direct: settings.area_direct,
                         },
                         nu: nu(settings.light_paths, radius, frozen_paths, frozen_radius),
+                        origin_cache: None,
                     });
+                    // The exact Lambertian-origin shortcut (math_errata.md item 4) pays when
+                    // more photon lookups are expected than there are photons: a camera
+                    // vertex gathers a few photons, so when samples ≥ photons/2. The weights
+                    // are the same bits either way.
+                    let samples = npix as u64 * u64::from(settings.samples_per_pixel);
+                    let origin_cache: Vec<FrozenEntry> = match &mixing {
+                        Some(mx) if samples * 2 >= diffuse.len() as u64 => {
+                            parallel_map(&diffuse, settings.threads, |p| {
+                                origin_entry(sv, &mx.frozen, p)
+                            })
+                        }
+                        _ => Vec::new(),
+                    };
+                    if let Some(mx) = mixing.as_mut()
+                        && !origin_cache.is_empty()
+                    {
+                        mx.origin_cache = Some(&origin_cache);
+                    }
                     let mut cfg = cam_cfg;
                     if mixed && mixing.is_none() {
                         // No pilot photon at all: every weight would be 0, i.e. BDD = M.
@@ -682,6 +703,7 @@ impl FrozenStore {
             paths,
             settings.threads,
         )?;
+        let photons = bucket_order(photons, radius)?;
         let mut storage = GridStorage::new(photons.len());
         let cache = if photons.is_empty() {
             Vec::new()
@@ -716,6 +738,21 @@ impl FrozenStore {
         } = self;
         Ok((storage.build(photons, *radius)?, cache))
     }
+}
+
+/// `photons` reordered into the bucket order of a grid of `radius` (photons the grid rejects,
+/// with non-finite positions, are dropped), so that a grid built over the result reads each
+/// bucket's records sequentially ([`HashGrid::slot_photons`]). Deterministic.
+///
+/// # Errors
+/// The grid's error as a message.
+pub fn bucket_order(photons: Vec<Photon>, radius: f32) -> Result<Vec<Photon>, String> {
+    if photons.is_empty() {
+        return Ok(photons);
+    }
+    let mut storage = GridStorage::new(photons.len());
+    let grid = storage.build(&photons, radius)?;
+    Ok(grid.slot_photons().map(|i| photons[i as usize]).collect())
 }
 
 /// Owned buffers of one hash grid.

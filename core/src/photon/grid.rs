@@ -388,6 +388,29 @@ impl<'a> HashGrid<'a> {
         self.photons
     }
 
+    /// The photon index stored in each slot, in slot (bucket) order — the stored photons
+    /// only. Copying the photons in this order and building a grid over the copy puts every
+    /// bucket's photon records next to each other in memory, so a query reads them
+    /// sequentially instead of one cache miss per photon (the records are 72 bytes; a query
+    /// must read them for the normal test and the estimate).
+    ///
+    /// # Examples
+    /// ```
+    /// use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind};
+    /// let ph: Vec<Photon> = (0..5)
+    ///     .map(|i| Photon::new([i as f32 * 3.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0; 3], PhotonKind::Diffuse))
+    ///     .collect();
+    /// let req = HashGrid::requirements(ph.len());
+    /// let (mut c, mut x, mut y, mut z, mut i) = (vec![0; req.table_len], vec![0.0; 5], vec![0.0; 5], vec![0.0; 5], vec![0; 5]);
+    /// let g = HashGrid::build(&ph, 1.0, GridBuffers { cell_end: &mut c, x: &mut x, y: &mut y, z: &mut z, index: &mut i }).unwrap();
+    /// let mut order: Vec<u32> = g.slot_photons().collect();
+    /// order.sort();
+    /// assert_eq!(order, vec![0, 1, 2, 3, 4]);
+    /// ```
+    pub fn slot_photons(&self) -> impl Iterator<Item = u32> + '_ {
+        self.index[..self.stored].iter().map(|w| w & INDEX_BITS)
+    }
+
     #[inline(always)]
     fn bucket_range(&self, b: usize) -> (usize, usize) {
         let start = if b == 0 {

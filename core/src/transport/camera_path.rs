@@ -193,16 +193,17 @@ pub fn trace_camera_sample(
                     );
                     let young = |p: &Photon| p.bounces < MAX_LIGHT_BOUNCES;
                     if let Some(grid) = maps.caustic {
-                        let s = gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |p| {
-                            f32::from(u8::from(
-                                gathered_direct_or_caustic(p, cfg.area_direct) && young(p),
-                            ))
-                        });
+                        let s =
+                            gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |_, p| {
+                                f32::from(u8::from(
+                                    gathered_direct_or_caustic(p, cfg.area_direct) && young(p),
+                                ))
+                            });
                         add_scaled(&mut radiance, t1, s.map(|c| c * scale));
                     }
                     if let Some(grid) = maps.diffuse {
                         let kinds = KindMask::only(PhotonKind::Diffuse);
-                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |p| {
+                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_, p| {
                             f32::from(u8::from(young(p)))
                         });
                         add_scaled(&mut radiance, t1, s.map(|c| c * scale));
@@ -244,7 +245,7 @@ pub fn trace_camera_sample(
         if let Some(grid) = maps.caustic
             && (scene.features.specular || photon_direct)
         {
-            let s = gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |p| {
+            let s = gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |_, p| {
                 f32::from(u8::from(gathered_direct_or_caustic(p, cfg.area_direct)))
             });
             add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
@@ -256,7 +257,7 @@ pub fn trace_camera_sample(
                 None => {
                     if let Some(grid) = maps.diffuse {
                         let kinds = KindMask::only(PhotonKind::Diffuse);
-                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_| 1.0);
+                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_, _| 1.0);
                         add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
                     }
                     if !nee_on {
@@ -269,8 +270,9 @@ pub fn trace_camera_sample(
                     let ctx = mx.context_at(&z, scratch)?;
                     if let Some(grid) = maps.diffuse {
                         let kinds = KindMask::only(PhotonKind::Diffuse);
-                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |p| {
-                            mx.photon_w0(scene, &ctx, &z, p) as f32
+                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |i, p| {
+                            let cached = mx.origin_cache.and_then(|c| c.get(i as usize));
+                            mx.photon_w0_cached(scene, &ctx, &z, p, cached) as f32
                         });
                         add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
                     }

@@ -79,6 +79,10 @@ pub struct Mixing<'a> {
     pub frozen: FrozenMap<'a>,
     /// `ν_t = N_t S_t/(N′ S′)` of this iteration.
     pub nu: f64,
+    /// Optional per-photon cache of the raw sums at each current DIFFUSE photon's origin,
+    /// parallel to the photons of `PhotonMaps::diffuse` ([`origin_entry`]); entries with
+    /// `weighted == 0` are evaluated on demand.
+    pub origin_cache: Option<&'a [FrozenEntry]>,
 }
 
 /// True when the photon is weighted by w0 at z_M: DIFFUSE, with a non-specular origin on a
@@ -148,6 +152,41 @@ pub fn radiance_sums(
         }
     });
     (s1, s2)
+}
+
+/// The exact per-light-vertex shortcut of `math_errata.md` item 4: for a current photon whose
+/// origin y is Lambertian, the frozen sums at y do not depend on the outgoing direction (on
+/// the front side), so they are computed once per photon instead of once per camera vertex
+/// that gathers it. `weighted = 0` for any other photon (Phong origins are evaluated at û on
+/// demand). The sums are those [`Mixing::weight_at`] computes, bit for bit.
+pub fn origin_entry(scene: &SceneView<'_>, frozen: &FrozenMap<'_>, p: &Photon) -> FrozenEntry {
+    if !is_weighted(p) {
+        return FrozenEntry::default();
+    }
+    let Some(y) = scene.surface_at(p.origin_prim, p.origin) else {
+        return FrozenEntry::default();
+    };
+    let bsdf = scene.bsdf(y.material);
+    if !matches!(bsdf, Bsdf::Lambert { .. }) {
+        return FrozenEntry::default();
+    }
+    let front = [0.0, 0.0, 1.0];
+    let (s1, s2) = radiance_sums(
+        frozen.grid,
+        frozen.radius,
+        frozen.e0,
+        frozen.area_direct,
+        &y,
+        &bsdf,
+        front,
+        None,
+    );
+    FrozenEntry {
+        s1: s1 as f32,
+        s2: s2 as f32,
+        lambda_prior: bsdf.lambda_prior(front),
+        weighted: 1,
+    }
 }
 
 /// The cache entry of frozen photon `p` (computed once per frozen map).
@@ -268,8 +307,21 @@ impl Mixing<'_> {
         z: &ZVertex,
         p: &Photon,
     ) -> f64 {
+        self.photon_w0_cached(scene, ctx, z, p, None)
+    }
+
+    /// [`Self::photon_w0`] with the photon's [`origin_entry`] if one was computed (the same
+    /// value, without the frozen query).
+    pub fn photon_w0_cached(
+        &self,
+        scene: &SceneView<'_>,
+        ctx: &WeightContext,
+        z: &ZVertex,
+        p: &Photon,
+        cached: Option<&FrozenEntry>,
+    ) -> f64 {
         if is_weighted(p) {
-            1.0 - self.weight_at(scene, ctx, z, p.origin_prim, p.origin)
+            1.0 - self.weight_impl(scene, ctx, z, p.origin_prim, p.origin, cached)
         } else {
             1.0
         }
@@ -298,6 +350,18 @@ impl Mixing<'_> {
         y_prim: u32,
         y_position: [f32; 3],
     ) -> f64 {
+        self.weight_impl(scene, ctx, z, y_prim, y_position, None)
+    }
+
+    fn weight_impl(
+        &self,
+        scene: &SceneView<'_>,
+        ctx: &WeightContext,
+        z: &ZVertex,
+        y_prim: u32,
+        y_position: [f32; 3],
+        cached: Option<&FrozenEntry>,
+    ) -> f64 {
         if self.strategy == Strategy::Fixed {
             return 0.0;
         }
@@ -323,21 +387,37 @@ impl Mixing<'_> {
         }
         let fm = &self.frozen;
         let wo_y = y.frame.to_local(u);
-        let (s1, s2) = radiance_sums(
-            fm.grid,
-            fm.radius,
-            fm.e0,
-            fm.area_direct,
-            &y,
-            &bsdf_y,
-            wo_y,
-            None,
-        );
-        let prior = if s1 > 0.0 || wo_y[2] <= 0.0 {
-            0.0
-        } else {
-            f64::from(bsdf_y.lambda_prior(wo_y))
+        // Sums pass through f32 on both paths (the caches are f32), so the cached and the
+        // on-demand evaluation of one y give the same bits.
+        let (s1, s2, prior) = match cached {
+            Some(c) if c.weighted != 0 => {
+                if wo_y[2] > 0.0 {
+                    (c.s1, c.s2, c.lambda_prior)
+                } else {
+                    (0.0, 0.0, 0.0)
+                }
+            }
+            _ => {
+                let (s1, s2) = radiance_sums(
+                    fm.grid,
+                    fm.radius,
+                    fm.e0,
+                    fm.area_direct,
+                    &y,
+                    &bsdf_y,
+                    wo_y,
+                    None,
+                );
+                // λ_prior only matters without photons (it costs a quadrature for Phong).
+                let prior = if s1 as f32 > 0.0 || wo_y[2] <= 0.0 {
+                    0.0
+                } else {
+                    bsdf_y.lambda_prior(wo_y)
+                };
+                (s1 as f32, s2 as f32, prior)
+            }
         };
+        let (s1, s2, prior) = (f64::from(s1), f64::from(s2), f64::from(prior));
         let (eta, lam) = eta_lambda(self.nu, s1, s2, prior);
         ctx.weight(f, f64::from(wi[2]), q, lam, eta)
     }

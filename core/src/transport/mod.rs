@@ -98,7 +98,7 @@ pub fn gathered_direct_or_caustic(p: &Photon, area_direct: AreaDirect) -> bool {
 }
 
 /// `Σ w_j f(z, u_j; v)·e_j` over the photons of `grid` within `radius` of `sp` that pass the
-/// orientation test, with `w_j = weight(photon)` (0 skips it) — the photon sum of `math.md`
+/// orientation test, with `w_j = weight(index, photon)` (0 skips it) — the photon sum of `math.md`
 /// eq. (2) before the `1/(N_F π r²)` factor. `wo` is the local direction towards the camera.
 #[inline]
 pub fn gather_sum(
@@ -108,7 +108,7 @@ pub fn gather_sum(
     sp: &SurfacePoint,
     bsdf: &Bsdf,
     wo: [f32; 3],
-    mut weight: impl FnMut(&Photon) -> f32,
+    mut weight: impl FnMut(u32, &Photon) -> f32,
 ) -> [f32; 3] {
     let photons = grid.photons();
     let filter = QueryFilter {
@@ -120,7 +120,7 @@ pub fn gather_sum(
         let Some(p) = photons.get(i as usize) else {
             return;
         };
-        let w = weight(p);
+        let w = weight(i, p);
         if w == 0.0 {
             return;
         }
