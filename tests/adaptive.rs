@@ -140,8 +140,8 @@ fn one_join_path_gets_w0_plus_w1_equal_to_one_exactly() {
                 }
             }
             assert!(
-                checked > 300 && specular > 0,
-                "{checked} paths, {specular} specular"
+                checked > 300 && specular > 0 && cached > 100,
+                "{checked} paths, {specular} specular, {cached} cached"
             );
         });
     }
