@@ -41,6 +41,69 @@ fn atomic_write(
     }
 }
 
+/// Writes `bytes` to `path` through a temporary sibling and a rename.
+///
+/// # Errors
+/// An [`ImageError`] naming the file.
+pub fn atomic_write_bytes(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
+    atomic_write(path, |tmp| fs::write(tmp, bytes).map_err(|e| e.to_string()))
+}
+
+/// A linear RGB image read from an EXR file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RgbImage {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// Row-major linear RGB.
+    pub pixels: Vec<[f32; 3]>,
+}
+
+/// Reads the first RGB(A) layer of an EXR file — half or float channels, any compression
+/// the `exr` crate reads (alpha, if present, is ignored) — as linear RGB.
+///
+/// # Errors
+/// An [`ImageError`] naming the file and saying what is wrong: missing, unreadable, not an
+/// EXR, truncated or corrupt, or without R, G and B channels.
+pub fn read_exr(path: &Path) -> Result<RgbImage, ImageError> {
+    if !path.exists() {
+        return Err(ImageError(format!(
+            "reading {}: no such file",
+            path.display()
+        )));
+    }
+    let image = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |resolution, _channels| RgbImage {
+            width: resolution.width() as u32,
+            height: resolution.height() as u32,
+            pixels: vec![[0.0; 3]; resolution.width() * resolution.height()],
+        },
+        |img: &mut RgbImage, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+            let i = pos.y() * img.width as usize + pos.x();
+            if let Some(p) = img.pixels.get_mut(i) {
+                *p = [r, g, b];
+            }
+        },
+    )
+    .map_err(|e| {
+        let what = match &e {
+            exr::error::Error::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+                "the file is truncated".to_string()
+            }
+            exr::error::Error::Io(io) => format!("cannot read it ({io})"),
+            exr::error::Error::NotSupported(m) => format!("unsupported EXR feature ({m})"),
+            exr::error::Error::Invalid(m) => {
+                format!("not a valid EXR or no RGB channels ({m})")
+            }
+            other => format!("{other}"),
+        };
+        ImageError(format!("reading {}: {what}", path.display()))
+    })?;
+    Ok(image.layer_data.channel_data.pixels)
+}
+
 /// Linear RGB to an sRGB-encoded byte (clamped).
 pub fn srgb8(x: f32) -> u8 {
     let x = if x.is_finite() {

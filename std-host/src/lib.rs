@@ -13,4 +13,6 @@ pub mod mesh;
 pub mod preview;
 pub mod rays;
 pub mod render;
+pub mod report;
 pub mod scene;
+pub mod session;

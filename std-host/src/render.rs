@@ -266,6 +266,10 @@ pub struct RenderStats {
     pub frozen_build: Duration,
     /// Photons in the frozen map.
     pub frozen_photons: u64,
+    /// Light paths N′ of the frozen map.
+    pub frozen_paths: u64,
+    /// Radius r′ of the frozen map.
+    pub frozen_radius: f32,
     /// Camera samples retraced with a larger weight scratch.
     pub retraced_samples: u64,
     /// What the scene let the renderer leave out, and why.
@@ -294,8 +298,13 @@ pub struct IterationReport<'a> {
     pub elapsed: Duration,
     /// Running per-pixel sums over the iterations so far (divide by `iterations`).
     pub sum: &'a [[f64; 3]],
+    /// Per-pixel sums over the even-numbered (0, 2, 4, …) and the odd-numbered iterations —
+    /// two independent half-images for the split-half noise estimate.
+    pub halves: [&'a [[f64; 3]]; 2],
     /// Stats so far.
     pub stats: &'a RenderStats,
+    /// This is the render's last iteration.
+    pub last: bool,
 }
 
 /// A scene with its acceleration structure and core arrays, ready to render many times.
@@ -437,6 +446,7 @@ impl<'s> Prepared<'s> {
         };
         let npix = (w as usize) * (h as usize);
         let mut sum = vec![[0.0f64; 3]; npix];
+        let mut halves = [vec![[0.0f64; 3]; npix], vec![[0.0f64; 3]; npix]];
         let mut iter_img = vec![[0.0f32; 3]; npix];
         // The frozen map (math.md §4, math_errata.md item 15): a pilot pass in its own key
         // domain, every kind stored, never added to the image.
@@ -452,10 +462,14 @@ impl<'s> Prepared<'s> {
             (true, Some(f)) => Some(f),
             (true, None) => own_store.as_mut(),
         };
-        let frozen_radius = settings.frozen_radius_used();
+        let frozen_radius = store
+            .as_ref()
+            .map_or(settings.frozen_radius_used(), |f| f.radius);
+        stats.frozen_radius = if mixed { frozen_radius } else { 0.0 };
         let e0 = sv.emission.total();
         stats.frozen_photons = store.as_ref().map_or(0, |f| f.photons.len() as u64);
         let frozen_paths = store.as_ref().map_or(0, |f| f.paths);
+        stats.frozen_paths = frozen_paths;
         let frozen_map = match store {
             Some(f) if !f.photons.is_empty() => Some(f.map()?),
             _ => None,
@@ -520,12 +534,26 @@ impl<'s> Prepared<'s> {
                         origin_cache: None,
                     });
                     // The exact Lambertian-origin shortcut (math_errata.md item 4) pays when
-                    // more photon lookups are expected than there are photons: a camera
-                    // vertex gathers a few photons, so when samples ≥ photons/2. The weights
-                    // are the same bits either way.
+                    // more photon lookups are expected (samples × photons per gather, probed
+                    // at up to 256 photon positions) than there are photons. The weights are
+                    // the same bits either way, so this choice cannot change the image.
                     let samples = npix as u64 * u64::from(settings.samples_per_pixel);
+                    let per_gather = dgrid.as_ref().map_or(0.0, |g| {
+                        let stride = (diffuse.len() / 256).max(1);
+                        let (mut found, mut probes) = (0u64, 0u64);
+                        for p in diffuse.iter().step_by(stride) {
+                            g.query(
+                                p.position,
+                                radius,
+                                &bdpm_core::photon::QueryFilter::ALL,
+                                |_, _| found += 1,
+                            );
+                            probes += 1;
+                        }
+                        found as f64 / probes.max(1) as f64
+                    });
                     let origin_cache: Vec<FrozenEntry> = match &mixing {
-                        Some(mx) if samples * 2 >= diffuse.len() as u64 => {
+                        Some(mx) if samples as f64 * per_gather >= diffuse.len() as f64 => {
                             parallel_map(&diffuse, settings.threads, |p| {
                                 origin_entry(sv, &mx.frozen, p)
                             })
@@ -590,23 +618,28 @@ impl<'s> Prepared<'s> {
                 }
             }
             stats.camera_samples += npix as u64 * u64::from(settings.samples_per_pixel);
-            for (s, p) in sum.iter_mut().zip(&iter_img) {
+            let half = &mut halves[(t % 2) as usize];
+            for ((s, h), p) in sum.iter_mut().zip(half.iter_mut()).zip(&iter_img) {
                 for c in 0..3 {
                     s[c] += f64::from(p[c]);
+                    h[c] += f64::from(p[c]);
                 }
             }
             t += 1;
             stats.iterations = t;
             stats.total = start.elapsed();
+            let by_count = settings.iterations.is_some_and(|n| t >= n);
+            let by_time = settings.time.is_some_and(|d| start.elapsed() >= d);
+            let last = by_count || by_time;
             on_iteration(&IterationReport {
                 iterations: t,
                 elapsed: stats.total,
                 sum: &sum,
+                halves: [&halves[0], &halves[1]],
                 stats: &stats,
+                last,
             });
-            let by_count = settings.iterations.is_some_and(|n| t >= n);
-            let by_time = settings.time.is_some_and(|d| start.elapsed() >= d);
-            if by_count || by_time {
+            if last {
                 break;
             }
         }
@@ -671,6 +704,61 @@ fn split_maps(photons: &[Photon], area_direct: AreaDirect) -> (Vec<Photon>, Vec<
     (caustic, diffuse)
 }
 
+/// At most this many frozen photons per ball on average by default: enough for weights
+/// within ~10 % (the sums' relative noise is 1/√count), while the cost of every weight —
+/// and of the caches, one query per frozen photon — grows with the count.
+pub const FROZEN_TARGET_COUNT: f64 = 128.0;
+
+/// Paths of the deterministic probe pass that sizes the default frozen map.
+pub const FROZEN_PROBE_PATHS: u64 = 2048;
+
+/// The default frozen map (N′, r′): r′ = 2r and N′ = N, unless a probe pass (its own key:
+/// `Domain::Pilot`, iteration `u32::MAX`, independent of every render sample) predicts more
+/// than [`FROZEN_TARGET_COUNT`] photons per ball; then r′ = r, and if still too many, N′ is
+/// reduced to the target (at least the probe's size). The validation scenes at r = 0.2 would
+/// otherwise put ~8000 photons in every frozen ball.
+fn default_frozen_size(sv: &SceneView<'_>, s: &RenderSettings) -> Result<(u64, f32), String> {
+    let n = s.light_paths;
+    let (probe, _, _) = trace_light_pass(
+        sv,
+        &LightPathConfig::ALL,
+        s.frozen_seed.unwrap_or(s.seed),
+        Domain::Pilot,
+        u32::MAX,
+        FROZEN_PROBE_PATHS,
+        s.threads,
+    )?;
+    if probe.is_empty() {
+        return Ok((n, FROZEN_RADIUS_FACTOR * s.radius));
+    }
+    // Mean number of other probe photons within ρ of a probe photon, scaled to N′ paths.
+    let count_at = |rho: f32| -> Result<f64, String> {
+        let mut storage = GridStorage::new(probe.len());
+        let grid = storage.build(&probe, rho)?;
+        let mut total = 0u64;
+        for p in &probe {
+            grid.query(
+                p.position,
+                rho,
+                &bdpm_core::photon::QueryFilter::ALL,
+                |_, _| total += 1,
+            );
+        }
+        let others = total.saturating_sub(probe.len() as u64) as f64;
+        Ok(others / probe.len() as f64 / FROZEN_PROBE_PATHS as f64)
+    };
+    let wide = FROZEN_RADIUS_FACTOR * s.radius;
+    if count_at(wide)? * n as f64 <= FROZEN_TARGET_COUNT {
+        return Ok((n, wide));
+    }
+    let per_path = count_at(s.radius)?;
+    if per_path * n as f64 <= FROZEN_TARGET_COUNT {
+        return Ok((n, s.radius));
+    }
+    let paths = (FROZEN_TARGET_COUNT / per_path).clamp(FROZEN_PROBE_PATHS as f64, n as f64);
+    Ok((paths as u64, s.radius))
+}
+
 /// A frozen map with its per-photon caches, owned; [`FrozenStore::map`] lends the grid.
 #[derive(Debug)]
 pub struct FrozenStore {
@@ -692,8 +780,11 @@ impl FrozenStore {
     /// # Errors
     /// A message if a pass or the grid fails.
     pub fn build(sv: &SceneView<'_>, settings: &RenderSettings) -> Result<Self, String> {
-        let paths = settings.frozen_paths_used();
-        let radius = settings.frozen_radius_used();
+        let (paths, radius) = if settings.frozen_paths == 0 && settings.frozen_radius == 0.0 {
+            default_frozen_size(sv, settings)?
+        } else {
+            (settings.frozen_paths_used(), settings.frozen_radius_used())
+        };
         let (photons, _, _) = trace_light_pass(
             sv,
             &LightPathConfig::ALL,

@@ -24,6 +24,25 @@ enum Command {
     /// Render a scene with bidirectional photon mapping (or the reference path tracer) and
     /// write a linear float RGB EXR plus a PNG preview beside it.
     Render(RenderArgs),
+    /// Render each strategy for the same budget (--time or --iterations) and report error
+    /// against time: one CSV, an SVG plot (log–log, one line per strategy) and a table.
+    Converge {
+        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, constant:C.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "fixed:1,fixed:2,optimal-box,balance"
+        )]
+        strategies: Vec<String>,
+        #[command(flatten)]
+        render: RenderArgs,
+    },
+    /// Make a long reference render (BDPM with a shrinking radius, alpha = 2/3) for --time
+    /// seconds; writes the EXR and a JSON sidecar saying how it was made.
+    Reference {
+        #[command(flatten)]
+        render: RenderArgs,
+    },
     /// Compare strategies at equal sample count: R independent renders each, per-pixel
     /// variance, time per render and efficiency (1/(variance × time)), as a markdown table.
     Compare {
@@ -172,6 +191,19 @@ struct RenderArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+    /// Reference image (EXR: RGB or RGBA, half or float, any compression) to report the
+    /// error against at every checkpoint.
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    /// Pixel window x0,y0,x1,y1 for a second set of error metrics.
+    #[arg(long)]
+    window: Option<String>,
+    /// Checkpoint schedule: doubling, every:N or seconds:S (the last iteration always).
+    #[arg(long, default_value = "doubling")]
+    checkpoints: String,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -199,6 +231,8 @@ fn main() -> ExitCode {
             )
         }),
         Command::Render(args) => render(&args),
+        Command::Converge { strategies, render } => converge(&strategies, &render),
+        Command::Reference { render } => reference(&render),
         Command::Compare {
             scene,
             strategies,
@@ -408,11 +442,13 @@ fn check(scene: &str) -> Result<(), String> {
     Ok(())
 }
 
-fn render(a: &RenderArgs) -> Result<(), String> {
+fn settings_from(
+    a: &RenderArgs,
+    scene: &bdpm_host::scene::Scene,
+) -> Result<bdpm_host::render::RenderSettings, String> {
     use bdpm_core::transport::AreaDirect;
-    use bdpm_host::render::{Method, Prepared, RenderSettings};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
-    let mut s = RenderSettings::from_scene(&scene);
+    use bdpm_host::render::{Method, RenderSettings};
+    let mut s = RenderSettings::from_scene(scene);
     s.method = match a.method {
         MethodArg::Bdpm => Method::Bdpm,
         MethodArg::Pt => Method::PathTracer,
@@ -460,29 +496,56 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         s.frozen_radius = r;
     }
     s.validate().map_err(|e| format!("--{e}"))?;
+    Ok(s)
+}
+
+fn session_options(
+    a: &RenderArgs,
+    w: u32,
+    h: u32,
+    label: &str,
+) -> Result<bdpm_host::session::SessionOptions, String> {
+    use bdpm_host::report::{Schedule, Window};
+    Ok(bdpm_host::session::SessionOptions {
+        schedule: Schedule::parse(&a.checkpoints).map_err(|e| format!("--{e}"))?,
+        window: match &a.window {
+            Some(t) => Some(Window::parse(t, w, h).map_err(|e| format!("--{e}"))?),
+            None => None,
+        },
+        quiet: a.quiet,
+        label: label.into(),
+    })
+}
+
+fn render(a: &RenderArgs) -> Result<(), String> {
+    use bdpm_host::render::{Method, Prepared};
+    use bdpm_host::session::{ReferenceImage, describe, render_session, write_outputs};
+    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
+    let s = settings_from(a, &scene)?;
+    let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
+    let opts = session_options(a, w, h, &bdpm_host::render::strategy_name(s.strategy))?;
+    let reference = match &a.reference {
+        Some(p) => Some(ReferenceImage::load(p, w, h)?),
+        None => None,
+    };
     let prepared = Prepared::new(&scene, s.quality)?;
-    let out = prepared.render(&s, |_| {})?;
+    let (out, rows) = render_session(&prepared, &s, reference.as_ref(), &opts)?;
     let out_path = a
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.desc.name)));
-    let exr = out_path.with_extension("exr");
-    let png = out_path.with_extension("png");
-    bdpm_host::image_io::write_exr(&exr, out.width, out.height, &out.image)
-        .map_err(|e| e.to_string())?;
-    bdpm_host::image_io::write_png(&png, out.width, out.height, &out.image)
-        .map_err(|e| e.to_string())?;
     let st = &out.stats;
-    if a.json {
+    let comments = describe(&prepared, &s, reference.as_ref());
+    let (written, doc) = {
         let doc = serde_json::json!({
             "scene": scene.source,
-            "exr": exr.display().to_string(),
-            "png": png.display().to_string(),
+            "reference": reference.as_ref().map(|r| r.path.display().to_string()),
             "width": out.width, "height": out.height,
             "method": format!("{:?}", s.method),
             "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha,
             "strategy": bdpm_host::render::strategy_name(s.strategy),
-            "frozen_photons": st.frozen_photons, "frozen_radius": s.frozen_radius_used(),
+            "frozen_photons": st.frozen_photons, "frozen_paths": st.frozen_paths,
+            "frozen_radius": st.frozen_radius,
             "frozen_build_seconds": st.frozen_build.as_secs_f64(),
             "retraced_samples": st.retraced_samples,
             "light_paths_per_iteration": s.light_paths,
@@ -498,7 +561,12 @@ fn render(a: &RenderArgs) -> Result<(), String> {
             "retraced_chunks": st.retraced_chunks,
             "camera_samples": st.camera_samples,
             "left_out": st.left_out,
+            "last_checkpoint": rows.last(),
         });
+        let written = write_outputs(&out_path, &out, &rows, &comments, doc.clone())?;
+        (written, doc)
+    };
+    if a.json {
         println!(
             "{}",
             serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
@@ -523,9 +591,9 @@ fn render(a: &RenderArgs) -> Result<(), String> {
     if st.frozen_photons > 0 {
         println!(
             "  frozen map: {} light paths, {} photons, r' {}, built in {:.2} s; {} samples retraced for weight scratch",
-            s.frozen_paths_used(),
+            st.frozen_paths,
             st.frozen_photons,
-            s.frozen_radius_used(),
+            st.frozen_radius,
             st.frozen_build.as_secs_f64(),
             st.retraced_samples
         );
@@ -554,7 +622,32 @@ fn render(a: &RenderArgs) -> Result<(), String> {
     for l in &st.left_out {
         println!("  left out: {l}");
     }
-    println!("wrote {} and {}", exr.display(), png.display());
+    if let Some(r) = rows.last() {
+        let err = match (r.reference, r.split_half_rmse) {
+            (Some(e), _) => format!(
+                "RMSE {:.4e}, relMSE {:.4e}, MAE {:.4e} vs {}",
+                e.rmse,
+                e.rel_mse,
+                e.mae,
+                reference
+                    .as_ref()
+                    .map_or(String::new(), |r| r.path.display().to_string())
+            ),
+            (None, Some(sh)) => format!("split-half RMSE estimate {sh:.4e} (no reference)"),
+            _ => "no error estimate (one iteration, no reference)".into(),
+        };
+        println!(
+            "  last checkpoint: iteration {}, {:.2} s wall, {:.2} s CPU, {err}",
+            r.iterations, r.wall_seconds, r.cpu_seconds
+        );
+    }
+    println!(
+        "wrote {}, {}, {} and {}",
+        written.exr.display(),
+        written.png.display(),
+        written.csv.display(),
+        written.json.display()
+    );
     Ok(())
 }
 
@@ -617,5 +710,126 @@ fn compare(
         s.threads
     );
     print!("{}", table(&ms));
+    Ok(())
+}
+
+fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
+    use bdpm_host::compare::Entry;
+    use bdpm_host::render::Prepared;
+    use bdpm_host::report::{to_csv, write_text};
+    use bdpm_host::session::{ReferenceImage, convergence_svg, describe};
+    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
+    let s = settings_from(a, &scene)?;
+    let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
+    let entries = strategies
+        .iter()
+        .map(|t| Entry::parse(t, s.bdd).map_err(|e| format!("--strategies {e}")))
+        .collect::<Result<Vec<_>, _>>()?;
+    let opts = session_options(a, w, h, "")?;
+    let reference = match &a.reference {
+        Some(p) => Some(ReferenceImage::load(p, w, h)?),
+        None => None,
+    };
+    let prepared = Prepared::new(&scene, s.quality)?;
+    let series = bdpm_host::session::converge(&prepared, &s, &entries, reference.as_ref(), &opts)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}-converge.csv", scene.desc.name)));
+    let rows: Vec<_> = series.iter().flat_map(|x| x.rows.iter().cloned()).collect();
+    let comments = describe(&prepared, &s, reference.as_ref());
+    let csv = out.with_extension("csv");
+    let svg = out.with_extension("svg");
+    let json = out.with_extension("json");
+    write_text(&csv, &to_csv(&rows, &comments)).map_err(|e| e.to_string())?;
+    let plot = convergence_svg(&scene.source, &series, reference.is_some())?;
+    write_text(&svg, &plot).map_err(|e| e.to_string())?;
+    let doc = serde_json::json!({
+        "scene": scene.source,
+        "reference": reference.as_ref().map(|r| r.path.display().to_string()),
+        "comments": comments,
+        "checkpoints": rows,
+    });
+    write_text(
+        &json,
+        &serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| e.to_string())?;
+    for c in &comments {
+        println!("{c}");
+    }
+    let what = if reference.is_some() {
+        "RMSE"
+    } else {
+        "split-half RMSE"
+    };
+    println!(
+        "{:<24} {:>10} {:>10} {:>10} {:>14}",
+        "strategy", "iterations", "wall s", "CPU s", what
+    );
+    for x in &series {
+        if let Some(r) = x.rows.last() {
+            println!(
+                "{:<24} {:>10} {:>10.2} {:>10.2} {:>14}",
+                x.entry.label(),
+                r.iterations,
+                r.wall_seconds,
+                r.cpu_seconds,
+                r.plotted_error().map_or("-".into(), |e| format!("{e:.4e}"))
+            );
+        }
+    }
+    println!(
+        "wrote {}, {} and {}",
+        csv.display(),
+        svg.display(),
+        json.display()
+    );
+    Ok(())
+}
+
+fn reference(a: &RenderArgs) -> Result<(), String> {
+    use bdpm_host::render::{Prepared, strategy_name};
+    use bdpm_host::session::{describe, reference_settings, render_session, write_outputs};
+    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
+    let base = settings_from(a, &scene)?;
+    let Some(time) = base.time else {
+        return Err("reference: give --time SECONDS (the render's length)".into());
+    };
+    let s = reference_settings(&base, time);
+    s.validate().map_err(|e| format!("--{e}"))?;
+    let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
+    let opts = session_options(a, w, h, "reference")?;
+    let prepared = Prepared::new(&scene, s.quality)?;
+    let (out, rows) = render_session(&prepared, &s, None, &opts)?;
+    let out_path = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}-reference.exr", scene.desc.name)));
+    let comments = describe(&prepared, &s, None);
+    let doc = serde_json::json!({
+        "reference_of": scene.source,
+        "method": format!("{:?}", s.method), "strategy": strategy_name(s.strategy),
+        "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha, "seed": s.seed,
+        "iterations": out.stats.iterations, "seconds": out.stats.total.as_secs_f64(),
+        "light_paths_per_iteration": s.light_paths,
+    });
+    let written = write_outputs(&out_path, &out, &rows, &comments, doc)?;
+    println!(
+        "reference of {}: {} iterations in {:.1} s (radius {} shrinking with alpha {:.3}); last split-half RMSE {}",
+        scene.source,
+        out.stats.iterations,
+        out.stats.total.as_secs_f64(),
+        s.radius,
+        s.alpha,
+        rows.last()
+            .and_then(|r| r.split_half_rmse)
+            .map_or("-".into(), |e| format!("{e:.4e}"))
+    );
+    println!(
+        "wrote {} (sidecar {})",
+        written.exr.display(),
+        written.json.display()
+    );
     Ok(())
 }

@@ -1,0 +1,282 @@
+//! Render sessions as the CLI runs them: a render with checkpoints, an optional reference
+//! image, a progress bar, and the files beside the image (EXR, PNG, CSV, JSON); `converge`
+//! (several strategies for the same budget, one CSV, an SVG plot); `reference` (a long
+//! render to compare against). Every file is written atomically (temporary sibling + rename).
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
+
+use crate::compare::Entry;
+use crate::image_io::{RgbImage, read_exr, write_exr, write_png};
+use crate::render::{Prepared, RenderOutput, RenderSettings, strategy_name};
+use crate::report::{Checkpoint, Recorder, Schedule, Window, plot_svg, to_csv, write_text};
+
+/// A reference image and where it came from.
+#[derive(Clone, Debug)]
+pub struct ReferenceImage {
+    /// The file.
+    pub path: PathBuf,
+    /// Its pixels.
+    pub image: RgbImage,
+}
+
+impl ReferenceImage {
+    /// Reads `path` and checks it is `w × h`.
+    ///
+    /// # Errors
+    /// The reader's error (missing, corrupt, truncated, no RGB channels), or a size mismatch,
+    /// naming the file.
+    pub fn load(path: &Path, w: u32, h: u32) -> Result<Self, String> {
+        let image = read_exr(path).map_err(|e| format!("--reference: {e}"))?;
+        if (image.width, image.height) != (w, h) {
+            return Err(format!(
+                "--reference {}: the image is {}x{}, the render is {w}x{h}",
+                path.display(),
+                image.width,
+                image.height
+            ));
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            image,
+        })
+    }
+}
+
+/// How a session reports.
+#[derive(Clone, Debug)]
+pub struct SessionOptions {
+    /// Checkpoint schedule.
+    pub schedule: Schedule,
+    /// Optional pixel window for a second set of metrics.
+    pub window: Option<Window>,
+    /// No progress bar.
+    pub quiet: bool,
+    /// Label of the run (rows of the CSV).
+    pub label: String,
+}
+
+fn progress_bar(s: &RenderSettings, quiet: bool, label: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let (len, unit) = match (s.iterations, s.time) {
+        (_, Some(t)) => (t.as_millis().max(1) as u64, "ms"),
+        (Some(n), None) => (u64::from(n), "iterations"),
+        (None, None) => (1, "iterations"),
+    };
+    let pb = ProgressBar::new(len);
+    let template = format!(
+        "{label} {{spinner}} [{{elapsed_precise}}] {{bar:30}} {{pos}}/{{len}} {unit} (eta {{eta}}) {{msg}}"
+    );
+    if let Ok(style) = ProgressStyle::with_template(&template) {
+        pb.set_style(style);
+    }
+    pb
+}
+
+/// Renders with checkpoints (and a progress bar unless `quiet`).
+///
+/// # Errors
+/// The render's error message.
+pub fn render_session(
+    prepared: &Prepared<'_>,
+    settings: &RenderSettings,
+    reference: Option<&ReferenceImage>,
+    opts: &SessionOptions,
+) -> Result<(RenderOutput, Vec<Checkpoint>), String> {
+    let cam = &prepared.scene.desc.camera;
+    let mut rec = Recorder::new(
+        &opts.label,
+        opts.schedule,
+        reference.map(|r| r.image.pixels.as_slice()),
+        opts.window,
+        cam.width,
+        if settings.method == crate::render::Method::Bdpm {
+            settings.light_paths
+        } else {
+            0
+        },
+    );
+    let pb = progress_bar(settings, opts.quiet, &opts.label);
+    let timed = settings.time.is_some();
+    let out = prepared.render(settings, |r| {
+        if timed {
+            pb.set_position(r.elapsed.as_millis() as u64);
+        } else {
+            pb.set_position(u64::from(r.iterations));
+        }
+        if let Some(row) = rec.observe(r) {
+            let msg = match (row.reference, row.split_half_rmse) {
+                (Some(e), _) => format!("it {} rmse {:.3e}", row.iterations, e.rmse),
+                (None, Some(s)) => format!("it {} split-half rmse {s:.3e}", row.iterations),
+                _ => format!("it {}", row.iterations),
+            };
+            pb.set_message(msg);
+        }
+    })?;
+    pb.finish_and_clear();
+    Ok((out, rec.rows))
+}
+
+/// Comment lines for a CSV: what was rendered, and with which reference.
+pub fn describe(
+    prepared: &Prepared<'_>,
+    settings: &RenderSettings,
+    reference: Option<&ReferenceImage>,
+) -> Vec<String> {
+    let cam = &prepared.scene.desc.camera;
+    vec![
+        format!(
+            "scene {} ({}x{}), method {:?}, BDD {}, strategy {}, r {} alpha {}, {} light paths/iteration, {} spp, seed {}, {} threads",
+            prepared.scene.source,
+            cam.width,
+            cam.height,
+            settings.method,
+            settings.bdd,
+            strategy_name(settings.strategy),
+            settings.radius,
+            settings.alpha,
+            settings.light_paths,
+            settings.samples_per_pixel,
+            settings.seed,
+            settings.threads
+        ),
+        match reference {
+            Some(r) => format!(
+                "reference {} ({}x{}); rel_mse epsilon {}",
+                r.path.display(),
+                r.image.width,
+                r.image.height,
+                crate::report::REL_MSE_EPSILON
+            ),
+            None => "no reference: errors are split-half estimates (noise only, no bias)".into(),
+        },
+    ]
+}
+
+/// The files a render writes beside `out` (`.exr`, `.png`, `.csv`, `.json`).
+#[derive(Clone, Debug)]
+pub struct Written {
+    /// Linear float RGB.
+    pub exr: PathBuf,
+    /// sRGB preview.
+    pub png: PathBuf,
+    /// Checkpoints.
+    pub csv: PathBuf,
+    /// Summary and checkpoints.
+    pub json: PathBuf,
+}
+
+/// Writes the image, its preview, the checkpoints as CSV and the summary + checkpoints as
+/// JSON beside `out`.
+///
+/// # Errors
+/// A message naming the file that could not be written.
+pub fn write_outputs(
+    out: &Path,
+    output: &RenderOutput,
+    rows: &[Checkpoint],
+    comments: &[String],
+    summary: serde_json::Value,
+) -> Result<Written, String> {
+    let w = Written {
+        exr: out.with_extension("exr"),
+        png: out.with_extension("png"),
+        csv: out.with_extension("csv"),
+        json: out.with_extension("json"),
+    };
+    write_exr(&w.exr, output.width, output.height, &output.image).map_err(|e| e.to_string())?;
+    write_png(&w.png, output.width, output.height, &output.image).map_err(|e| e.to_string())?;
+    write_text(&w.csv, &to_csv(rows, comments)).map_err(|e| e.to_string())?;
+    let doc = json!({ "summary": summary, "comments": comments, "checkpoints": rows });
+    let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
+    write_text(&w.json, &text).map_err(|e| e.to_string())?;
+    Ok(w)
+}
+
+/// One strategy's result in a convergence study.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// The entry.
+    pub entry: Entry,
+    /// Its checkpoints.
+    pub rows: Vec<Checkpoint>,
+    /// Its final image.
+    pub output: RenderOutput,
+}
+
+/// Renders every entry with the same budget (`settings.time` or `settings.iterations`) and
+/// records its checkpoints.
+///
+/// # Errors
+/// A render's error message.
+pub fn converge(
+    prepared: &Prepared<'_>,
+    settings: &RenderSettings,
+    entries: &[Entry],
+    reference: Option<&ReferenceImage>,
+    opts: &SessionOptions,
+) -> Result<Vec<Series>, String> {
+    let mut out = Vec::new();
+    for &entry in entries {
+        let mut s = settings.clone();
+        s.strategy = entry.strategy;
+        s.bdd = entry.bdd;
+        let o = SessionOptions {
+            label: entry.label(),
+            ..opts.clone()
+        };
+        let (output, rows) = render_session(prepared, &s, reference, &o)?;
+        out.push(Series {
+            entry,
+            rows,
+            output,
+        });
+    }
+    Ok(out)
+}
+
+/// The convergence plot: error (reference RMSE, else split-half RMSE) against wall seconds,
+/// one line per strategy.
+///
+/// # Errors
+/// A message if there is nothing to plot.
+pub fn convergence_svg(
+    scene: &str,
+    series: &[Series],
+    with_reference: bool,
+) -> Result<String, String> {
+    let data: Vec<(String, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|s| {
+            (
+                s.entry.label(),
+                s.rows
+                    .iter()
+                    .filter_map(|r| r.plotted_error().map(|e| (r.wall_seconds, e)))
+                    .collect(),
+            )
+        })
+        .collect();
+    let y = if with_reference {
+        "RMSE vs reference"
+    } else {
+        "split-half RMSE estimate"
+    };
+    plot_svg(&data, &format!("{scene}: error against time"), y)
+}
+
+/// A budget for `reference`: `time` seconds of BDPM with a shrinking radius (α = 2/3, so the
+/// kernel bias vanishes as the iterations grow), from the scene's settings.
+pub fn reference_settings(scene_settings: &RenderSettings, time: Duration) -> RenderSettings {
+    let mut s = scene_settings.clone();
+    s.alpha = 2.0 / 3.0;
+    s.time = Some(time);
+    s.iterations = None;
+    s.seed = scene_settings.seed ^ 0x00C0_FFEE;
+    s
+}
