@@ -41,4 +41,5 @@ mod no_std_link;
 mod packet_vs_scalar;
 mod regressions;
 mod render;
+mod report;
 mod scenes;
