@@ -475,3 +475,92 @@ fn variance_ratios_on_the_two_albedo_sphere_match_the_table() {
         );
     }
 }
+
+#[test]
+fn furnace_weights_are_one_over_one_plus_a_and_one_over_one_plus_a_squared_with_exact_l0() {
+    // math.md §7.2 / P1: uniform irradiance, one albedo a = 0.5 ⇒ w1* = 1/(1 + a) = 2/3 for
+    // every photon density, with DIRECT photons owning the cap's light. With a point light at
+    // the centre and exact L0 (math_errata.md item 17; DIRECT photons of a delta light are
+    // not gathered, so λ = a²/π) ⇒ w1* = 1/(1 + a²) = 0.8. Weights averaged over 16 camera
+    // vertices × 96 directions for 4 frozen maps; tolerance 4 standard errors + 1 %. At
+    // n̄ ≈ 2 (N = 100): P1 holds for every n̄, and there 1 − 𝔅 ≈ 0.5, so the weights are not
+    // dominated by the photon-count noise of 𝔅̂ (at n̄ = 20, 1 − 𝔅 ≈ 0.1 and a 3 % count
+    // fluctuation moves w1 by 25 %: the catastrophic difference of math.md §5.3).
+    use bdpm_host::scene::LightDesc;
+    let base = small("furnace-sphere", 16);
+    let mut desc = base.desc.clone();
+    desc.spheres[0].cap = None;
+    desc.lights = vec![LightDesc::Point {
+        position: [0.0; 3],
+        intensity: [1.0 / (4.0 * std::f32::consts::PI); 3],
+    }];
+    let point = Scene::from_desc(desc, "test:furnace-point-light", None, None).unwrap();
+    for (scene, owner, expected) in [
+        (&base, AreaDirect::Photons, 1.0 / 1.5),
+        (&point, AreaDirect::Nee, 1.0 / 1.25),
+    ] {
+        let prepared = Prepared::new(scene, BuildQuality::Medium).unwrap();
+        for strategy in [Strategy::Optimal, Strategy::OptimalBox] {
+            let mut per_map = Vec::new();
+            for fseed in 1..=4u64 {
+                let mut s = RenderSettings::from_scene(scene);
+                s.strategy = strategy;
+                s.light_paths = 100;
+                s.radius = 0.2;
+                s.frozen_paths = 20_000;
+                s.frozen_radius = 0.2;
+                s.frozen_seed = Some(fseed);
+                s.area_direct = owner;
+                s.threads = 2;
+                let mut store = prepared.build_frozen(&s).unwrap();
+                let m = with_mixing(&prepared, &s, &mut store, |sv, mx| {
+                    let mut stack = vec![Default::default(); sv.bvh.stack_len()];
+                    let mut scratch = vec![Default::default(); 1 << 14];
+                    let (mut sum, mut n) = (0.0f64, 0u32);
+                    for i in 0..16u32 {
+                        let ray = sv
+                            .camera
+                            .ray(1.5 + (i % 4) as f32 * 4.0, 1.5 + (i / 4) as f32 * 4.0);
+                        let hit = sv.bvh.intersect1(&ray, &mut stack);
+                        let sp = sv.surface(&ray, &hit).unwrap();
+                        let bsdf = sv.bsdf(sp.material);
+                        let wo = sp.frame.to_local([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
+                        let z = ZVertex { sp, bsdf, wo };
+                        let ctx = mx.context_at(&z, &mut scratch).unwrap();
+                        for k in 0..96u32 {
+                            let u = [
+                                ((k * 7) % 96) as f32 / 96.0 + 0.002,
+                                (k as f32 + 0.5) / 96.0,
+                            ];
+                            let Some(smp) = bsdf.sample_f(wo, u, 0.5) else {
+                                continue;
+                            };
+                            let r = spawn_ray(sp.position, sp.frame.to_world(smp.wi));
+                            let h = sv.bvh.intersect1(&r, &mut stack);
+                            let Some(y) = sv.surface(&r, &h) else {
+                                continue;
+                            };
+                            if !matches!(sv.bsdf(y.material), bdpm_core::bsdf::Bsdf::Lambert { kd } if kd[0] > 0.0)
+                            {
+                                continue; // the emitting cap
+                            }
+                            sum += mx.continuation_w1(sv, &ctx, &z, &y);
+                            n += 1;
+                        }
+                    }
+                    sum / f64::from(n)
+                });
+                per_map.push(m);
+            }
+            let (mean, se) = mean_se(&per_map);
+            eprintln!(
+                "{} {owner:?} {strategy:?}: w1 {mean:.4} ± {se:.4}, expected {expected:.4}",
+                scene.source
+            );
+            assert!(
+                (mean - expected).abs() <= 4.0 * se + 0.01 * expected,
+                "{mean} vs {expected}"
+            );
+        }
+    }
+}
