@@ -6,8 +6,14 @@
 mod bsdf_body;
 #[path = "fuzz_bvh_view_body.rs"]
 mod bvh_view_body;
+#[path = "fuzz_exr_body.rs"]
+mod exr_body;
 #[path = "fuzz_hashgrid_body.rs"]
 mod hashgrid_body;
+#[path = "fuzz_mis_body.rs"]
+mod mis_body;
+#[path = "fuzz_scene_body.rs"]
+mod scene_body;
 
 use std::path::PathBuf;
 
@@ -84,4 +90,59 @@ fn bsdf_corpus_replays() {
 #[test]
 fn bsdf_random_inputs() {
     random_inputs(0x0DDB_1A5E_5BAD_5EED, 20_000, 96, bsdf_body::check);
+}
+
+#[test]
+fn mis_corpus_replays() {
+    replay("mis", mis_body::check);
+}
+
+#[test]
+fn mis_random_inputs() {
+    random_inputs(0xD1B5_4A32_D192_ED03, 20_000, 400, mis_body::check);
+}
+
+#[test]
+fn scene_corpus_replays() {
+    replay("scene", scene_body::check);
+}
+
+#[test]
+fn scene_random_inputs() {
+    // Random bytes are mostly not TOML; mutate a valid scene file instead.
+    let base =
+        bdpm_host::scene::export_toml(&bdpm_host::scene::builtin::builtin("cornell").unwrap())
+            .unwrap();
+    let mut s = 0x2545_F491_4F6C_DD1Du64;
+    for _ in 0..300 {
+        let mut bytes = base.clone().into_bytes();
+        for _ in 0..4 {
+            s ^= s >> 12;
+            s ^= s << 25;
+            s ^= s >> 27;
+            let r = s.wrapping_mul(0x2545_F491_4F6C_DD1D);
+            let i = (r as usize) % bytes.len();
+            let alphabet = b"0123456789.-e[]{}=,\"abcxyz \n";
+            bytes[i] = alphabet[(r >> 32) as usize % alphabet.len()];
+        }
+        scene_body::check(&bytes);
+    }
+}
+
+#[test]
+fn exr_corpus_replays() {
+    replay("exr", exr_body::check);
+}
+
+#[test]
+fn exr_random_inputs() {
+    random_inputs(0x94D0_49BB_1331_11EB, 2000, 600, exr_body::check);
+    // Every prefix of a valid file (truncation at every length).
+    let good = std::fs::read(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fuzz/corpus/exr/rgb_float.exr"),
+    )
+    .unwrap();
+    for n in 0..good.len() {
+        exr_body::check(&good[..n]);
+    }
 }

@@ -117,18 +117,11 @@ pub fn denominator(kappa: f64, f: f64, cos: f64, q: f64, lambda: f64, eta: f64) 
 /// `λ = λ_prior`.
 #[inline]
 pub fn eta_lambda(nu: f64, s1: f64, s2: f64, lambda_prior: f64) -> (f64, f64) {
+    let clean = |x: f64| if x.is_finite() && x > 0.0 { x } else { 0.0 };
     if s1 > 0.0 && s1.is_finite() {
-        let lam = s2 / s1;
-        (nu * s1, if lam.is_finite() { lam } else { 0.0 })
+        (clean(nu * s1), clean(s2 / s1))
     } else {
-        (
-            0.0,
-            if lambda_prior.is_finite() {
-                lambda_prior.max(0.0)
-            } else {
-                0.0
-            },
-        )
+        (0.0, clean(lambda_prior))
     }
 }
 
@@ -301,12 +294,15 @@ pub fn box_root_bisection(terms: &[BallTerm], nu: f64, kappa: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// The box root by the sorted-breakpoint walk (`math_errata.md` item 8, step 4).
+/// The box root by the sorted breakpoints (`math_errata.md` item 8, step 4).
 ///
 /// On `[b_(i), b_(i+1))` with `b_k = D′_k − κ f_k`, the terms with `b_k ≤ g` are saturated
 /// (`min = 1`), so `F(g) = α_i + β_i g` with `α_i = ν[Σ_sat e′f + Σ_unsat e′ f κ f/D′]`,
-/// `β_i = ν Σ_unsat e′ f/D′`; the root is the first interval where `F(b_(i+1)) ≤ b_(i+1)`,
-/// at `g = α_i/(1 − β_i)` clipped into the interval.
+/// `β_i = ν Σ_unsat e′ f/D′`; the root is in the first interval where `F(b_(i+1)) ≤ b_(i+1)`,
+/// at `g = α_i/(1 − β_i)` clipped into the interval. That interval is found by bisection over
+/// the sorted breakpoints with `F` evaluated directly (O(m log m) in all), and α_i, β_i are
+/// summed directly for it: no running sums, whose subtractions lose all precision when one
+/// term dominates.
 ///
 /// # Errors
 /// `CapacityError` when `scratch` is shorter than `terms`.
@@ -349,51 +345,37 @@ pub fn box_root_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> f64 {
     }
     let bp = |t: &BallTerm| (t.d - kappa * t.f).max(0.0);
     sort_by_key(s, bp);
-    // Start with every term unsaturated: α = ν Σ e′ f κ f/D′, β = ν Σ e′ f/D′.
-    let (mut alpha, mut beta) = (0.0f64, 0.0f64);
-    for t in s.iter() {
-        alpha += t.e * t.f * kappa * t.f / t.d;
-        beta += t.e * t.f / t.d;
-    }
-    alpha *= nu;
-    beta *= nu;
-    let mut lo = 0.0f64;
-    let mut i = 0usize;
-    loop {
-        // Saturate every term whose breakpoint is ≤ lo.
-        while i < m && bp(&s[i]) <= lo {
-            let t = s[i];
-            alpha += nu * (t.e * t.f - t.e * t.f * kappa * t.f / t.d);
-            beta -= nu * t.e * t.f / t.d;
-            i += 1;
+    // G(g) = F(g) − g is concave with G(0) ≥ 0 and a single root: find the first breakpoint
+    // with G ≤ 0 by bisection over the sorted breakpoints, evaluating F directly each time
+    // (running sums updated by subtraction lose everything to rounding when one term
+    // dominates: a fuzz finding).
+    let g_at = |g: f64| box_map(s, nu, kappa, g) - g;
+    let (mut lo_i, mut hi_i) = (0usize, m); // first index with G(b) ≤ 0 lies in [lo_i, hi_i]
+    while lo_i < hi_i {
+        let mid = lo_i + (hi_i - lo_i) / 2;
+        if g_at(bp(&s[mid])) <= 0.0 {
+            hi_i = mid;
+        } else {
+            lo_i = mid + 1;
         }
-        let hi = if i < m { bp(&s[i]) } else { f64::INFINITY };
-        // On [lo, hi): F(g) = α + β g; the root solves α + β g = g.
-        let beta_c = beta.max(0.0);
-        if hi.is_infinite() || alpha + beta_c * hi <= hi {
-            // The running α, β carry the rounding of every update: recompute them for this
-            // interval by direct summation (terms [0, i) saturated).
-            let (mut a_sat, mut a_un, mut b_un) = (0.0f64, 0.0f64, 0.0f64);
-            for (k, t) in s.iter().enumerate() {
-                if k < i {
-                    a_sat += t.e * t.f;
-                } else {
-                    a_un += t.e * t.f * kappa * t.f / t.d;
-                    b_un += t.e * t.f / t.d;
-                }
-            }
-            let (alpha, beta_c) = (nu * (a_sat + a_un), (nu * b_un).max(0.0));
-            let g = if beta_c < 1.0 {
-                alpha / (1.0 - beta_c)
-            } else {
-                // Only possible through rounding at an interval end: the root is at `hi`.
-                hi
-            };
-            let g = g.clamp(lo, hi.min(f64::MAX));
-            return if g.is_finite() { g } else { 0.0 };
-        }
-        lo = hi;
     }
+    let j = lo_i; // terms [0, j) are saturated on the root's interval
+    let lo = if j == 0 { 0.0 } else { bp(&s[j - 1]) };
+    let hi = if j < m { bp(&s[j]) } else { f64::INFINITY };
+    let (mut a_sat, mut a_un, mut b_un) = (0.0f64, 0.0f64, 0.0f64);
+    for (k, t) in s.iter().enumerate() {
+        if k < j {
+            a_sat += t.e * t.f;
+        } else {
+            a_un += t.e * t.f * kappa * t.f / t.d;
+            b_un += t.e * t.f / t.d;
+        }
+    }
+    let (alpha, beta) = (nu * (a_sat + a_un), (nu * b_un).max(0.0));
+    // On [lo, hi]: F(g) = α + β g, root g = α/(1 − β).
+    let g = if beta < 1.0 { alpha / (1.0 - beta) } else { hi };
+    let g = g.clamp(lo, hi.min(f64::MAX));
+    if g.is_finite() { g } else { 0.0 }
 }
 
 /// Sorts `s` by `key` ascending (heap sort; insertion sort below 16 entries).

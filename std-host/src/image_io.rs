@@ -73,34 +73,61 @@ pub fn read_exr(path: &Path) -> Result<RgbImage, ImageError> {
             path.display()
         )));
     }
-    let image = exr::prelude::read_first_rgba_layer_from_file(
-        path,
-        |resolution, _channels| RgbImage {
-            width: resolution.width() as u32,
-            height: resolution.height() as u32,
-            pixels: vec![[0.0; 3]; resolution.width() * resolution.height()],
-        },
-        |img: &mut RgbImage, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-            let i = pos.y() * img.width as usize + pos.x();
-            if let Some(p) = img.pixels.get_mut(i) {
-                *p = [r, g, b];
-            }
-        },
-    )
-    .map_err(|e| {
-        let what = match &e {
-            exr::error::Error::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
-                "the file is truncated".to_string()
-            }
-            exr::error::Error::Io(io) => format!("cannot read it ({io})"),
-            exr::error::Error::NotSupported(m) => format!("unsupported EXR feature ({m})"),
-            exr::error::Error::Invalid(m) => {
-                format!("not a valid EXR or no RGB channels ({m})")
-            }
-            other => format!("{other}"),
-        };
-        ImageError(format!("reading {}: {what}", path.display()))
-    })?;
+    let bytes = fs::read(path)
+        .map_err(|e| ImageError(format!("reading {}: cannot read it ({e})", path.display())))?;
+    read_exr_bytes(&bytes).map_err(|e| ImageError(format!("reading {}: {e}", path.display())))
+}
+
+/// The largest image [`read_exr_bytes`] decodes (pixels): a header claiming more is refused
+/// before anything is allocated.
+pub const MAX_EXR_PIXELS: usize = 1 << 26;
+
+/// [`read_exr`] from bytes in memory; the error says what is wrong (without a file name).
+///
+/// # Errors
+/// Truncated, corrupt or unsupported data, no R, G and B channels, or a header of more than
+/// [`MAX_EXR_PIXELS`] pixels.
+pub fn read_exr_bytes(bytes: &[u8]) -> Result<RgbImage, String> {
+    use exr::prelude::*;
+    let describe = |e: exr::error::Error| match &e {
+        exr::error::Error::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            "the file is truncated".to_string()
+        }
+        exr::error::Error::Io(io) => format!("cannot read it ({io})"),
+        exr::error::Error::NotSupported(m) => format!("unsupported EXR feature ({m})"),
+        exr::error::Error::Invalid(m) => format!("not a valid EXR or no RGB channels ({m})"),
+        other => format!("{other}"),
+    };
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
+        .map_err(describe)?;
+    for h in meta.headers.iter() {
+        let (w, hh) = (h.layer_size.width(), h.layer_size.height());
+        if w.saturating_mul(hh) > MAX_EXR_PIXELS {
+            return Err(format!(
+                "the image is {w}x{hh}, more than {MAX_EXR_PIXELS} pixels"
+            ));
+        }
+    }
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |resolution, _channels: &RgbaChannels| RgbImage {
+                width: resolution.width() as u32,
+                height: resolution.height() as u32,
+                pixels: vec![[0.0; 3]; resolution.width() * resolution.height()],
+            },
+            |img: &mut RgbImage, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                let i = pos.y() * img.width as usize + pos.x();
+                if let Some(p) = img.pixels.get_mut(i) {
+                    *p = [r, g, b];
+                }
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(describe)?;
     Ok(image.layer_data.channel_data.pixels)
 }
 
