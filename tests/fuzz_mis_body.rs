@@ -38,7 +38,7 @@ impl Bytes<'_> {
 pub fn check(data: &[u8]) {
     let mut b = Bytes { data, pos: 0 };
     let nu = b.value();
-    let kappa = if b.u8() % 4 == 0 { b.value() } else { 1.0 };
+    let kappa = if b.u8().is_multiple_of(4) { b.value() } else { 1.0 };
     let n = (b.u8() as usize) % 64;
     let mut terms = Vec::with_capacity(n);
     for _ in 0..n {
@@ -94,7 +94,7 @@ pub fn check(data: &[u8]) {
             if k == 1 {
                 assert!(w <= 1.0, "box weight {w}");
             }
-            if !(f > 0.0 && q > 0.0) || !f.is_finite() || !q.is_finite() {
+            if !(f > 0.0 && q > 0.0 && f.is_finite() && q.is_finite()) {
                 assert_eq!(w, 0.0, "zero-pdf rule, strategy {k}");
             }
         }
