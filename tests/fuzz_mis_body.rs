@@ -1,8 +1,8 @@
 //! Body of the `mis` fuzz target, shared with the corpus replay test: the weight solver with
 //! arbitrary ball terms (NaN, ∞, zero, negative, denormal, huge), ν, κ and direction inputs.
 //! Properties (the documented ranges): no panic; `denominator` is > 0 (∞ for the zero-pdf
-//! rule); the box root equals its bisection reference and is a fixed point of `box_map`
-//! (relative 10⁻⁹, where the terms are finite); box weights lie in [0, 1]; every other
+//! rule); the box root and its bisection reference are both fixed points of `box_map` to
+//! within its rounding (where the terms are finite); box weights lie in [0, 1]; every other
 //! strategy's weight is finite and ≥ 0; a direction with f = 0 or q = 0 gets weight 0; a
 //! short scratch is an `Err`, never a truncation.
 
@@ -38,7 +38,11 @@ impl Bytes<'_> {
 pub fn check(data: &[u8]) {
     let mut b = Bytes { data, pos: 0 };
     let nu = b.value();
-    let kappa = if b.u8().is_multiple_of(4) { b.value() } else { 1.0 };
+    let kappa = if b.u8().is_multiple_of(4) {
+        b.value()
+    } else {
+        1.0
+    };
     let n = (b.u8() as usize) % 64;
     let mut terms = Vec::with_capacity(n);
     for _ in 0..n {
@@ -68,17 +72,24 @@ pub fn check(data: &[u8]) {
         .iter()
         .all(|t| t.f.is_finite() && t.e.is_finite() && t.f < 1e30 && t.e < 1e30 && t.f > 1e-30);
     if sane && finite_terms && g < 1e30 {
+        // Both roots must be fixed points of F to within F's own rounding (ε of its largest
+        // possible value, F_max = ν Σ e′f): near a root whose slope is close to 1, rounding
+        // alone moves the root far (a fuzz finding: 1.1246e8 vs 1.1245e8, both fixed points).
+        let fmax: f64 = nu
+            * terms
+                .iter()
+                .filter(|t| t.d.is_finite())
+                .map(|t| t.e * t.f)
+                .sum::<f64>();
         let gb = box_root_bisection(&terms, nu, kappa);
-        let fg = box_map(&terms, nu, kappa, g);
-        let scale = 1.0 + g.abs();
-        assert!(
-            (fg - g).abs() <= 1e-9 * scale + 1e-12 * fg.abs(),
-            "F({g}) = {fg}; ν {nu} κ {kappa} terms {terms:?}"
-        );
-        assert!(
-            (gb - g).abs() <= 1e-9 * scale.max(gb),
-            "breakpoints {g} vs bisection {gb}"
-        );
+        for (name, root) in [("breakpoints", g), ("bisection", gb)] {
+            let fr = box_map(&terms, nu, kappa, root);
+            let tol = 1e-9 * (1.0 + root) + 1e-12 * fmax;
+            assert!(
+                (fr - root).abs() <= tol,
+                "{name}: F({root}) = {fr}, tolerance {tol}; ν {nu} κ {kappa} terms {terms:?}"
+            );
+        }
     }
     let ctxs = [
         WeightContext::optimal(&terms, nu, kappa),
