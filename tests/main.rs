@@ -31,6 +31,7 @@ mod adaptive;
 mod bad_input;
 mod bvh_vs_bruteforce;
 mod direct_light;
+mod dirty_buffers;
 mod fuzz_replay;
 mod hand_built;
 mod harness_self_test;
