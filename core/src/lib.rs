@@ -3,17 +3,25 @@
 //! `no_std`, allocation-free kernels for bidirectional photon mapping with variance-optimal
 //! BDD/BDD+1 MIS weights (Ershov et al. 2020, see `shared/design/math.md`).
 //!
-//! This release holds the geometry layer (rays and 8-ray packets, a watertight ray–triangle
-//! test, binary and 8-wide BVH traversal over node arrays the host builds with `obvhs` and
-//! lends as flat `Pod` slices), the photon hash grid, BSDFs, lights and the camera, and the
-//! transport kernels of fixed-BDD bidirectional photon mapping: keyed random streams
-//! ([`rng`]), the borrowed scene ([`scene::SceneView`]), the photon pass, the camera pass and
-//! a reference path tracer ([`transport`]).
+//! | module | what it holds |
+//! |---|---|
+//! | [`geometry`], [`bvh`] | rays, 8-ray packets, the watertight triangle test; binary and 8-wide BVH views over node arrays the caller builds (e.g. with `obvhs`) and lends as flat `Pod` slices |
+//! | [`photon`] | the photon record and the hash grid with exact radius queries |
+//! | [`bsdf`], [`light`], [`camera`], [`direct`], [`sampling`] | materials, lights, the pinhole camera, exact delta-light L0, warps |
+//! | [`rng`] | keyed random streams (seed, domain, iteration, index) |
+//! | [`scene`] | [`scene::SceneView`]: the caller's arrays as the transport kernels see them |
+//! | [`transport`] | the photon pass, the camera pass (fixed BDD or the BDD/BDD+1 mixture), a reference path tracer, the frozen-map weight function |
+//! | [`mis`] | the variance-optimal weight solver (`math.md` §3.7–§5.3, `math_errata.md` Appendix B) |
+//!
+//! The examples `own_bvh`, `own_photons` and `minimal_render` (`cargo run -p bdpm-core
+//! --example NAME`) show an engine lending its own BVH, its own photons, and running a whole
+//! render loop from this crate alone.
 //!
 //! ## Promises
 //!
 //! * **`no_std`, no `alloc`.** Every library build is `no_std`; the crate never allocates.
-//!   All memory (node arrays, triangles, traversal stacks) is lent by the caller.
+//!   All memory (node arrays, triangles, traversal stacks, photon and grid buffers, weight
+//!   scratch) is lent by the caller, and its previous contents are ignored.
 //! * **No panics on any input.** `unwrap`, `expect` and `panic!` are denied outside tests.
 //!   Malformed BVH arrays are rejected once by [`bvh::BvhView::new`] with an `Err`; rays with
 //!   NaN/∞ components or a zero direction never hit (their lanes are masked off).
@@ -21,7 +29,9 @@
 //!   `Err(CapacityError { needed, available })` before any work starts.
 //! * **Determinism.** Kernels are pure functions of their inputs. The packet kernels write the
 //!   same operations in the same order as the scalar references and never use `mul_add`, so a
-//!   packet lane equals the single-ray result bit for bit on the same build.
+//!   packet lane equals the single-ray result bit for bit on the same build. Random numbers
+//!   come from streams keyed by the work item, never from shared state, so results do not
+//!   depend on how work is split among threads.
 //! * **SIMD width.** Packets are 8 lanes (`PACKET_WIDTH`), through `wide::f32x8`: one AVX
 //!   register under `-C target-feature=+avx` (or `target-cpu=native`), two SSE registers
 //!   otherwise. The ISA is chosen at compile time only; `wide` types never appear in the API.
