@@ -74,6 +74,8 @@ pub struct Measurement {
     pub mean: f64,
     /// Per-batch variances (for error bars of ratios).
     pub batch_variances: Vec<f64>,
+    /// Mean luminance of each render's image, by seed.
+    pub run_means: Vec<f64>,
 }
 
 /// Renders `runs` seeds of every entry and measures them. `batches` splits the runs for
@@ -125,6 +127,10 @@ pub fn compare(
             .collect();
         let npx = images[0].len().max(1);
         let mean = images.iter().flatten().sum::<f64>() / (images.len() * npx) as f64;
+        let run_means = images
+            .iter()
+            .map(|i| i.iter().sum::<f64>() / npx as f64)
+            .collect();
         out.push(Measurement {
             entry,
             variance: pixel_variance(&images),
@@ -132,6 +138,7 @@ pub fn compare(
             frozen_seconds,
             mean,
             batch_variances,
+            run_means,
         });
     }
     Ok(out)
@@ -156,6 +163,24 @@ pub fn pixel_variance(images: &[Vec<f64>]) -> f64 {
         / px as f64
 }
 
+/// The mean of `a` minus the mean of `b` over the same seeds, with the standard error of the
+/// paired differences (common random numbers make it far smaller than either mean's).
+pub fn paired_difference(a: &Measurement, b: &Measurement) -> (f64, f64) {
+    let d: Vec<f64> = a
+        .run_means
+        .iter()
+        .zip(&b.run_means)
+        .map(|(x, y)| x - y)
+        .collect();
+    let n = d.len() as f64;
+    if d.len() < 2 {
+        return (a.mean - b.mean, f64::NAN);
+    }
+    let m = d.iter().sum::<f64>() / n;
+    let var = d.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
+}
+
 /// The ratio `a/b` of two measurements' variances with its batch standard error.
 pub fn variance_ratio(a: &Measurement, b: &Measurement) -> (f64, f64) {
     let r: Vec<f64> = a
@@ -177,7 +202,7 @@ pub fn variance_ratio(a: &Measurement, b: &Measurement) -> (f64, f64) {
 /// and efficiency relative to the first entry.
 pub fn table(ms: &[Measurement]) -> String {
     let mut s = String::from(
-        "| strategy | variance vs first (equal samples) | s / render | efficiency vs first (equal time) | mean |\n|---|---|---|---|---|\n",
+        "| strategy | variance vs first (equal samples) | s / render | efficiency vs first (equal time) | mean | mean − first (paired) |\n|---|---|---|---|---|---|\n",
     );
     let Some(first) = ms.first() else {
         return s;
@@ -185,14 +210,17 @@ pub fn table(ms: &[Measurement]) -> String {
     for m in ms {
         let (r, se) = variance_ratio(m, first);
         let eff = (first.variance * first.seconds) / (m.variance * m.seconds);
+        let (d, dse) = paired_difference(m, first);
         s.push_str(&format!(
-            "| {} | {:.3} ± {:.3} | {:.3} | {:.2} | {:.5} |\n",
+            "| {} | {:.3} ± {:.3} | {:.3} | {:.2} | {:.5} | {:+.2e} ± {:.1e} |\n",
             m.entry.label(),
             r,
             se,
             m.seconds,
             eff,
-            m.mean
+            m.mean,
+            d,
+            dse
         ));
     }
     s

@@ -1,7 +1,7 @@
 //! A geometry preview: traces the primary rays of any scene (built-in or file) as 8-ray
 //! packets through the 8-wide BVH and shades each hit by its material's albedo and the cosine
 //! between the interpolated shading normal and the eye ray ("eye light"). This is what
-//! `bdpm preview` writes until the photon-mapping renderer lands; it exercises the whole
+//! `bdpm preview` writes (a quick look at a scene's geometry; `bdpm render` renders); it exercises the whole
 //! path scene → obvhs build → core view → packet traversal → EXR/PNG.
 
 use std::path::Path;

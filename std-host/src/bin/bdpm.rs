@@ -82,7 +82,7 @@ enum Command {
         direct: DirectArg,
     },
     /// Trace the primary rays of a scene and write a normal-shaded EXR + PNG (geometry
-    /// preview; the photon-mapping renderer is not in this release).
+    /// preview: albedo × eye-light cosine; `bdpm render` is the renderer).
     Preview {
         /// Built-in scene name (see `bdpm scenes`) or scene file.
         #[arg(long, default_value = "svcm-point")]
