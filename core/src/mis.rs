@@ -60,6 +60,15 @@ pub fn statistical_floor(b: f64, k: usize) -> f64 {
 }
 
 /// How the BDD = M and BDD = M+1 estimators are mixed.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::mis::{Strategy, WeightContext};
+/// let c = WeightContext::constant(0.25);
+/// assert_eq!(c.strategy, Strategy::Constant(0.25));
+/// assert_eq!(c.weight(1.0, 1.0, 1.0, 0.0, 0.0), 0.25);
+/// assert_eq!(c.weight(0.0, 1.0, 1.0, 0.0, 0.0), 0.0); // zero-pdf rule
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Strategy {
     /// A fixed BDD (no mixing; w1 ≡ 0 at the given M).
@@ -76,6 +85,17 @@ pub enum Strategy {
 }
 
 /// A weighted frozen photon k in the ball around z_M: its `f_k`, `D′_k` and energy `e′_k`.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::mis::{BallTerm, denominator};
+/// // A Lambertian z (f = a/π, cosine sampling q = cos/π) and a y with λ = 0.1, η = 2.
+/// let f = 0.5 / core::f64::consts::PI;
+/// let t = BallTerm { f, d: denominator(1.0, f, 0.6, 0.6 / core::f64::consts::PI, 0.1, 2.0), e: 1.0 };
+/// assert!((t.d - (f + 0.5 * 2.1)).abs() < 1e-12);
+/// // The zero-pdf rule: a direction the camera cannot sample has D′ = ∞ (weight 0).
+/// assert!(denominator(1.0, f, 0.6, 0.0, 0.1, 2.0).is_infinite());
+/// ```
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BallTerm {
     /// `f_k = lum f(z, u_k; v)`.
@@ -126,6 +146,19 @@ pub fn eta_lambda(nu: f64, s1: f64, s2: f64, lambda_prior: f64) -> (f64, f64) {
 }
 
 /// The per-(z_M, v) part of the weights: `Ĝ` and the strategy.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::mis::{BallTerm, WeightContext};
+/// let terms = [BallTerm { f: 1.0, d: 3.0, e: 1.0 }; 10];
+/// let mut scratch = [BallTerm::default(); 10];
+/// let un = WeightContext::optimal(&terms, 0.1, 1.0);
+/// let bx = WeightContext::optimal_box(&terms, 0.1, 1.0, &mut scratch).unwrap();
+/// // Towards a dim direction the unconstrained weight may exceed 1; the box one never does.
+/// let (w_un, w_box) = (un.weight(1.0, 1.0, 1.0, 0.0, 0.0), bx.weight(1.0, 1.0, 1.0, 0.0, 0.0));
+/// assert!(w_un > 1.0 && w_box == 1.0);
+/// assert_eq!(WeightContext::balance(1.0).weight(1.0, 1.0, 1.0, 1.0, 5.0), 0.5);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WeightContext {
     /// The strategy.

@@ -40,6 +40,13 @@ pub struct SceneArrays<'a> {
 }
 
 /// Which kinds of transport a scene has (computed once by [`SceneView::new`]).
+///
+/// # Examples
+/// ```
+/// use bdpm_core::scene::{NO_LIGHT, TransportFeatures};
+/// let f = TransportFeatures { delta_lights: true, environment: NO_LIGHT, ..Default::default() };
+/// assert!(!f.specular && !f.area_lights);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct TransportFeatures {
     /// Some material is a mirror or dielectric (caustic photons exist).

@@ -38,6 +38,13 @@ use crate::scene::SurfacePoint;
 use crate::scene::{NO_LIGHT, SceneView, spawn_ray};
 
 /// Settings of the camera pass.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::transport::{AreaDirect, CameraConfig};
+/// let c = CameraConfig::default();
+/// assert_eq!((c.bdd, c.area_direct), (1, AreaDirect::Nee));
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct CameraConfig {
     /// The backward diffuse depth M (`≥ 1`; 0 reads as 1).

@@ -30,6 +30,14 @@ use crate::sampling::lum;
 use crate::scene::{SceneView, spawn_ray};
 
 /// Which photons to store.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::transport::LightPathConfig;
+/// // A fixed-BDD render of a scene without mirror or glass needs only DIFFUSE photons.
+/// let cfg = LightPathConfig { direct_delta: false, direct_area: false, caustic: false, diffuse: true };
+/// assert_ne!(cfg, LightPathConfig::ALL);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct LightPathConfig {
     /// DIRECT photons of delta lights (needed only as origin records for the MIS weights).

@@ -28,6 +28,13 @@ use crate::sampling::lum;
 use crate::scene::{SceneView, SurfacePoint, normalize, sub};
 
 /// The cached raw sums of one frozen photon at its origin (16 bytes, `Pod`).
+///
+/// # Examples
+/// ```
+/// use bdpm_core::transport::FrozenEntry;
+/// assert_eq!(core::mem::size_of::<FrozenEntry>(), 16);
+/// assert_eq!(FrozenEntry::default().weighted, 0); // not weighted: evaluated on demand
+/// ```
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 pub struct FrozenEntry {

@@ -62,6 +62,14 @@ pub enum AreaDirect {
 }
 
 /// The photon maps of one iteration and their normalisation.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::transport::PhotonMaps;
+/// let m = PhotonMaps { caustic: None, diffuse: None, radius: 0.5, light_paths: 4 };
+/// // 1/(N_F π r²)
+/// assert!((m.scale() - 1.0 / (4.0 * core::f32::consts::PI * 0.25)).abs() < 1e-6);
+/// ```
 #[derive(Clone, Copy, Debug)]
 pub struct PhotonMaps<'a> {
     /// A grid holding (at least) the CAUSTIC photons and, under [`AreaDirect::Photons`], the
