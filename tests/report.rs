@@ -342,3 +342,17 @@ fn reference_exrs_from_other_renderers_are_read_and_bad_ones_are_named() {
     let e = read_exr(&y_only).unwrap_err().to_string();
     assert!(e.contains("luminance.exr") && e.contains("RGB"), "{e}");
 }
+
+#[test]
+fn the_same_pixels_give_the_same_exr_bytes() {
+    // `exr`'s parallel writer emits blocks in completion order; ours writes sequentially so
+    // the same image gives the same file, byte for byte (determinism reaches the file).
+    let pixels: Vec<[f32; 3]> = (0..256 * 256)
+        .map(|i| [i as f32 * 1e-3, (i % 7) as f32, 0.5])
+        .collect();
+    let (a, b) = (tmp("same_a.exr"), tmp("same_b.exr"));
+    write_exr(&a, 256, 256, &pixels).unwrap();
+    write_exr(&b, 256, 256, &pixels).unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert_eq!(read_exr(&a).unwrap().pixels, pixels);
+}

@@ -185,12 +185,20 @@ pub fn write_exr(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), Im
     atomic_write(path, |tmp| {
         // exr picks the format from the extension, so the temporary keeps `.exr`.
         let tmp_exr = tmp.with_extension("exr");
-        let r = exr::prelude::write_rgb_file(&tmp_exr, w as usize, h as usize, |x, y| {
-            let p = rgb[y * w as usize + x];
+        // Written sequentially: `exr`'s parallel compression emits blocks in completion
+        // order, so the same pixels would give different file bytes run to run.
+        use exr::prelude::*;
+        let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
+            let p = rgb[pos.y() * w as usize + pos.x()];
             (p[0], p[1], p[2])
-        })
-        .map_err(|e| e.to_string())
-        .and_then(|()| fs::rename(&tmp_exr, tmp).map_err(|e| e.to_string()));
+        });
+        let image = Image::from_channels((w as usize, h as usize), channels);
+        let r = image
+            .write()
+            .non_parallel()
+            .to_file(&tmp_exr)
+            .map_err(|e| e.to_string())
+            .and_then(|()| fs::rename(&tmp_exr, tmp).map_err(|e| e.to_string()));
         if r.is_err() {
             let _ = fs::remove_file(&tmp_exr);
         }

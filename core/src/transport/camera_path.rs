@@ -21,7 +21,7 @@
 
 use super::mixed::{Mixing, ZVertex};
 use super::{
-    AreaDirect, MAX_CAMERA_VERTICES, MAX_LIGHT_BOUNCES, PhotonMaps, add_scaled,
+    AreaDirect, MAX_CAMERA_VERTICES, MAX_LIGHT_BOUNCES, PhotonMaps, add_scaled, emission_found,
     emission_mis_weight, gather_sum, gathered_direct_or_caustic, mul3, nee_area,
 };
 use crate::bsdf::Bsdf;
@@ -29,13 +29,12 @@ use crate::bvh::StackEntry;
 use crate::direct::direct_delta;
 use crate::error::CapacityError;
 use crate::geometry::{Hit, Ray};
-use crate::light::Light;
 use crate::mis::{BallTerm, WeightContext};
 use crate::photon::Photon;
 use crate::photon::{KindMask, PhotonKind};
 use crate::rng::KeyedRng;
 use crate::scene::SurfacePoint;
-use crate::scene::{NO_LIGHT, SceneView, spawn_ray};
+use crate::scene::{SceneView, spawn_ray};
 
 /// Settings of the camera pass.
 ///
@@ -137,23 +136,7 @@ pub fn trace_camera_sample(
         let surface = scene.surface(&ray, &hit);
         // Emission found by this segment (Appendix A, first and third rows; item 7): weight
         // 1, also on the segment leaving z_M.
-        let emitter: Option<(u32, &Light, f32)> = match &surface {
-            None => {
-                let env = scene.features.environment;
-                (env != NO_LIGHT)
-                    .then(|| {
-                        scene
-                            .arrays
-                            .lights
-                            .get(env as usize)
-                            .map(|l| (env, l, f32::INFINITY))
-                    })
-                    .flatten()
-            }
-            Some(sp) => scene.light_of(sp.prim).map(|(i, l)| (i, l, sp.distance)),
-        };
-        if let Some((index, light, distance)) = emitter {
-            let le = light.emitted_radiance([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
+        if let Some((index, light, distance, le)) = emission_found(scene, &ray, surface.as_ref()) {
             let w = match came {
                 Came::Camera => 1.0,
                 Came::NonSpecular(pdf) if nee_on => {

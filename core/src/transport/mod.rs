@@ -209,6 +209,33 @@ pub fn nee_area(
     }
 }
 
+/// The light a camera or BSDF segment along `ray` reaches, if it emits towards the ray: the
+/// triangle light it hit (`surface`), or the environment when it escaped (`surface = None`).
+/// Returns the light's index, the light, the distance (`+∞` for the environment) and the
+/// radiance it sends back along the ray.
+#[inline]
+pub fn emission_found<'a>(
+    scene: &SceneView<'a>,
+    ray: &crate::geometry::Ray,
+    surface: Option<&SurfacePoint>,
+) -> Option<(u32, &'a Light, f32, [f32; 3])> {
+    let (index, light, distance) = match surface {
+        None => {
+            let env = scene.features.environment;
+            if env == crate::scene::NO_LIGHT {
+                return None;
+            }
+            (env, scene.arrays.lights.get(env as usize)?, f32::INFINITY)
+        }
+        Some(sp) => {
+            let (i, l) = scene.light_of(sp.prim)?;
+            (i, l, sp.distance)
+        }
+    };
+    let le = light.emitted_radiance([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
+    Some((index, light, distance, le))
+}
+
 /// The BSDF-sampled half of [`nee_area`]: the MIS weight of emission reached from a
 /// non-specular vertex by a direction its BSDF sampled with solid-angle pdf `bsdf_pdf`,
 /// for light `index` of `scene` reached along `dir` at `distance` (`+∞` for the

@@ -9,13 +9,12 @@
 //! vertex on, survival `min(0.95, max channel of the throughput)`; at most
 //! [`MAX_REFERENCE_VERTICES`] vertices.
 
-use super::{add_scaled, emission_mis_weight, mul3, nee_area};
+use super::{add_scaled, emission_found, emission_mis_weight, mul3, nee_area};
 use crate::bvh::StackEntry;
 use crate::direct::direct_delta;
 use crate::geometry::{Hit, Ray};
-use crate::light::Light;
 use crate::rng::KeyedRng;
-use crate::scene::{NO_LIGHT, SceneView, spawn_ray};
+use crate::scene::{SceneView, spawn_ray};
 
 /// The most vertices a reference path visits (a guard; roulette ends paths long before).
 pub const MAX_REFERENCE_VERTICES: u32 = 1024;
@@ -46,23 +45,7 @@ pub fn path_trace_sample(
             hit = scene.bvh.intersect1(&ray, stack);
         }
         let surface = scene.surface(&ray, &hit);
-        let emitter: Option<(u32, &Light, f32)> = match &surface {
-            None => {
-                let env = scene.features.environment;
-                (env != NO_LIGHT)
-                    .then(|| {
-                        scene
-                            .arrays
-                            .lights
-                            .get(env as usize)
-                            .map(|l| (env, l, f32::INFINITY))
-                    })
-                    .flatten()
-            }
-            Some(sp) => scene.light_of(sp.prim).map(|(i, l)| (i, l, sp.distance)),
-        };
-        if let Some((index, light, distance)) = emitter {
-            let le = light.emitted_radiance([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
+        if let Some((index, light, distance, le)) = emission_found(scene, &ray, surface.as_ref()) {
             let w = match bsdf_pdf {
                 None => 1.0,
                 Some(pdf) => emission_mis_weight(scene, index, light, ray.dir, distance, pdf),
