@@ -107,6 +107,16 @@ pub fn read_exr_bytes(bytes: &[u8]) -> Result<RgbImage, String> {
                 "the image is {w}x{hh}, more than {MAX_EXR_PIXELS} pixels"
             ));
         }
+        // Every chunk has an 8-byte entry in the offset table: a header claiming more chunks
+        // than the file can hold is corrupt — refused before `exr` sizes its offset table
+        // from the claim.
+        if h.chunk_count > bytes.len() / 8 {
+            return Err(format!(
+                "not a valid EXR (the header claims {} chunks; the file has {} bytes)",
+                h.chunk_count,
+                bytes.len()
+            ));
+        }
     }
     let image = read()
         .no_deep_data()
