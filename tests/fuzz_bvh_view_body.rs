@@ -317,7 +317,14 @@ pub fn check(data: &[u8]) {
                         "wide packet lane t differs"
                     );
                 }
-                assert_eq!(o8 & (1 << i) != 0, occ, "wide packet occlusion differs");
+                // Like the hit distance above: on a hierarchy whose boxes do not bound their
+                // triangles (accepted by `WideBvhView::new`, which checks structure, not
+                // containment) a coherent packet's interval traversal can test a triangle a
+                // lone ray's traversal culls with the box, so only bounded hierarchies must
+                // agree (a fuzz input: `corpus/bvh_view/crash-wide-packet-occlusion`).
+                if boxes_ok {
+                    assert_eq!(o8 & (1 << i) != 0, occ, "wide packet occlusion differs");
+                }
             }
         }
     }
