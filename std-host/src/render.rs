@@ -565,45 +565,33 @@ impl<'s> Prepared<'s> {
                     {
                         mx.origin_cache = Some(&origin_cache);
                     }
-                    let mut cfg = cam_cfg;
-                    if mixed && mixing.is_none() {
-                        // No pilot photon at all: every weight would be 0, i.e. BDD = M.
-                        cfg.bdd = settings.bdd;
-                    }
+                    // Without a single pilot photon `mixing` is None: every weight would be 0,
+                    // and the pass runs as fixed BDD = M.
                     let cs = Instant::now();
                     stats.retraced_samples +=
                         camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, wk| {
                             let saved = rng.clone();
-                            let first = trace_camera_sample(
-                                sv,
-                                &maps,
-                                &cfg,
-                                mixing.as_ref(),
-                                rng,
-                                ray,
-                                Some(hit),
-                                &mut wk.stack,
-                                &mut wk.terms,
-                            );
-                            match first {
-                                Ok(v) => v,
-                                Err(e) => {
-                                    // Deterministic retry: same stream, room for every term.
-                                    wk.retraced += 1;
-                                    wk.terms.resize(e.needed, BallTerm::default());
-                                    *rng = saved;
-                                    trace_camera_sample(
-                                        sv,
-                                        &maps,
-                                        &cfg,
-                                        mixing.as_ref(),
-                                        rng,
-                                        ray,
-                                        Some(hit),
-                                        &mut wk.stack,
-                                        &mut wk.terms,
-                                    )
-                                    .unwrap_or([0.0; 3])
+                            loop {
+                                match trace_camera_sample(
+                                    sv,
+                                    &maps,
+                                    &cam_cfg,
+                                    mixing.as_ref(),
+                                    rng,
+                                    ray,
+                                    Some(hit),
+                                    &mut wk.stack,
+                                    &mut wk.terms,
+                                ) {
+                                    Ok(v) => break v,
+                                    // Deterministic retry: same stream, room for every term
+                                    // (`needed` grows, so this ends).
+                                    Err(e) if e.needed > wk.terms.len() => {
+                                        wk.retraced += 1;
+                                        wk.terms.resize(e.needed, BallTerm::default());
+                                        *rng = saved.clone();
+                                    }
+                                    Err(_) => break [0.0; 3],
                                 }
                             }
                         });
