@@ -14,7 +14,7 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
+use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
 use bdpm_host::mesh::cornell_box_classic;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use kiddo::SquaredEuclidean;
@@ -76,10 +76,8 @@ fn cornell_photons(n: usize, seed: u64) -> (Vec<Photon>, f32) {
 
 struct Owned {
     cells: Vec<u32>,
-    x: Vec<f32>,
-    y: Vec<f32>,
-    z: Vec<f32>,
-    idx: Vec<u32>,
+    blocks: Vec<GridBlock>,
+    photons: usize,
 }
 
 impl Owned {
@@ -87,10 +85,8 @@ impl Owned {
         let r = HashGrid::requirements(n);
         Owned {
             cells: vec![0; r.table_len],
-            x: vec![0.0; r.slots],
-            y: vec![0.0; r.slots],
-            z: vec![0.0; r.slots],
-            idx: vec![0; r.slots],
+            blocks: vec![GridBlock::ZERO; r.blocks],
+            photons: n,
         }
     }
     fn build<'a>(&'a mut self, photons: &'a [Photon], r: f32) -> HashGrid<'a> {
@@ -99,16 +95,13 @@ impl Owned {
             r,
             GridBuffers {
                 cell_end: &mut self.cells,
-                x: &mut self.x,
-                y: &mut self.y,
-                z: &mut self.z,
-                index: &mut self.idx,
+                blocks: &mut self.blocks,
             },
         )
         .unwrap_or_else(|e| panic!("{e}"))
     }
     fn bytes_per_photon(&self) -> f64 {
-        (self.cells.len() * 4 + self.x.len() * 16) as f64 / self.x.len().max(1) as f64
+        (self.cells.len() * 4 + self.blocks.len() * 64) as f64 / self.photons.max(1) as f64
     }
 }
 

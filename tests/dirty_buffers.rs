@@ -6,7 +6,7 @@
 use bdpm_core::bvh::{PacketStackEntry, StackEntry};
 use bdpm_core::geometry::{Ray, RayPacket8};
 use bdpm_core::mis::{BallTerm, box_root_breakpoints};
-use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
+use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
 use bdpm_host::accel::{BuildQuality, Bvh, WideBvh};
 use bdpm_host::mesh::random_soup;
 
@@ -93,22 +93,16 @@ fn grid_build_ignores_buffer_contents() {
         .collect();
     let req = HashGrid::requirements(photons.len());
     let run = |fill_f: f32, fill_u: u32| {
-        let (mut c, mut x, mut y, mut z, mut idx) = (
-            vec![fill_u; req.table_len],
-            vec![fill_f; req.slots],
-            vec![fill_f; req.slots],
-            vec![fill_f; req.slots],
-            vec![fill_u; req.slots],
-        );
+        let mut garbage = [fill_f.to_bits(); 16];
+        garbage[12..].fill(fill_u);
+        let garbage: GridBlock = bytemuck::cast(garbage);
+        let (mut c, mut s) = (vec![fill_u; req.table_len], vec![garbage; req.blocks]);
         let g = HashGrid::build(
             &photons,
             0.05,
             GridBuffers {
                 cell_end: &mut c,
-                x: &mut x,
-                y: &mut y,
-                z: &mut z,
-                index: &mut idx,
+                blocks: &mut s,
             },
         )
         .unwrap();

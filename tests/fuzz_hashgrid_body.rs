@@ -5,7 +5,9 @@
 //! within r exactly once) in both the packet and the scalar form; `query_collect` reports
 //! the full count on overflow.
 
-use bdpm_core::photon::{GridBuffers, GridError, HashGrid, Photon, PhotonKind, QueryFilter};
+use bdpm_core::photon::{
+    GridBlock, GridBuffers, GridError, HashGrid, Photon, PhotonKind, QueryFilter,
+};
 
 struct Bytes<'a> {
     data: &'a [u8],
@@ -79,21 +81,15 @@ pub fn check(data: &[u8]) {
         photons.push(p);
     }
     let mut cells = vec![7u32; table];
-    let (mut x, mut y, mut z, mut idx) = (
-        vec![f32::NAN; n],
-        vec![f32::NAN; n],
-        vec![f32::NAN; n],
-        vec![9u32; n],
-    );
+    let mut garbage = [f32::NAN.to_bits(); 16];
+    garbage[12..].copy_from_slice(&[9, 0, u32::MAX, 1 << 30]);
+    let mut blocks = vec![bytemuck::cast::<_, GridBlock>(garbage); n.div_ceil(4)];
     let grid = HashGrid::build(
         &photons,
         radius,
         GridBuffers {
             cell_end: &mut cells,
-            x: &mut x,
-            y: &mut y,
-            z: &mut z,
-            index: &mut idx,
+            blocks: &mut blocks,
         },
     );
     let grid = match grid {

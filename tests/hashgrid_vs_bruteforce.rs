@@ -6,27 +6,21 @@
 
 use bdpm_core::CapacityError;
 use bdpm_core::photon::{
-    GridBuffers, GridError, HashGrid, KindMask, Photon, PhotonKind, QueryFilter,
+    GridBlock, GridBuffers, GridError, HashGrid, KindMask, Photon, PhotonKind, QueryFilter,
 };
 use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 struct Bufs {
     cells: Vec<u32>,
-    x: Vec<f32>,
-    y: Vec<f32>,
-    z: Vec<f32>,
-    idx: Vec<u32>,
+    blocks: Vec<GridBlock>,
 }
 
 impl Bufs {
     fn new(n: usize, table: usize, fill: f32) -> Self {
         Bufs {
             cells: vec![fill.to_bits(); table],
-            x: vec![fill; n],
-            y: vec![fill; n],
-            z: vec![fill; n],
-            idx: vec![fill.to_bits(); n],
+            blocks: vec![bytemuck::cast([fill.to_bits(); 16]); n],
         }
     }
     fn grid<'a>(&'a mut self, photons: &'a [Photon], r: f32) -> Result<HashGrid<'a>, GridError> {
@@ -35,10 +29,7 @@ impl Bufs {
             r,
             GridBuffers {
                 cell_end: &mut self.cells,
-                x: &mut self.x,
-                y: &mut self.y,
-                z: &mut self.z,
-                index: &mut self.idx,
+                blocks: &mut self.blocks,
             },
         )
     }
@@ -115,7 +106,7 @@ fn run_set(photons: &[Photon], radii: &[f32], queries: &[[f32; 3]]) -> usize {
     let mut total = 0;
     for &r in radii {
         let req = HashGrid::requirements(photons.len());
-        let mut b = Bufs::new(req.slots, req.table_len, 0.0);
+        let mut b = Bufs::new(req.blocks, req.table_len, 0.0);
         let grid = b.grid(photons, r).unwrap();
         for &q in queries {
             total += check(&grid, photons, q, r, &QueryFilter::ALL);
@@ -197,7 +188,7 @@ fn queries_on_cell_faces_edges_and_corners() {
     let photons = uniform(3000, 6);
     let r = 0.05;
     let req = HashGrid::requirements(photons.len());
-    let mut b = Bufs::new(req.slots, req.table_len, 0.0);
+    let mut b = Bufs::new(req.blocks, req.table_len, 0.0);
     let grid = b.grid(&photons, r).unwrap();
     let c = grid.cell_size();
     let mut n = 0;
@@ -221,7 +212,7 @@ fn queries_on_cell_faces_edges_and_corners() {
 fn forced_bucket_collisions_are_visited_once() {
     let photons = uniform(1500, 7);
     for table in [1usize, 2, 4, 16] {
-        let mut b = Bufs::new(photons.len(), table, 0.0);
+        let mut b = Bufs::new(photons.len().div_ceil(4), table, 0.0);
         let grid = b.grid(&photons, 0.1).unwrap();
         for q in random_queries(60, 8, 0.0, 1.0) {
             check(&grid, &photons, q, 0.1, &QueryFilter::ALL);
@@ -239,7 +230,7 @@ fn non_finite_photons_are_excluded_and_counted() {
         photons[i * 10].position[i] = bad;
     }
     let req = HashGrid::requirements(photons.len());
-    let mut b = Bufs::new(req.slots, req.table_len, 0.0);
+    let mut b = Bufs::new(req.blocks, req.table_len, 0.0);
     let grid = b.grid(&photons, 0.1).unwrap();
     assert_eq!(grid.rejected(), 3);
     assert_eq!(grid.stored(), 997);
@@ -277,13 +268,13 @@ fn degenerate_radii_and_sizes() {
     // Radius 0 finds exactly coincident photons; a radius larger than the scene finds all.
     let photons = uniform(800, 11);
     let req = HashGrid::requirements(photons.len());
-    let mut b = Bufs::new(req.slots, req.table_len, 0.0);
+    let mut b = Bufs::new(req.blocks, req.table_len, 0.0);
     let grid = b.grid(&photons, 0.0).unwrap();
     assert_eq!(
         check(&grid, &photons, photons[5].position, 0.0, &QueryFilter::ALL),
         1
     );
-    let mut b = Bufs::new(req.slots, req.table_len, 0.0);
+    let mut b = Bufs::new(req.blocks, req.table_len, 0.0);
     let grid = b.grid(&photons, 100.0).unwrap();
     assert_eq!(
         check(&grid, &photons, [0.5; 3], 100.0, &QueryFilter::ALL),
@@ -294,7 +285,7 @@ fn degenerate_radii_and_sizes() {
         .iter()
         .map(|&c| photon([c, 0.0, 0.0], PhotonKind::Diffuse, [0.0, 0.0, 1.0]))
         .collect();
-    let mut b = Bufs::new(far.len(), 4, 0.0);
+    let mut b = Bufs::new(far.len().div_ceil(4), 4, 0.0);
     let grid = b.grid(&far, 1.0).unwrap();
     for q in [[1e30, 0.0, 0.0], [3e9, 0.5, 0.0], [0.0; 3]] {
         check(&grid, &far, q, 1.0, &QueryFilter::ALL);
@@ -304,21 +295,22 @@ fn degenerate_radii_and_sizes() {
 #[test]
 fn bad_buffers_and_radii_are_errors() {
     let photons = uniform(10, 12);
-    let mut b = Bufs::new(10, 3, 0.0);
+    let mut b = Bufs::new(3, 3, 0.0);
     assert_eq!(b.grid(&photons, 0.1).err(), Some(GridError::TableLength(3)));
-    let mut b = Bufs::new(10, 0, 0.0);
+    let mut b = Bufs::new(3, 0, 0.0);
     assert_eq!(b.grid(&photons, 0.1).err(), Some(GridError::TableLength(0)));
-    let mut b = Bufs::new(9, 16, 0.0);
+    // Ten photons need three four-slot blocks.
+    let mut b = Bufs::new(2, 16, 0.0);
     assert_eq!(
         b.grid(&photons, 0.1).err(),
         Some(GridError::Capacity(CapacityError {
-            needed: 10,
-            available: 9
+            needed: 3,
+            available: 2
         }))
     );
-    let mut b = Bufs::new(10, 16, 0.0);
+    let mut b = Bufs::new(3, 16, 0.0);
     assert_eq!(b.grid(&photons, -1.0).err(), Some(GridError::Radius));
-    let mut b = Bufs::new(10, 16, 0.0);
+    let mut b = Bufs::new(3, 16, 0.0);
     assert_eq!(b.grid(&photons, f32::NAN).err(), Some(GridError::Radius));
 }
 
@@ -333,7 +325,7 @@ fn collect_form_never_truncates_silently() {
             )
         })
         .collect();
-    let mut b = Bufs::new(20, 32, 0.0);
+    let mut b = Bufs::new(5, 32, 0.0);
     let grid = b.grid(&photons, 0.1).unwrap();
     let mut out = vec![0u32; 20];
     assert_eq!(
@@ -368,7 +360,7 @@ fn kind_and_normal_filters_match_brute_force() {
         })
         .collect();
     let req = HashGrid::requirements(photons.len());
-    let mut b = Bufs::new(req.slots, req.table_len, 0.0);
+    let mut b = Bufs::new(req.blocks, req.table_len, 0.0);
     let grid = b.grid(&photons, 0.1).unwrap();
     let filters = [
         QueryFilter {
@@ -399,23 +391,20 @@ fn kind_and_normal_filters_match_brute_force() {
 fn build_is_deterministic_and_ignores_dirty_buffers() {
     let photons = uniform(2000, 15);
     let req = HashGrid::requirements(photons.len());
-    let mut clean = Bufs::new(req.slots, req.table_len, 0.0);
-    let mut dirty = Bufs::new(req.slots, req.table_len, f32::NAN);
+    let mut clean = Bufs::new(req.blocks, req.table_len, 0.0);
+    let mut dirty = Bufs::new(req.blocks, req.table_len, f32::NAN);
     clean.grid(&photons, 0.05).unwrap();
     dirty.grid(&photons, 0.05).unwrap();
     assert_eq!(clean.cells, dirty.cells);
-    assert_eq!(clean.idx, dirty.idx);
-    assert_eq!(
-        clean.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-        dirty.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-    );
+    let bits =
+        |b: &Bufs| -> Vec<[u32; 16]> { b.blocks.iter().map(|s| bytemuck::cast(*s)).collect() };
+    assert_eq!(bits(&clean), bits(&dirty));
     // Stable: within a bucket, photon indices ascend.
     let mut start = 0usize;
     for &end in &clean.cells {
-        let slice = &clean.idx[start..end as usize];
-        let mask = (1u32 << 30) - 1; // the top two bits of a slot word hold the kind
+        let index = |k: usize| clean.blocks[k / 4].photon_index(k);
         assert!(
-            slice.windows(2).all(|w| w[0] & mask < w[1] & mask),
+            (start + 1..end as usize).all(|k| index(k - 1) < index(k)),
             "bucket not in photon order"
         );
         start = end as usize;

@@ -16,7 +16,7 @@ use bdpm_core::camera::Camera;
 use bdpm_core::geometry::Triangle;
 use bdpm_core::light::Light;
 use bdpm_core::mis::BallTerm;
-use bdpm_core::photon::{GridBuffers, HashGrid, Photon};
+use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon};
 use bdpm_core::rng::{Domain, KeyedRng};
 use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
 use bdpm_core::transport::{
@@ -237,22 +237,13 @@ fn render(w: u32, h: u32) -> Vec<[f32; 3]> {
     // The grid over caller buffers sized by `requirements`.
     let radius = 0.05;
     let req = HashGrid::requirements(photons.len());
-    let (mut cell_end, mut x, mut y, mut z, mut index) = (
-        vec![0u32; req.table_len],
-        vec![0.0f32; req.slots],
-        vec![0.0f32; req.slots],
-        vec![0.0f32; req.slots],
-        vec![0u32; req.slots],
-    );
+    let (mut cell_end, mut slots) = (vec![0u32; req.table_len], vec![GridBlock::ZERO; req.blocks]);
     let grid = HashGrid::build(
         &photons,
         radius,
         GridBuffers {
             cell_end: &mut cell_end,
-            x: &mut x,
-            y: &mut y,
-            z: &mut z,
-            index: &mut index,
+            blocks: &mut slots,
         },
     )
     .expect("buffers sized by requirements");

@@ -12,7 +12,9 @@
 
 use bdpm_core::CapacityError;
 use bdpm_core::mis::{BallTerm, WeightContext, denominator, eta_lambda};
-use bdpm_core::photon::{GridBuffers, HashGrid, KindMask, Photon, PhotonKind, QueryFilter};
+use bdpm_core::photon::{
+    GridBlock, GridBuffers, HashGrid, KindMask, Photon, PhotonKind, QueryFilter,
+};
 use bdpm_core::rng::{Domain, KeyedRng};
 
 fn run() {
@@ -38,22 +40,13 @@ fn run() {
     // Grid buffers sized by `requirements`, owned by the engine.
     let r = 0.01f32;
     let req = HashGrid::requirements(n);
-    let (mut cell_end, mut xs, mut ys, mut zs, mut index) = (
-        vec![0u32; req.table_len],
-        vec![0f32; req.slots],
-        vec![0f32; req.slots],
-        vec![0f32; req.slots],
-        vec![0u32; req.slots],
-    );
+    let (mut cell_end, mut slots) = (vec![0u32; req.table_len], vec![GridBlock::ZERO; req.blocks]);
     let grid = HashGrid::build(
         &photons,
         r,
         GridBuffers {
             cell_end: &mut cell_end,
-            x: &mut xs,
-            y: &mut ys,
-            z: &mut zs,
-            index: &mut index,
+            blocks: &mut slots,
         },
     )
     .expect("buffers sized by requirements");

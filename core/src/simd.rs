@@ -39,6 +39,13 @@ pub(crate) fn bits_of(mask: f32x8) -> u8 {
     (mask.to_bitmask() & 0xff) as u8
 }
 
+/// Two four-lane halves as one 8-lane vector (no shuffle in SSE builds, where an `f32x8` is
+/// two registers; one insert in AVX builds).
+#[inline(always)]
+pub(crate) fn join(lo: [f32; 4], hi: [f32; 4]) -> f32x8 {
+    bytemuck::cast([lo, hi])
+}
+
 /// Square root through `wide` (one `sqrtps`, VEX-encoded when AVX is on). Correctly rounded,
 /// so the same value as `libm::sqrtf` — but `libm`'s x86 `sqrtf` is inline asm with the
 /// legacy SSE encoding, and mixing it into AVX code costs an SSE/AVX transition stall on

@@ -27,7 +27,7 @@ use bdpm_core::bsdf::Bsdf;
 use bdpm_core::bvh::{PacketStackEntry, StackEntry};
 use bdpm_core::light::Light;
 use bdpm_core::mis::{BallTerm, Strategy};
-use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind};
+use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind};
 use bdpm_core::rng::{Domain, KeyedRng};
 use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
 use bdpm_core::transport::mixed::{frozen_entry, nu, origin_entry};
@@ -838,10 +838,7 @@ pub fn bucket_order(photons: Vec<Photon>, radius: f32) -> Result<Vec<Photon>, St
 #[derive(Debug, Default)]
 pub struct GridStorage {
     cell_end: Vec<u32>,
-    x: Vec<f32>,
-    y: Vec<f32>,
-    z: Vec<f32>,
-    index: Vec<u32>,
+    blocks: Vec<GridBlock>,
 }
 
 impl GridStorage {
@@ -853,10 +850,7 @@ impl GridStorage {
         let req = HashGrid::requirements(n);
         Self {
             cell_end: vec![0; req.table_len],
-            x: vec![0.0; req.slots],
-            y: vec![0.0; req.slots],
-            z: vec![0.0; req.slots],
-            index: vec![0; req.slots],
+            blocks: vec![GridBlock::ZERO; req.blocks],
         }
     }
 
@@ -874,10 +868,7 @@ impl GridStorage {
             radius,
             GridBuffers {
                 cell_end: &mut self.cell_end,
-                x: &mut self.x,
-                y: &mut self.y,
-                z: &mut self.z,
-                index: &mut self.index,
+                blocks: &mut self.blocks,
             },
         )
         .map_err(|e| e.to_string())

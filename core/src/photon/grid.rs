@@ -6,11 +6,20 @@
 //!   axis: at most 8 cells. (Measured against r-sized cells, which scan (3r)² instead of
 //!   (4r)² of a surface but look up up to 27 buckets: 2r cells query 2× faster at a mean
 //!   occupancy of 10 photons, equally fast at 100, 1.4× slower at 1000.) Cells are hashed
-//!   into a power-of-two table; photons of one bucket are stored contiguously (positions in
-//!   structure-of-arrays form for `f32x8` distance tests, plus their photon index and kind).
+//!   into a power-of-two table; photons of one bucket occupy consecutive *slots*. Slots are
+//!   packed four to a 64-byte [`GridBlock`] (x, y, z and the photon index/kind word of four
+//!   photons, structure-of-arrays inside the block): one cache line holds four photons, so
+//!   a bucket is one sequential read, and two blocks give the `f32x8` lanes of the distance
+//!   test without any shuffle. (Measured: four separate x, y, z, index arrays cost up to
+//!   four cache misses where one block costs one; 16-byte array-of-structures records needed
+//!   8 shuffles per 8 photons and made dense queries 25 % slower.) A bucket starts at any
+//!   lane; the lanes of a block pair outside the bucket are masked.
 //! * Building is a counting sort over buckets in photon order: O(N), stable, so the same
 //!   photons give the same grid bit for bit. Photons with a NaN/∞ coordinate are left out and
-//!   counted ([`HashGrid::rejected`]).
+//!   counted ([`HashGrid::rejected`]). Two sequential passes over the photons (count, with
+//!   the photons' extent folded in; then scatter whole records, recomputing each bucket), one
+//!   random 16-byte write per photon; a third pass only when the radius is too small for the
+//!   photons' extent and the cell size must come from the extent instead.
 //! * A query lists the cells its ball's bounding box touches, hashes them, **sorts and
 //!   de-duplicates the bucket numbers** (two cells may share a bucket), and visits each
 //!   bucket once, testing every photon in it with `|x − q|² ≤ r²`. Every photon is in exactly
@@ -24,7 +33,7 @@
 
 use crate::error::CapacityError;
 use crate::photon::{Photon, PhotonKind};
-use crate::simd::{bits_of, f32x8};
+use crate::simd::{bits_of, f32x8, join};
 
 /// Buffer sizes for a grid over `photon_count` photons.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,24 +43,79 @@ pub struct GridRequirements {
     /// photons, so this keeps collisions rare while the table stays small enough for the
     /// cache; any power of two is correct.
     pub table_len: usize,
-    /// Slots needed in each of `x`, `y`, `z` and `index`.
-    pub slots: usize,
+    /// [`GridBlock`]s needed in [`GridBuffers::blocks`]: one per four photons, rounded up.
+    pub blocks: usize,
 }
 
-/// The caller-lent buffers of a grid. `cell_end` must have a power-of-two length; the other
-/// four need [`GridRequirements::slots`] elements each. Their previous contents are ignored.
+/// Four stored photons of a grid: their positions and, per photon, a word holding its photon
+/// index (bits 0..30) and kind (bits 30..32). 64 bytes, 64-byte aligned (one cache line),
+/// `Pod`. Slot `k` of a grid is lane `k % 4` of block `k / 4`.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::photon::{GridBlock, HashGrid};
+/// assert_eq!(core::mem::size_of::<GridBlock>(), 64);
+/// let req = HashGrid::requirements(10);
+/// assert_eq!(req.blocks, 3); // ten photons fill two blocks and half of a third
+/// let blocks = vec![GridBlock::ZERO; req.blocks]; // what a caller lends (contents ignored)
+/// assert_eq!(blocks[0].photon_index(0), 0);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C, align(64))]
+pub struct GridBlock {
+    x: [f32; 4],
+    y: [f32; 4],
+    z: [f32; 4],
+    word: [u32; 4],
+}
+
+const _: () = assert!(core::mem::size_of::<GridBlock>() == 64);
+
+impl GridBlock {
+    /// An all-zero block (the contents of lent buffers are ignored; any value will do).
+    pub const ZERO: GridBlock = GridBlock {
+        x: [0.0; 4],
+        y: [0.0; 4],
+        z: [0.0; 4],
+        word: [0; 4],
+    };
+
+    /// A block no query can hit: NaN coordinates (pads a pair at the end of the buffer).
+    const NAN: GridBlock = GridBlock {
+        x: [f32::NAN; 4],
+        y: [f32::NAN; 4],
+        z: [f32::NAN; 4],
+        word: [0; 4],
+    };
+
+    /// The position of the photon in `lane` (0..4; lanes wrap modulo 4).
+    #[inline]
+    pub fn position(&self, lane: usize) -> [f32; 3] {
+        let l = lane & 3;
+        [self.x[l], self.y[l], self.z[l]]
+    }
+
+    /// The index, in the slice the grid was built over, of the photon in `lane` (mod 4).
+    #[inline]
+    pub fn photon_index(&self, lane: usize) -> u32 {
+        self.word[lane & 3] & INDEX_BITS
+    }
+
+    /// The kind of the photon in `lane` (mod 4), as [`PhotonKind`]'s byte.
+    #[inline]
+    pub fn kind(&self, lane: usize) -> u8 {
+        (self.word[lane & 3] >> KIND_SHIFT) as u8
+    }
+}
+
+/// The caller-lent buffers of a grid. `cell_end` must have a power-of-two length; `blocks`
+/// needs [`GridRequirements::blocks`] blocks. Their previous contents are ignored.
 #[derive(Debug)]
 pub struct GridBuffers<'a> {
     /// Per bucket, one past its last slot.
     pub cell_end: &'a mut [u32],
-    /// Sorted photon x coordinates.
-    pub x: &'a mut [f32],
-    /// Sorted photon y coordinates.
-    pub y: &'a mut [f32],
-    /// Sorted photon z coordinates.
-    pub z: &'a mut [f32],
-    /// Photon index of each slot, with the photon's kind in bits 30..31.
-    pub index: &'a mut [u32],
+    /// The photons' slots in bucket order, four per block.
+    pub blocks: &'a mut [GridBlock],
 }
 
 /// Bit set of photon kinds (bit `kind as u8`).
@@ -139,12 +203,11 @@ impl core::error::Error for GridError {}
 ///
 /// # Examples
 /// ```
-/// use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
+/// use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
 /// let photons = [Photon::new([0.0; 3], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0, 0.0, 1.0], PhotonKind::Diffuse)];
 /// let req = HashGrid::requirements(photons.len());
-/// let (mut cells, mut x, mut y, mut z, mut idx) =
-///     (vec![0; req.table_len], vec![0.0; req.slots], vec![0.0; req.slots], vec![0.0; req.slots], vec![0; req.slots]);
-/// let grid = HashGrid::build(&photons, 0.1, GridBuffers { cell_end: &mut cells, x: &mut x, y: &mut y, z: &mut z, index: &mut idx }).unwrap();
+/// let (mut cells, mut blocks) = (vec![0; req.table_len], vec![GridBlock::ZERO; req.blocks]);
+/// let grid = HashGrid::build(&photons, 0.1, GridBuffers { cell_end: &mut cells, blocks: &mut blocks }).unwrap();
 /// let mut found = 0;
 /// grid.query([0.05, 0.0, 0.0], 0.1, &QueryFilter::ALL, |_, _| found += 1);
 /// assert_eq!(found, 1);
@@ -153,10 +216,7 @@ impl core::error::Error for GridError {}
 pub struct HashGrid<'a> {
     photons: &'a [Photon],
     cell_end: &'a [u32],
-    x: &'a [f32],
-    y: &'a [f32],
-    z: &'a [f32],
-    index: &'a [u32],
+    blocks: &'a [GridBlock],
     radius: f32,
     inv_cell: f32,
     cell_size: f32,
@@ -191,13 +251,31 @@ fn cell_coord(v: f32, inv_cell: f32) -> i32 {
 }
 
 /// Spreads the low 10 bits of `v` to every third bit.
-#[inline(always)]
-fn spread10(v: u32) -> u32 {
+const fn spread10_bits(v: u32) -> u32 {
     let mut x = v & 0x3ff;
     x = (x | (x << 16)) & 0x0300_00ff;
     x = (x | (x << 8)) & 0x0300_f00f;
     x = (x | (x << 4)) & 0x030c_30c3;
     (x | (x << 2)) & 0x0924_9249
+}
+
+/// [`spread10_bits`] of every 10-bit value, built at compile time: 4 KiB, L1-resident while
+/// a grid is built or queried. Three loads replace 27 shift/and/or operations per photon,
+/// which made building compute-bound where the photons fit in the cache (10⁵ photons).
+static SPREAD10: [u32; 1024] = {
+    let mut t = [0u32; 1024];
+    let mut i = 0;
+    while i < 1024 {
+        t[i] = spread10_bits(i as u32);
+        i += 1;
+    }
+    t
+};
+
+/// Spreads the low 10 bits of `v` to every third bit (table lookup).
+#[inline(always)]
+fn spread10(v: u32) -> u32 {
+    SPREAD10[(v & 0x3ff) as usize]
 }
 
 /// The bucket of a cell: the Morton code of the cell coordinates' low 10 bits each, masked
@@ -212,13 +290,77 @@ fn hash(c: [i32; 3], mask: u32) -> u32 {
     (spread10(c[0] as u32) | (spread10(c[1] as u32) << 1) | (spread10(c[2] as u32) << 2)) & mask
 }
 
+/// The cell edge for a wanted edge `wanted` (2r, widened) and the photons' largest extent:
+/// at least 2⁻²⁰ of the extent and a normal `f32`, else the extent's share, else 1; finite.
+#[inline]
+fn cell_size_for(wanted: f32, extent: f32) -> f32 {
+    let floor_size = extent * (1.0 / 1_048_576.0);
+    let mut cell_size = wanted;
+    if !(cell_size >= floor_size && cell_size >= f32::MIN_POSITIVE) {
+        cell_size = if floor_size >= f32::MIN_POSITIVE {
+            floor_size
+        } else {
+            1.0
+        };
+    }
+    if cell_size.is_finite() {
+        cell_size
+    } else {
+        f32::MAX
+    }
+}
+
+/// The bucket of a position.
+#[inline(always)]
+fn bucket_of(p: &[f32; 3], inv_cell: f32, mask: u32) -> usize {
+    hash(
+        [
+            cell_coord(p[0], inv_cell),
+            cell_coord(p[1], inv_cell),
+            cell_coord(p[2], inv_cell),
+        ],
+        mask,
+    ) as usize
+}
+
+/// Pass 1 of the build: zeroes `cell_end`, counts the finite photons of each bucket into it,
+/// and returns how many photons are finite and their largest axis extent.
+fn count_buckets(
+    photons: &[Photon],
+    inv_cell: f32,
+    mask: u32,
+    cell_end: &mut [u32],
+) -> (usize, f32) {
+    cell_end.fill(0);
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    let mut stored = 0usize;
+    for p in photons {
+        if !p.has_finite_position() {
+            continue;
+        }
+        for a in 0..3 {
+            lo[a] = lo[a].min(p.position[a]);
+            hi[a] = hi[a].max(p.position[a]);
+        }
+        if let Some(c) = cell_end.get_mut(bucket_of(&p.position, inv_cell, mask)) {
+            *c += 1;
+        }
+        stored += 1;
+    }
+    let extent = (0..3)
+        .map(|a| hi[a] - lo[a])
+        .fold(0.0f32, |m, e| if e > m { e } else { m });
+    (stored, extent)
+}
+
 impl<'a> HashGrid<'a> {
     /// Buffer sizes for `photon_count` photons.
     #[inline]
     pub fn requirements(photon_count: usize) -> GridRequirements {
         GridRequirements {
             table_len: (photon_count / 4).clamp(1, 1 << 26).next_power_of_two(),
-            slots: photon_count,
+            blocks: photon_count.div_ceil(4),
         }
     }
 
@@ -227,8 +369,9 @@ impl<'a> HashGrid<'a> {
     ///
     /// # Errors
     /// [`GridError::Radius`] for a NaN or negative radius; [`GridError::TableLength`] when
-    /// `cell_end.len()` is not a power of two; [`GridError::Capacity`] when `x`, `y`, `z` or
-    /// `index` is shorter than `photons.len()`, or there are more than [`MAX_PHOTONS`].
+    /// `cell_end.len()` is not a power of two; [`GridError::Capacity`] when `blocks` holds fewer
+    /// than `photons.len()` slots (the error counts blocks), or there are more than
+    /// [`MAX_PHOTONS`] photons.
     pub fn build(
         photons: &'a [Photon],
         radius: f32,
@@ -242,112 +385,63 @@ impl<'a> HashGrid<'a> {
             return Err(GridError::TableLength(table));
         }
         let n = photons.len();
-        let shortest = bufs
-            .x
-            .len()
-            .min(bufs.y.len())
-            .min(bufs.z.len())
-            .min(bufs.index.len());
         if n > MAX_PHOTONS {
             return Err(GridError::Capacity(CapacityError {
                 needed: n,
                 available: MAX_PHOTONS,
             }));
         }
-        if shortest < n {
+        if bufs.blocks.len() < n.div_ceil(4) {
             return Err(GridError::Capacity(CapacityError {
-                needed: n,
-                available: shortest,
+                needed: n.div_ceil(4),
+                available: bufs.blocks.len(),
             }));
         }
-        // Extent of the finite photons, for a usable cell size when r is 0 or tiny.
-        let mut lo = [f32::INFINITY; 3];
-        let mut hi = [f32::NEG_INFINITY; 3];
-        for p in photons.iter().filter(|p| p.has_finite_position()) {
-            for a in 0..3 {
-                lo[a] = lo[a].min(p.position[a]);
-                hi[a] = hi[a].max(p.position[a]);
-            }
-        }
-        let extent = (0..3)
-            .map(|a| hi[a] - lo[a])
-            .fold(0.0f32, |m, e| if e > m { e } else { m });
-        let mut cell_size = 2.0 * radius * CELL_MARGIN;
-        let floor_size = extent * (1.0 / 1_048_576.0);
-        if !(cell_size >= floor_size && cell_size >= f32::MIN_POSITIVE) {
-            cell_size = if floor_size >= f32::MIN_POSITIVE {
-                floor_size
-            } else {
-                1.0
-            };
-        }
-        if !cell_size.is_finite() {
-            cell_size = f32::MAX;
-        }
-        let inv_cell = 1.0 / cell_size;
         let mask = (table - 1) as u32;
         let cell_end = bufs.cell_end;
-        cell_end.fill(0);
-        let bucket = |p: &Photon| {
-            hash(
-                [
-                    cell_coord(p.position[0], inv_cell),
-                    cell_coord(p.position[1], inv_cell),
-                    cell_coord(p.position[2], inv_cell),
-                ],
-                mask,
-            ) as usize
-        };
-        // Counting sort: counts, exclusive prefix sums (starts), then a stable scatter that
-        // turns the starts into ends.
-        // Pass 1 keeps each photon's bucket in `x` (as bits, indexed by photon; a NaN-free
-        // marker `u32::MAX` for left-out photons) so pass 3 need not read the photons again.
-        let mut stored = 0usize;
-        for (i, p) in photons.iter().enumerate() {
-            if p.has_finite_position() {
-                let b = bucket(p);
-                cell_end[b] += 1;
-                bufs.x[i] = f32::from_bits(b as u32);
-                stored += 1;
-            } else {
-                bufs.x[i] = f32::from_bits(u32::MAX);
-            }
+        let blocks = bufs.blocks;
+        // The cell size is 2r (widened), unless that is below 2⁻²⁰ of the photons' extent
+        // (r = 0 or tiny: cells that small would make every query scan everything). Pass 1
+        // counts with the radius's cell size and measures the extent on the way; only if the
+        // extent then overrules the radius is the count repeated.
+        let from_radius = cell_size_for(2.0 * radius * CELL_MARGIN, 0.0);
+        let (stored, extent) = count_buckets(photons, 1.0 / from_radius, mask, cell_end);
+        let cell_size = cell_size_for(2.0 * radius * CELL_MARGIN, extent);
+        let inv_cell = 1.0 / cell_size;
+        if cell_size.to_bits() != from_radius.to_bits() {
+            count_buckets(photons, inv_cell, mask, cell_end);
         }
+        // Counts → exclusive prefix sums (starts); the stable scatter turns them into ends.
         let mut sum = 0u32;
         for c in cell_end.iter_mut() {
             let count = *c;
             *c = sum;
             sum += count;
         }
-        for i in 0..n {
-            let b = bufs.x[i].to_bits();
-            if b == u32::MAX {
+        // Pass 2 reads the photons in order again (sequential), recomputes each bucket and
+        // writes the whole record to its slot: one random 16-byte write per photon.
+        for (i, p) in photons.iter().enumerate() {
+            if !p.has_finite_position() {
                 continue;
             }
-            let b = b as usize;
-            let slot = cell_end[b] as usize;
-            cell_end[b] += 1;
-            bufs.index[slot] = i as u32;
-        }
-        // Pass 3 scatters only the index (one random write per photon); pass 4 fills positions and
-        // kinds in slot order: random reads overlap far better than four random writes
-        // (measured: 1.6× faster builds at 10⁶ photons).
-        for slot in 0..stored {
-            let i = bufs.index[slot];
-            if let Some(p) = photons.get(i as usize) {
-                bufs.x[slot] = p.position[0];
-                bufs.y[slot] = p.position[1];
-                bufs.z[slot] = p.position[2];
-                bufs.index[slot] = ((PhotonKind::from_u8(p.kind) as u32) << KIND_SHIFT) | i;
+            let b = bucket_of(&p.position, inv_cell, mask);
+            if let Some(end) = cell_end.get_mut(b) {
+                let slot = *end as usize;
+                if let Some(block) = blocks.get_mut(slot / 4) {
+                    let lane = slot % 4;
+                    block.x[lane] = p.position[0];
+                    block.y[lane] = p.position[1];
+                    block.z[lane] = p.position[2];
+                    block.word[lane] =
+                        ((PhotonKind::from_u8(p.kind) as u32) << KIND_SHIFT) | i as u32;
+                }
+                *end += 1;
             }
         }
         Ok(Self {
             photons,
             cell_end,
-            x: bufs.x,
-            y: bufs.y,
-            z: bufs.z,
-            index: bufs.index,
+            blocks,
             radius,
             inv_cell,
             cell_size,
@@ -396,19 +490,26 @@ impl<'a> HashGrid<'a> {
     ///
     /// # Examples
     /// ```
-    /// use bdpm_core::photon::{GridBuffers, HashGrid, Photon, PhotonKind};
+    /// use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind};
     /// let ph: Vec<Photon> = (0..5)
     ///     .map(|i| Photon::new([i as f32 * 3.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0; 3], PhotonKind::Diffuse))
     ///     .collect();
     /// let req = HashGrid::requirements(ph.len());
-    /// let (mut c, mut x, mut y, mut z, mut i) = (vec![0; req.table_len], vec![0.0; 5], vec![0.0; 5], vec![0.0; 5], vec![0; 5]);
-    /// let g = HashGrid::build(&ph, 1.0, GridBuffers { cell_end: &mut c, x: &mut x, y: &mut y, z: &mut z, index: &mut i }).unwrap();
+    /// let (mut c, mut b) = (vec![0; req.table_len], vec![GridBlock::ZERO; req.blocks]);
+    /// let g = HashGrid::build(&ph, 1.0, GridBuffers { cell_end: &mut c, blocks: &mut b }).unwrap();
     /// let mut order: Vec<u32> = g.slot_photons().collect();
     /// order.sort();
     /// assert_eq!(order, vec![0, 1, 2, 3, 4]);
     /// ```
     pub fn slot_photons(&self) -> impl Iterator<Item = u32> + '_ {
-        self.index[..self.stored].iter().map(|w| w & INDEX_BITS)
+        (0..self.stored).map(|k| self.blocks.get(k / 4).map_or(0, |b| b.photon_index(k)))
+    }
+
+    /// The filled blocks: slots `0..stored()` in bucket order (the lanes of the last block
+    /// past `stored()` hold whatever the buffer held).
+    #[inline]
+    pub fn blocks(&self) -> &'a [GridBlock] {
+        &self.blocks[..self.stored.div_ceil(4)]
     }
 
     #[inline(always)]
@@ -542,7 +643,8 @@ impl<'a> HashGrid<'a> {
         }
     }
 
-    /// Distance tests over slots `s..e`, 8 at a time.
+    /// Distance tests over slots `s..e`, a pair of blocks (8 lanes) at a time; lanes outside
+    /// `s..e` are masked.
     #[inline(always)]
     fn scan8(
         &self,
@@ -553,38 +655,42 @@ impl<'a> HashGrid<'a> {
         filter: &QueryFilter,
         visit: &mut impl FnMut(u32, f32),
     ) {
+        if e <= s {
+            return;
+        }
         let (qx, qy, qz) = (f32x8::splat(q[0]), f32x8::splat(q[1]), f32x8::splat(q[2]));
         let r2v = f32x8::splat(r2);
-        let mut k = s;
-        while k < e {
-            let len = (e - k).min(8);
-            let load =
-                |src: &[f32]| match src.get(k..k + 8).and_then(|c| <[f32; 8]>::try_from(c).ok()) {
-                    // Full chunk (also past `e`: lanes beyond `len` are masked below).
-                    Some(a) => f32x8::new(a),
-                    None => {
-                        let mut a = [f32::NAN; 8];
-                        a[..len].copy_from_slice(&src[k..k + len]);
-                        f32x8::new(a)
-                    }
-                };
-            let dx = load(self.x) - qx;
-            let dy = load(self.y) - qy;
-            let dz = load(self.z) - qz;
+        let last = (e - 1) / 4;
+        let mut b = s / 4;
+        while b <= last {
+            let lo = self.blocks.get(b).unwrap_or(&GridBlock::NAN);
+            let hi = if b < last {
+                self.blocks.get(b + 1).unwrap_or(&GridBlock::NAN)
+            } else {
+                &GridBlock::NAN
+            };
+            let dx = join(lo.x, hi.x) - qx;
+            let dy = join(lo.y, hi.y) - qy;
+            let dz = join(lo.z, hi.z) - qz;
             let d2 = dx * dx + dy * dy + dz * dz;
-            let tail = if len == 8 { 0xff } else { (1u8 << len) - 1 };
-            let mut hits = bits_of(d2.simd_le(r2v)) & tail;
+            // Lanes of slots base..base+8 inside s..e.
+            let base = b * 4;
+            let from = s.saturating_sub(base).min(8);
+            let to = (e - base).min(8);
+            let lanes = ((1u32 << to) - 1) & !((1u32 << from) - 1);
+            let mut hits = bits_of(d2.simd_le(r2v)) as u32 & lanes;
             if hits != 0 {
                 let d2a = d2.to_array();
                 while hits != 0 {
                     let lane = hits.trailing_zeros() as usize;
                     hits &= hits - 1;
-                    if let Some(idx) = self.accept(self.index[k + lane], filter) {
+                    let block = if lane < 4 { lo } else { hi };
+                    if let Some(idx) = self.accept(block.word[lane & 3], filter) {
                         visit(idx, d2a[lane]);
                     }
                 }
             }
-            k += 8;
+            b += 2;
         }
     }
 
@@ -603,12 +709,16 @@ impl<'a> HashGrid<'a> {
         let r2 = r * r;
         let mut scan = |s: usize, e: usize| {
             for k in s..e {
-                let dx = self.x[k] - q[0];
-                let dy = self.y[k] - q[1];
-                let dz = self.z[k] - q[2];
+                let Some(block) = self.blocks.get(k / 4) else {
+                    return;
+                };
+                let p = block.position(k);
+                let dx = p[0] - q[0];
+                let dy = p[1] - q[1];
+                let dz = p[2] - q[2];
                 let d2 = dx * dx + dy * dy + dz * dz;
                 if d2 <= r2
-                    && let Some(idx) = self.accept(self.index[k], filter)
+                    && let Some(idx) = self.accept(block.word[k & 3], filter)
                 {
                     visit(idx, d2);
                 }

@@ -12,7 +12,8 @@
 mod grid;
 
 pub use grid::{
-    GridBuffers, GridError, GridRequirements, HashGrid, KindMask, MAX_PHOTONS, QueryFilter,
+    GridBlock, GridBuffers, GridError, GridRequirements, HashGrid, KindMask, MAX_PHOTONS,
+    QueryFilter,
 };
 
 /// How a photon reached its position (`math.md` §6).
