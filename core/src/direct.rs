@@ -15,6 +15,23 @@ use crate::light::Light;
 use crate::sampling::Frame;
 
 /// Anything that answers shadow rays: both BVH views.
+///
+/// # Examples
+/// ```
+#[doc = include_str!("doc/two_planes.txt")]
+/// use bdpm_core::direct::Occluder;
+/// use bdpm_core::geometry::Ray;
+/// fn blocked(o: &impl Occluder, ray: &Ray) -> bool {
+///     let mut stack = vec![StackEntry::default(); o.stack_len()];
+///     o.occluded(ray, &mut stack)
+/// }
+/// // Up from the floor: the ceiling is 1 away. Blocked within t < 2, free within t < 0.5.
+/// let mut ray = Ray::new([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+/// (ray.tmin, ray.tmax) = (1e-3, 2.0);
+/// assert!(blocked(&bvh, &ray));
+/// ray.tmax = 0.5;
+/// assert!(!blocked(&bvh, &ray));
+/// ```
 pub trait Occluder {
     /// True when something lies on `ray` within its interval.
     fn occluded(&self, ray: &Ray, stack: &mut [StackEntry]) -> bool;

@@ -4,6 +4,20 @@
 use core::fmt;
 
 /// A caller-lent buffer is shorter than the call needs.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::CapacityError;
+/// use bdpm_core::photon::{HashGrid, Photon, PhotonKind};
+/// let photons = [Photon::new([0.0; 3], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0; 3], PhotonKind::Diffuse); 3];
+/// let req = HashGrid::requirements(photons.len());
+/// let (mut cells, mut blocks) = (vec![0; req.table_len], vec![]);
+/// let grid = bdpm_core::photon::GridBuffers { cell_end: &mut cells, blocks: &mut blocks };
+/// let err = HashGrid::build(&photons, 0.1, grid).unwrap_err();
+/// let short = CapacityError { needed: 1, available: 0 }; // one 4-photon block
+/// assert_eq!(err, bdpm_core::photon::GridError::Capacity(short));
+/// assert_eq!(short.to_string(), "buffer too small: 1 elements needed, 0 available");
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CapacityError {
     /// Elements the call needs.
@@ -25,6 +39,14 @@ impl fmt::Display for CapacityError {
 impl core::error::Error for CapacityError {}
 
 /// Why [`crate::bvh::BvhView::new`] rejected a node array.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::BvhError;
+/// use bdpm_core::bvh::{BvhView, StackEntry};
+/// let mut scratch = [StackEntry::default(); 4];
+/// assert_eq!(BvhView::new(&[], &[], &[], &mut scratch).unwrap_err(), BvhError::Empty);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum BvhError {

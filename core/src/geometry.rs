@@ -382,6 +382,14 @@ pub fn flush_denormal(x: f32) -> f32 {
 
 /// A ray prepared for the watertight test: the axis permutation `(kx, ky, kz)` with `kz` the
 /// dominant direction axis, and the shear constants (Woop et al. 2013, §3).
+///
+/// # Examples
+/// ```
+/// use bdpm_core::geometry::{Ray, WatertightRay};
+/// let w = WatertightRay::new(&Ray::new([0.0; 3], [0.1, -0.2, 2.0]));
+/// assert_eq!(w.k[2], 2); // z dominates
+/// assert_eq!(w.shear[2], 0.5); // 1/dz
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WatertightRay {
     /// Ray origin.

@@ -15,6 +15,17 @@ use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro128PlusPlus;
 
 /// What a stream is used for (part of its key).
+///
+/// # Examples
+/// The same seed, iteration and index in two domains give unrelated streams:
+/// ```
+/// use bdpm_core::rng::{Domain, KeyedRng};
+/// let mut render = KeyedRng::new(7, Domain::LightPath, 0, 42);
+/// let mut pilot = KeyedRng::new(7, Domain::Pilot, 0, 42);
+/// assert_ne!(render.next_f32(), pilot.next_f32());
+/// // …and one key always gives the same stream.
+/// assert_eq!(KeyedRng::new(7, Domain::Pilot, 0, 42).next_f32(), KeyedRng::new(7, Domain::Pilot, 0, 42).next_f32());
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Domain {

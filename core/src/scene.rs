@@ -23,6 +23,19 @@ use crate::sampling::Frame;
 pub const NO_LIGHT: u32 = u32::MAX;
 
 /// The arrays an engine lends to a [`SceneView`] (all indexed by the BVH's primitive ids).
+///
+/// # Examples
+/// Two Lambertian planes and a point light (the arrays of the hidden setup):
+/// ```
+#[doc = include_str!("doc/two_planes.txt")]
+/// assert_eq!(arrays.triangles.len(), 4);
+/// let (mut emission_cdf, mut nee_cdf) = ([0.0f32; 1], [0.0f32; 1]);
+/// let scene = SceneView::new(&bvh, arrays, camera, &mut emission_cdf, &mut nee_cdf).unwrap();
+/// // What the arrays contain decides what the kernels do: a point light → shadow rays;
+/// // no mirror or glass → no caustic photons; no area light → no NEE.
+/// assert!(scene.features.delta_lights);
+/// assert!(!scene.features.specular && !scene.features.area_lights);
+/// ```
 #[derive(Clone, Copy, Debug)]
 pub struct SceneArrays<'a> {
     /// Triangles.
@@ -62,6 +75,23 @@ pub struct TransportFeatures {
 }
 
 /// Why a [`SceneView`] could not be made.
+///
+/// # Examples
+/// ```
+#[doc = include_str!("doc/two_planes.txt")]
+/// use bdpm_core::scene::SceneViewError;
+/// let bad_material = [0u32, 0, 1, 7]; // there are two BSDFs
+/// let bad = SceneArrays { material: &bad_material, ..arrays };
+/// let (mut e, mut n) = ([0.0f32; 1], [0.0f32; 1]);
+/// let err = SceneView::new(&bvh, bad, camera, &mut e, &mut n).unwrap_err();
+/// assert_eq!(err, SceneViewError::Material { triangle: 3, material: 7 });
+/// // CDF buffers shorter than the light list are a capacity error, not a panic.
+/// let (mut e, mut n) = ([0.0f32; 0], [0.0f32; 1]);
+/// assert!(matches!(
+///     SceneView::new(&bvh, arrays, camera, &mut e, &mut n),
+///     Err(SceneViewError::Capacity(_))
+/// ));
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum SceneViewError {
@@ -101,6 +131,22 @@ impl core::fmt::Display for SceneViewError {
 }
 
 /// The scene as the transport kernels see it.
+///
+/// # Examples
+/// Lend the arrays and the BVH view once; then trace and shade through the view:
+/// ```
+#[doc = include_str!("doc/two_planes.txt")]
+/// use bdpm_core::geometry::Ray;
+/// let (mut emission_cdf, mut nee_cdf) = ([0.0f32; 1], [0.0f32; 1]);
+/// let scene = SceneView::new(&bvh, arrays, camera, &mut emission_cdf, &mut nee_cdf).unwrap();
+/// let mut stack = vec![StackEntry::default(); scene.bvh.stack_len()];
+/// let ray = Ray::new([0.25, 0.25, 0.9], [0.0, 0.0, -1.0]);
+/// let hit = scene.bvh.intersect1(&ray, &mut stack);
+/// let floor = scene.surface(&ray, &hit).unwrap();
+/// assert_eq!((floor.material, floor.geometric_normal), (0, [0.0, 0.0, 1.0]));
+/// assert!((floor.distance - 0.9).abs() < 1e-6);
+/// assert_eq!(scene.bsdf(floor.material), Bsdf::Lambert { kd: [0.5; 3] });
+/// ```
 #[derive(Clone, Copy, Debug)]
 pub struct SceneView<'a> {
     /// The 8-wide BVH over `arrays.triangles`.
@@ -120,6 +166,18 @@ pub struct SceneView<'a> {
 }
 
 /// A ray's hit surface, ready for shading.
+///
+/// # Examples
+/// A surface point from a triangle and a position (how a photon's origin y is revisited):
+/// ```
+#[doc = include_str!("doc/two_planes.txt")]
+/// let (mut e, mut n) = ([0.0f32; 1], [0.0f32; 1]);
+/// let scene = SceneView::new(&bvh, arrays, camera, &mut e, &mut n).unwrap();
+/// let ceiling = scene.surface_at(2, [0.5, -0.5, 1.0]).unwrap();
+/// assert_eq!(ceiling.geometric_normal, [0.0, 0.0, -1.0]);
+/// assert_eq!((ceiling.prim, ceiling.material), (2, 1));
+/// assert!(scene.surface_at(99, [0.0; 3]).is_none()); // no such triangle
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfacePoint {
     /// Hit position (barycentric interpolation of the vertices).

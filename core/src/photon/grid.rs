@@ -36,6 +36,15 @@ use crate::photon::{Photon, PhotonKind};
 use crate::simd::{bits_of, f32x8, join};
 
 /// Buffer sizes for a grid over `photon_count` photons.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::photon::HashGrid;
+/// let req = HashGrid::requirements(1_000_000);
+/// assert_eq!((req.table_len, req.blocks), (262_144, 250_000));
+/// // 16 bytes of blocks and about 1 byte of table per photon.
+/// assert_eq!(req.blocks * 64 + req.table_len * 4, 17_048_576);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GridRequirements {
     /// Recommended hash-table length: a power of two near a quarter of the photon count
@@ -110,6 +119,22 @@ impl GridBlock {
 
 /// The caller-lent buffers of a grid. `cell_end` must have a power-of-two length; `blocks`
 /// needs [`GridRequirements::blocks`] blocks. Their previous contents are ignored.
+///
+/// # Examples
+/// The buffers may be reused for the next grid (here a frame's second photon map):
+/// ```
+/// use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
+/// let at = |x: f32| Photon::new([x, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0; 3], PhotonKind::Diffuse);
+/// let (first, second) = ([at(0.0), at(1.0)], [at(5.0)]);
+/// let req = HashGrid::requirements(2);
+/// let (mut cells, mut blocks) = (vec![0u32; req.table_len], vec![GridBlock::ZERO; req.blocks]);
+/// let grid = HashGrid::build(&first, 0.1, GridBuffers { cell_end: &mut cells, blocks: &mut blocks }).unwrap();
+/// assert_eq!(grid.stored(), 2);
+/// let grid = HashGrid::build(&second, 0.1, GridBuffers { cell_end: &mut cells, blocks: &mut blocks }).unwrap();
+/// let mut found = vec![];
+/// grid.query([5.0, 0.0, 0.05], 0.1, &QueryFilter::ALL, |i, _| found.push(i));
+/// assert_eq!(found, [0]);
+/// ```
 #[derive(Debug)]
 pub struct GridBuffers<'a> {
     /// Per bucket, one past its last slot.
@@ -119,6 +144,15 @@ pub struct GridBuffers<'a> {
 }
 
 /// Bit set of photon kinds (bit `kind as u8`).
+///
+/// # Examples
+/// ```
+/// use bdpm_core::photon::{KindMask, PhotonKind};
+/// let caustic = KindMask::only(PhotonKind::Caustic);
+/// assert!(caustic.contains(PhotonKind::Caustic as u8));
+/// assert!(!caustic.contains(PhotonKind::Diffuse as u8));
+/// assert!(KindMask::ALL.contains(PhotonKind::Direct as u8));
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct KindMask(pub u8);
 
@@ -140,6 +174,18 @@ impl KindMask {
 }
 
 /// Which photons a query reports besides the distance test.
+///
+/// # Examples
+/// Only DIFFUSE photons on surfaces facing the query normal (within 90°):
+/// ```
+/// use bdpm_core::photon::{KindMask, Photon, PhotonKind, QueryFilter};
+/// let filter = QueryFilter { kinds: KindMask::only(PhotonKind::Diffuse), normal: Some(([0.0, 0.0, 1.0], 0.0)) };
+/// let up = Photon::new([0.0; 3], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0; 3], PhotonKind::Diffuse);
+/// let down = Photon { normal: [0.0, 0.0, -1.0], ..up };
+/// let caustic = Photon::new([0.0; 3], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0; 3], PhotonKind::Caustic);
+/// assert!(filter.accepts(&up));
+/// assert!(!filter.accepts(&down) && !filter.accepts(&caustic));
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QueryFilter {
     /// Kinds to report.
@@ -174,6 +220,17 @@ impl QueryFilter {
 }
 
 /// Why a grid could not be built.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::photon::{GridBuffers, GridError, HashGrid};
+/// let (mut cells, mut blocks) = ([0u32; 3], []);
+/// let bufs = GridBuffers { cell_end: &mut cells, blocks: &mut blocks };
+/// assert_eq!(HashGrid::build(&[], 0.1, bufs).unwrap_err(), GridError::TableLength(3));
+/// let (mut cells, mut blocks) = ([0u32; 4], []);
+/// let bufs = GridBuffers { cell_end: &mut cells, blocks: &mut blocks };
+/// assert_eq!(HashGrid::build(&[], f32::NAN, bufs).unwrap_err(), GridError::Radius);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum GridError {

@@ -17,6 +17,13 @@ pub use grid::{
 };
 
 /// How a photon reached its position (`math.md` §6).
+///
+/// # Examples
+/// ```
+/// use bdpm_core::photon::PhotonKind;
+/// assert_eq!(PhotonKind::from_u8(PhotonKind::Caustic as u8), PhotonKind::Caustic);
+/// assert_eq!(PhotonKind::from_u8(200), PhotonKind::Diffuse); // unknown bytes never panic
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum PhotonKind {

@@ -71,6 +71,16 @@ impl LightPathConfig {
 }
 
 /// What a call of [`trace_light_paths`] did.
+///
+/// # Examples
+/// Chunks traced on different threads add up:
+/// ```
+/// use bdpm_core::transport::LightPassStats;
+/// let mut total = LightPassStats::default();
+/// total.add(&LightPassStats { paths: 4096, photons: 2500, rays: 9000, truncated: 0 });
+/// total.add(&LightPassStats { paths: 4096, photons: 2600, rays: 9100, truncated: 1 });
+/// assert_eq!((total.paths, total.photons, total.truncated), (8192, 5100, 1));
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct LightPassStats {
     /// Light paths traced.

@@ -50,6 +50,27 @@ pub struct FrozenEntry {
 
 /// The frozen map: its grid (over every pilot photon), the per-photon caches (parallel to
 /// `grid.photons()`), and its normalisation.
+///
+/// # Examples
+/// A pilot pass over two Lambertian planes (hidden setup: photons, `grid`, `cache` from
+/// [`frozen_entry`]) lent as a frozen map:
+/// ```
+#[doc = include_str!("../doc/two_planes.txt")]
+#[doc = include_str!("../doc/frozen_map.txt")]
+/// let frozen = FrozenMap {
+///     grid: &grid,
+///     cache: &cache,
+///     radius: pilot_radius,
+///     light_paths: pilot_paths,
+///     e0,
+///     area_direct: AreaDirect::Nee,
+/// };
+/// // Every DIFFUSE photon whose origin lies on a (Lambertian) plane is weighted.
+/// let weighted = frozen.cache.iter().filter(|c| c.weighted == 1).count();
+/// let diffuse = photons.iter().filter(|p| p.kind() == PhotonKind::Diffuse).count();
+/// assert!(weighted > 0 && weighted == diffuse);
+/// assert!(frozen.cache.iter().all(|c| c.s1 >= 0.0 && c.s2 >= 0.0));
+/// ```
 #[derive(Clone, Copy, Debug)]
 pub struct FrozenMap<'a> {
     /// Grid over the pilot photons.
@@ -67,6 +88,20 @@ pub struct FrozenMap<'a> {
 }
 
 /// The camera-side data at z_M that every weight of a camera path shares.
+///
+/// # Examples
+/// ```
+#[doc = include_str!("../doc/two_planes.txt")]
+/// use bdpm_core::transport::ZVertex;
+/// let (mut e, mut n) = ([0.0f32; 1], [0.0f32; 1]);
+/// let scene = SceneView::new(&bvh, arrays, camera, &mut e, &mut n).unwrap();
+/// // z_M on the floor, seen from the camera at (0, 0, 0.9).
+/// let sp = scene.surface_at(0, [0.1, 0.1, 0.0]).unwrap();
+/// let to_camera = [-0.1f32, -0.1, 0.9];
+/// let len = to_camera.iter().map(|c| c * c).sum::<f32>().sqrt();
+/// let z = ZVertex { sp, bsdf: scene.bsdf(sp.material), wo: sp.frame.to_local(to_camera.map(|c| c / len)) };
+/// assert!(z.wo[2] > 0.0); // v is on the front side of the floor
+/// ```
 #[derive(Clone, Copy, Debug)]
 pub struct ZVertex {
     /// The surface at z_M.
@@ -78,6 +113,35 @@ pub struct ZVertex {
 }
 
 /// A mixed strategy for one iteration: the strategy, the frozen map and `ν_t`.
+///
+/// # Examples
+/// The weights of one join path z_M → y from both sides sum to one exactly: the photon
+/// side (a current photon at z_M whose origin is y) and the camera side (a continuation from
+/// z_M whose first hit is y) evaluate the same function of (z, v, y).
+/// ```
+#[doc = include_str!("../doc/two_planes.txt")]
+#[doc = include_str!("../doc/frozen_map.txt")]
+/// use bdpm_core::mis::{BallTerm, Strategy};
+/// use bdpm_core::transport::{Mixing, ZVertex};
+/// use bdpm_core::transport::mixed::nu;
+/// let frozen = FrozenMap { grid: &grid, cache: &cache, radius: pilot_radius, light_paths: pilot_paths, e0, area_direct: AreaDirect::Nee };
+/// // This iteration: N = 1000 light paths at r = 0.05, so ν = N S / (N′ S′).
+/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: nu(1000, 0.05, pilot_paths, pilot_radius), origin_cache: None };
+/// let sp = scene.surface_at(0, [0.1, 0.1, 0.0]).unwrap();
+/// let v = [-0.1f32 / 0.911, -0.1 / 0.911, 0.9 / 0.911];
+/// let z = ZVertex { sp, bsdf: scene.bsdf(sp.material), wo: sp.frame.to_local(v) };
+/// // The per-z context: one term per weighted frozen photon near z, in caller scratch.
+/// let mut terms = vec![BallTerm::default(); 1024];
+/// let ctx = mixing.context_at(&z, &mut terms).unwrap();
+/// // y on the ceiling; a photon that arrived at z from y.
+/// let y = scene.surface_at(2, [0.3, -0.2, 1.0]).unwrap();
+/// let mut photon = Photon::new(sp.position, [0.0, 0.0, 1.0], [-0.2 / 1.063, 0.3 / 1.063, -1.0 / 1.063], [1.0; 3], y.position, PhotonKind::Diffuse);
+/// photon.origin_prim = y.prim;
+/// let w0 = mixing.photon_w0(&scene, &ctx, &z, &photon);
+/// let w1 = mixing.continuation_w1(&scene, &ctx, &z, &y);
+/// assert!(w1 > 0.0 && w1 < 1.0);
+/// assert_eq!(w0 + w1, 1.0);
+/// ```
 #[derive(Clone, Copy, Debug)]
 pub struct Mixing<'a> {
     /// The strategy (not [`Strategy::Fixed`]).

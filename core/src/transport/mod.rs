@@ -52,6 +52,16 @@ pub const MAX_LIGHT_BOUNCES: u8 = 255;
 pub const MAX_CAMERA_VERTICES: u32 = 64;
 
 /// Who owns the direct light of area and environment lights (`math_errata.md` item 2).
+///
+/// # Examples
+/// ```
+/// use bdpm_core::transport::{AreaDirect, LightPathConfig};
+/// let owner = AreaDirect::default();
+/// assert_eq!(owner, AreaDirect::Nee);
+/// // Under NEE the light pass need not store the area lights' DIRECT photons.
+/// let cfg = LightPathConfig { direct_area: owner == AreaDirect::Photons, ..LightPathConfig::ALL };
+/// assert!(!cfg.direct_area);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum AreaDirect {
     /// Next-event estimation plus the BSDF-sampled emission hit, power-heuristic MIS.
