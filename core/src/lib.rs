@@ -41,12 +41,27 @@
 //! | feature | effect |
 //! |---|---|
 //! | `glam` | reserved for `From` conversions with `glam` types (no items yet) |
-//! | `debug-checks` | reserved for internal invariant checks in fuzz builds (none yet; issue #8) |
+//! | `debug-checks` | internal invariant checks for fuzz and test builds: a violated invariant panics with its name (grid build and bucket lists, BVH hit intervals, stored photons, weight-solver ranges, camera-sample results). Off by default: the checks cost time, and release kernels never panic |
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 #![warn(missing_debug_implementations, missing_copy_implementations)]
+
+/// `invariant!(condition, message…)`: with the `debug-checks` feature, panics when the
+/// condition is false (fuzzers report it as a crash); without it, the condition is not even
+/// compiled in. Conditions must be free of side effects.
+macro_rules! invariant {
+    ($cond:expr, $($msg:tt)+) => {
+        #[cfg(feature = "debug-checks")]
+        {
+            #[allow(clippy::panic)]
+            if !$cond {
+                panic!(concat!("bdpm-core invariant violated: ", $($msg)+));
+            }
+        }
+    };
+}
 
 pub mod bsdf;
 pub mod bvh;
@@ -61,9 +76,23 @@ pub mod rng;
 pub mod sampling;
 pub mod scene;
 pub(crate) mod simd;
+
 pub mod transport;
 
 pub use error::{BvhError, CapacityError};
 
 /// Number of rays in a packet (the lane count of `f32x8`).
 pub const PACKET_WIDTH: usize = 8;
+
+#[cfg(test)]
+mod invariant_tests {
+    /// The checks are wired to the feature: live with `debug-checks`, compiled out without.
+    #[test]
+    fn invariant_fires_only_with_debug_checks() {
+        let fired = std::panic::catch_unwind(|| {
+            invariant!(1 + 1 == 3, "arithmetic");
+        })
+        .is_err();
+        assert_eq!(fired, cfg!(feature = "debug-checks"));
+    }
+}

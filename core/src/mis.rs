@@ -271,7 +271,9 @@ impl WeightContext {
             }
             Strategy::OptimalBox => {
                 let d = denominator(self.kappa, f, cos, q, lambda, eta);
-                ratio(self.kappa * f + self.g, d).min(1.0)
+                let w = ratio(self.kappa * f + self.g, d).min(1.0);
+                invariant!((0.0..=1.0).contains(&w), "box weight outside [0, 1]");
+                w
             }
         }
     }
@@ -284,7 +286,9 @@ fn ratio(num: f64, d: f64) -> f64 {
         return 0.0;
     }
     let w = num / d;
-    if w.is_finite() { w.max(0.0) } else { 0.0 }
+    let w = if w.is_finite() { w.max(0.0) } else { 0.0 };
+    invariant!(w.is_finite() && w >= 0.0, "weight negative or not finite");
+    w
 }
 
 /// `F(g) = ν Σ e′ f min(1, (κ f + g)/D′)` of the box problem.
@@ -378,6 +382,10 @@ pub fn box_root_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> f64 {
     }
     let bp = |t: &BallTerm| (t.d - kappa * t.f).max(0.0);
     sort_by_key(s, bp);
+    invariant!(
+        s.windows(2).all(|w| bp(&w[0]) <= bp(&w[1])),
+        "box-root breakpoints are not sorted"
+    );
     // G(g) = F(g) − g is concave with G(0) ≥ 0 and a single root: find the first breakpoint
     // with G ≤ 0 by bisection over the sorted breakpoints, evaluating F directly each time
     // (running sums updated by subtraction lose everything to rounding when one term
@@ -408,7 +416,12 @@ pub fn box_root_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> f64 {
     // On [lo, hi]: F(g) = α + β g, root g = α/(1 − β).
     let g = if beta < 1.0 { alpha / (1.0 - beta) } else { hi };
     let g = g.clamp(lo, hi.min(f64::MAX));
-    if g.is_finite() { g } else { 0.0 }
+    let g = if g.is_finite() { g } else { 0.0 };
+    invariant!(
+        g >= 0.0 && g.is_finite(),
+        "box root is negative or not finite"
+    );
+    g
 }
 
 /// Sorts `s` by `key` ascending (heap sort; insertion sort below 16 entries).

@@ -251,7 +251,12 @@ impl<'a> BvhView<'a> {
         } else {
             single::traverse::<false, false>(self, &r, 0, ray.tmax, stack)
         };
-        self.finish(found)
+        let hit = self.finish(found);
+        invariant!(
+            !hit.is_hit() || (hit.t >= ray.tmin && hit.t <= ray.tmax),
+            "BVH hit outside the ray's interval"
+        );
+        hit
     }
 
     /// True when anything lies on the ray within `(tmin, tmax)`; for shadow rays. Invalid

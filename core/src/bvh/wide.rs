@@ -285,10 +285,15 @@ impl<'a> WideBvhView<'a> {
         } else {
             self.traverse::<false, false>(&r, ray.tmax, stack)
         };
-        match self.prim_ids.get(slot as usize) {
+        let hit = match self.prim_ids.get(slot as usize) {
             Some(&prim) => Hit { t, u, v, prim },
             None => Hit::NONE,
-        }
+        };
+        invariant!(
+            !hit.is_hit() || (hit.t >= ray.tmin && hit.t <= ray.tmax),
+            "wide BVH hit outside the ray's interval"
+        );
+        hit
     }
 
     /// True when anything lies on the ray within `(tmin, tmax)`; invalid rays and a short

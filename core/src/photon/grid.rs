@@ -495,6 +495,26 @@ impl<'a> HashGrid<'a> {
                 *end += 1;
             }
         }
+        invariant!(
+            cell_end.windows(2).all(|w| w[0] <= w[1])
+                && cell_end.last().is_some_and(|&e| e as usize == stored),
+            "grid bucket ends are not monotone or do not end at the stored count"
+        );
+        invariant!(
+            (0..cell_end.len()).all(|b| {
+                let start = if b == 0 { 0 } else { cell_end[b - 1] as usize };
+                (start..cell_end[b] as usize).all(|k| {
+                    blocks.get(k / 4).is_some_and(|blk| {
+                        bucket_of(&blk.position(k), inv_cell, mask) == b
+                            && photons.get(blk.photon_index(k) as usize).is_some_and(|p| {
+                                p.position == blk.position(k)
+                                    && blk.kind(k) == PhotonKind::from_u8(p.kind) as u8
+                            })
+                    })
+                })
+            }),
+            "a grid slot is in the wrong bucket or does not match its photon"
+        );
         Ok(Self {
             photons,
             cell_end,
@@ -669,6 +689,10 @@ impl<'a> HashGrid<'a> {
                 m += 1;
             }
         }
+        invariant!(
+            out[..m].windows(2).all(|w| w[0] < w[1]) && out[..m].iter().all(|&b| b <= self.mask),
+            "a query's bucket list has a repeat or a bucket outside the table"
+        );
         Some(m)
     }
 

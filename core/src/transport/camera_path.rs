@@ -278,6 +278,10 @@ pub fn trace_camera_sample(
         came = Came::NonSpecular(s.pdf);
         ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
     }
+    invariant!(
+        radiance.iter().all(|&c| c >= 0.0),
+        "camera sample radiance negative or NaN"
+    );
     Ok(radiance)
 }
 

@@ -220,6 +220,12 @@ fn trace_one(
                     flags: flag_bits,
                 };
             }
+            invariant!(
+                sp.position.iter().all(|c| c.is_finite())
+                    && power.iter().all(|&c| c >= 0.0)
+                    && bounces <= MAX_LIGHT_BOUNCES,
+                "stored photon with a non-finite position, a negative or NaN power"
+            );
             *n += 1;
         }
         if bounces == MAX_LIGHT_BOUNCES {
