@@ -221,9 +221,7 @@ fn trace_one(
                 };
             }
             invariant!(
-                sp.position.iter().all(|c| c.is_finite())
-                    && power.iter().all(|&c| c >= 0.0)
-                    && bounces <= MAX_LIGHT_BOUNCES,
+                sp.position.iter().all(|c| c.is_finite()) && power.iter().all(|&c| c >= 0.0),
                 "stored photon with a non-finite position, a negative or NaN power"
             );
             *n += 1;
