@@ -356,3 +356,42 @@ fn the_same_pixels_give_the_same_exr_bytes() {
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     assert_eq!(read_exr(&a).unwrap().pixels, pixels);
 }
+
+/// A write that fails never touches the file already at the target path (the bytes are
+/// compared), leaves no temporary sibling behind, and names the file; a write that succeeds
+/// replaces the whole file.
+#[test]
+fn failed_writes_keep_the_existing_output() {
+    let dir = tmp("keep-existing");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("render.exr");
+    let img = vec![[0.25f32, 0.5, 0.75]; 6];
+    write_exr(&out, 3, 2, &img).unwrap();
+    let before = std::fs::read(&out).unwrap();
+    // Wrong pixel count for the size: refused, the old file intact.
+    let err = write_exr(&out, 4, 2, &img).unwrap_err().to_string();
+    assert!(err.contains("render.exr"), "{err}");
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+    // A PNG and a text output over an existing file whose directory vanished: an error
+    // naming the path, nothing created.
+    let gone = dir.join("no-such-dir").join("render.png");
+    let err = bdpm_host::image_io::write_png(&gone, 3, 2, &img)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no-such-dir"), "{err}");
+    assert!(!gone.exists());
+    let err = bdpm_host::report::write_text(&dir.join("no-such-dir").join("a.csv"), "x")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("a.csv"), "{err}");
+    // A successful write replaces the file and leaves only the outputs in the directory.
+    let brighter = vec![[1.0f32; 3]; 6];
+    write_exr(&out, 3, 2, &brighter).unwrap();
+    assert_eq!(read_exr(&out).unwrap().pixels, brighter);
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["render.exr"], "temporary files left behind");
+}
