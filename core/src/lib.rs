@@ -40,7 +40,7 @@
 //!
 //! | feature | effect |
 //! |---|---|
-//! | `glam` | reserved for `From` conversions with `glam` types (no items yet) |
+//! | `glam` | `From` conversions between `glam::Vec3` and the compound types: `[Vec3; 3]` ↔ [`geometry::Triangle`], `(origin, dir)` → [`geometry::Ray`], [`geometry::Aabb`] → `(min, max)` (plain `[f32; 3]` already converts with glam's own `From`) |
 //! | `debug-checks` | internal invariant checks for fuzz and test builds: a violated invariant panics with its name (grid build and bucket lists, BVH hit intervals, stored photons, weight-solver ranges, camera-sample results). Off by default: the checks cost time, and release kernels never panic |
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
@@ -69,6 +69,8 @@ pub mod camera;
 pub mod direct;
 pub mod error;
 pub mod geometry;
+#[cfg(feature = "glam")]
+mod glam_interop;
 pub mod light;
 pub mod mis;
 pub mod photon;
