@@ -62,6 +62,9 @@ pub struct Setup {
 }
 
 /// The mesh triangles and a camera that frames them.
+///
+/// # Errors
+/// The OBJ loader's message (naming the file) when a mesh file cannot be loaded.
 pub fn mesh_and_camera(choice: &MeshChoice) -> Result<(Vec<Triangle>, Pinhole), String> {
     Ok(match choice {
         MeshChoice::Sphere => (
@@ -96,6 +99,9 @@ pub fn mesh_and_camera(choice: &MeshChoice) -> Result<(Vec<Triangle>, Pinhole), 
 
 impl Setup {
     /// Builds everything: `rays` incoherent rays, or `side`×`side` primary rays.
+    ///
+    /// # Errors
+    /// The mesh's error (see [`mesh_and_camera`]) or a BVH build/validation message.
     pub fn new(
         choice: &MeshChoice,
         kind: RayKind,
@@ -329,6 +335,9 @@ pub struct KernelResult {
 }
 
 /// Traces the whole set `passes` times with `threads` threads and keeps the best time.
+///
+/// # Errors
+/// A message if a BVH view cannot be made (does not happen for a built `Setup`).
 pub fn measure(
     setup: &Setup,
     kernel: Kernel,

@@ -110,6 +110,14 @@ impl<'a> BvhView<'a> {
     /// nodes than exist (which catches cycles). Records the depth for [`Self::stack_len`].
     /// Nodes not reachable from the root are ignored (obvhs may leave freed nodes).
     ///
+    /// Validation checks structure, not geometry: boxes that do not bound their subtree's
+    /// triangles are accepted. Traversal of such a hierarchy never fails or panics and
+    /// reports only real hits of real triangles, but it can miss triangles that stick out of
+    /// their boxes, and which of them it misses depends on the traversal order — so the
+    /// single-ray and packet kernels may then disagree. Builders that produce bounding boxes
+    /// (obvhs, the host's `Bvh::build`) never hit this; the fuzz target `bvh_view`
+    /// compares kernels with brute force only on bounding hierarchies.
+    ///
     /// # Errors
     /// * [`BvhError::Empty`] — `nodes` is empty;
     /// * [`BvhError::PrimIdLength`] — `prim_ids.len() != tris.len()`;

@@ -153,6 +153,14 @@ impl<'a> WideBvhView<'a> {
     /// the walk visits at most `nodes.len()` inner nodes (no cycles). Node and pack indices
     /// must fit in 24 bits and pack counts in 7 bits (the stack encoding).
     ///
+    /// Validation checks structure, not geometry: boxes that do not bound their subtree's
+    /// triangles are accepted. Traversal of such a hierarchy never fails or panics and
+    /// reports only real hits of real triangles, but it can miss triangles that stick out of
+    /// their boxes, and which of them it misses depends on the traversal order — so the
+    /// single-ray and packet kernels may then disagree. Builders that produce bounding boxes
+    /// (obvhs, the host's `WideBvh` collapse) never hit this; the fuzz target `bvh_view`
+    /// compares kernels with brute force only on bounding hierarchies.
+    ///
     /// # Errors
     /// [`BvhError::Empty`], [`BvhError::Scratch`], [`BvhError::ChildOutOfRange`],
     /// [`BvhError::LeafOutOfRange`], [`BvhError::Cycle`] or [`BvhError::NanBounds`], as for
