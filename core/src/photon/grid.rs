@@ -847,3 +847,66 @@ impl<'a> HashGrid<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! Small grids against brute force, inside the core so that Miri runs them too
+    //! (`cargo +nightly miri test -p bdpm-core --lib photon`); the large randomized
+    //! comparisons are in `tests/hashgrid_vs_bruteforce.rs`.
+    use super::*;
+    use crate::rng::{Domain, KeyedRng};
+
+    fn photon(p: [f32; 3], kind: PhotonKind) -> Photon {
+        Photon::new(p, [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], p, kind)
+    }
+
+    #[test]
+    fn small_grids_equal_brute_force() {
+        let mut rng = KeyedRng::new(3, Domain::Reference, 0, 0);
+        let mut photons: Vec<Photon> = (0..150)
+            .map(|i| {
+                let p = [rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1];
+                photon(p, PhotonKind::from_u8((i % 3) as u8))
+            })
+            .collect();
+        photons[7].position[1] = f32::NAN;
+        photons[9].position[2] = f32::INFINITY;
+        photons[11] = photons[12]; // a duplicate
+        for table in [1usize, 4, 64] {
+            for r in [0.0f32, 0.05, 0.3] {
+                let mut cells = vec![0u32; table];
+                let mut blocks = vec![GridBlock::NAN; photons.len().div_ceil(4)];
+                let grid = HashGrid::build(
+                    &photons,
+                    r,
+                    GridBuffers {
+                        cell_end: &mut cells,
+                        blocks: &mut blocks,
+                    },
+                )
+                .unwrap();
+                assert_eq!((grid.stored(), grid.rejected()), (148, 2));
+                for _ in 0..20 {
+                    let q = [rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1];
+                    let mut want: Vec<u32> = (0..photons.len() as u32)
+                        .filter(|&i| {
+                            let p = photons[i as usize].position;
+                            let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+                            dx * dx + dy * dy + dz * dz <= r * r
+                        })
+                        .collect();
+                    let (mut simd, mut scalar) = (Vec::new(), Vec::new());
+                    grid.query(q, r, &QueryFilter::ALL, |i, _| simd.push(i));
+                    grid.query_scalar(q, r, &QueryFilter::ALL, |i, _| scalar.push(i));
+                    assert_eq!(simd, scalar, "packet and scalar scans differ");
+                    simd.sort_unstable();
+                    want.sort_unstable();
+                    assert_eq!(
+                        simd, want,
+                        "grid vs brute force at {q:?}, r {r}, table {table}"
+                    );
+                }
+            }
+        }
+    }
+}
