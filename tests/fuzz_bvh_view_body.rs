@@ -295,6 +295,13 @@ pub fn check(data: &[u8]) {
             let occ = view.occluded1(r, &mut stack);
             assert_eq!(occ, h.is_hit(), "wide occluded1 disagrees with intersect1");
             if boxes_ok {
+                if !same(brute(r, &reach), h, &reach, r) && std::env::var("BDPM_FUZZ_DEBUG").is_ok()
+                {
+                    eprintln!(
+                        "ray {r:?}\nbrute {:?}\nwide {h:?}\nreach {reach:?}\nwnodes {wnodes:?}\npacks {packs:?}",
+                        brute(r, &reach)
+                    );
+                }
                 assert!(
                     same(brute(r, &reach), h, &reach, r),
                     "wide BVH differs from brute force"

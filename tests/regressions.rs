@@ -345,3 +345,61 @@ fn host_build_survives_non_finite_triangles() {
         }
     }
 }
+
+/// Fuzz finding (bvh_view, `fuzz/corpus/bvh_view/regression-wide-brute-68e380d7`): a ray with
+/// denormal x/y direction components (flushed to 0 by the watertight test) passes 10⁻⁸⁰
+/// outside a triangle in the sheared frame, next to a vertex at 10⁻⁴⁰. The f64 edge fallback
+/// underflowed that edge function to 0 ("on the edge") and reported a hit the box tests
+/// correctly culled; now the sign survives, and the scalar test, the 8-wide view and the
+/// binary view all miss. A control ray through the triangle's interior hits in all three.
+#[test]
+fn underflowing_edge_function_keeps_its_sign() {
+    use bdpm_core::bvh::{TrianglePack8, WideBvhView, WideNode};
+    use bdpm_core::geometry::{WatertightRay, intersect_triangle1};
+    let tri = Triangle {
+        v0: [1e30, 1e30, 1e30],
+        v1: [1e-40, 1e-40, 0.5],
+        v2: [0.0, 1e-40, 1e-40],
+    };
+    let mut grazing = Ray::new([0.0, 0.0, 1e-40], [1e-40, 1e-40, 3.9375]);
+    grazing.tmax = 1.25;
+    // 8-wide: one node, one pack, a tight box.
+    let mut pack = TrianglePack8::EMPTY;
+    for a in 0..3 {
+        (pack.v0[a][0], pack.v1[a][0], pack.v2[a][0]) = (tri.v0[a], tri.v1[a], tri.v2[a]);
+    }
+    pack.slot[0] = 0;
+    let mut root = WideNode::EMPTY;
+    (root.child_count, root.child[0], root.pack_count[0]) = (1, 0, 1);
+    for a in 0..3 {
+        root.min[a][0] = tri.v0[a].min(tri.v1[a]).min(tri.v2[a]);
+        root.max[a][0] = tri.v0[a].max(tri.v1[a]).max(tri.v2[a]);
+    }
+    let (nodes, packs, ids) = ([root], [pack], [0u32]);
+    let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(1)];
+    let wide = WideBvhView::new(&nodes, &packs, &ids, &mut scratch).unwrap();
+    let mut wstack = vec![StackEntry::default(); wide.stack_len()];
+    let leaf = BvhNode {
+        min: root.min.map(|m| m[0]),
+        max: root.max.map(|m| m[0]),
+        first_index: 0,
+        prim_count: 1,
+        ..BvhNode::default()
+    };
+    let (bnodes, tris, bids) = ([leaf], [tri], [0u32]);
+    let mut scratch = vec![StackEntry::default(); BvhView::validation_scratch_len(1)];
+    let bin = BvhView::new(&bnodes, &tris, &bids, &mut scratch).unwrap();
+    let mut bstack = vec![StackEntry::default(); bin.stack_len()];
+
+    let scalar = |r: &Ray| intersect_triangle1(&WatertightRay::new(r), &tri, r.tmin, r.tmax);
+    assert_eq!(scalar(&grazing), None);
+    assert!(!wide.intersect1(&grazing, &mut wstack).is_hit());
+    assert!(!bin.intersect1(&grazing, &mut bstack).is_hit());
+    // Control: a ray into the interior, towards the centroid (5·10²⁹ along each axis).
+    let control = Ray::new([0.0, 0.0, 0.0], [1.0, 1.0, 1.0 + 1e-3]);
+    let (t, _, _) = scalar(&control).expect("the interior ray hits");
+    let hw = wide.intersect1(&control, &mut wstack);
+    let hb = bin.intersect1(&control, &mut bstack);
+    assert_eq!((hw.prim, hw.t.to_bits()), (0, t.to_bits()));
+    assert_eq!((hb.prim, hb.t.to_bits()), (0, t.to_bits()));
+}

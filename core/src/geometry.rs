@@ -430,17 +430,29 @@ impl WatertightRay {
 
 /// The `f64` recomputation of the three edge functions (Woop et al. 2013, §3.3), used when
 /// any `f32` edge function is exactly zero, so a ray through an edge or vertex gets the exact
-/// sign.
+/// sign. (The products of two `f32` are exact in `f64`, so each difference has its exact
+/// sign.) A non-zero value too small for `f32` becomes the smallest subnormal of its sign
+/// rather than 0, which would read as "on the edge": a fuzz finding, where a ray passing
+/// 10⁻⁸⁰ outside a triangle (in the sheared frame) was reported as a hit that the box test,
+/// correctly, culled.
 #[inline(never)]
 #[cold]
 pub(crate) fn edges_f64(ax: f32, ay: f32, bx: f32, by: f32, cx: f32, cy: f32) -> [f32; 3] {
     let (ax, ay, bx, by, cx, cy) = (
         ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
     );
+    let keep_sign = |e: f64| {
+        let f = e as f32;
+        if f == 0.0 && e != 0.0 {
+            f32::from_bits(1).copysign(e as f32)
+        } else {
+            f
+        }
+    };
     [
-        (cx * by - cy * bx) as f32,
-        (ax * cy - ay * cx) as f32,
-        (bx * ay - by * ax) as f32,
+        keep_sign(cx * by - cy * bx),
+        keep_sign(ax * cy - ay * cx),
+        keep_sign(bx * ay - by * ax),
     ]
 }
 
