@@ -360,6 +360,7 @@ mod tests {
     /// The left and right edges are exactly hfov apart (1e-5 rad); top and bottom are the
     /// vertical fov 2·atan(tan(hfov/2)·H/W).
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn edges_span_the_fov() {
         for cam in cameras() {
             let (w, h) = (cam.width() as f32, cam.height() as f32);
@@ -412,6 +413,7 @@ mod tests {
 
     /// Packet lanes equal `jittered_ray` bit for bit; lanes outside the image are inactive.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn packet_lanes_equal_single_rays() {
         let mut rng = Rng(9);
         for cam in cameras() {
@@ -461,6 +463,7 @@ mod tests {
     /// The pixel solid angles sum to the image's solid angle 4·asin(sin a·sin b) (half-angles
     /// a, b), relative 10⁻³.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn pixel_solid_angles_sum_to_the_image() {
         for cam in cameras() {
             let mut sum = 0.0f64;

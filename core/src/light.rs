@@ -986,6 +986,7 @@ mod tests {
     /// `power()` within max(5σ, 10⁻⁵ relative), and every sample's flux is
     /// `L·cos/(pdf_pos·pdf_dir)`.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn emission_mean_flux_is_power() {
         let n = 200_000;
         for (k, light) in lights().iter().enumerate() {
@@ -1114,6 +1115,7 @@ mod tests {
     /// averaged over the patch; directional: E·cos; environment: πL on one side (this checks
     /// the 4π²R²L convention); triangle: Lambert's polygon formula averaged over the patch.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn photon_irradiance_on_a_detector() {
         let n = 1_000_000;
         let [point, sun, tri, env, _] = lights();
@@ -1198,6 +1200,7 @@ mod tests {
 
     /// Point light: `value·cos θ = I·cos θ/d²` exactly (to rounding) on a tilted plane.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn point_light_irradiance_on_a_plane() {
         let light = Light::Point {
             position: [0.2, -0.3, 1.5],
@@ -1228,6 +1231,7 @@ mod tests {
     /// NEE on the triangle light: the irradiance estimate `mean(L cos/pdf)` at several points
     /// (n = 2·10⁵ each, 5σ) equals Lambert's formula; points behind the light get `None`.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn triangle_nee_matches_lambert() {
         let light = tri_light();
         let (v0, v1, v2, tn, _) = tri_parts(&light);
@@ -1276,6 +1280,7 @@ mod tests {
     /// the mean is 1 within 5 standard errors of the 8 replicates (and within 10⁻²) from three
     /// points in front of the triangle (close, far, grazing), and exactly 0 from behind.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn pdf_incident_integrates_to_one() {
         let light = tri_light();
         let (v0, v1, v2, tn, _) = tri_parts(&light);
@@ -1317,6 +1322,7 @@ mod tests {
     /// 10⁻³; samples kept off the edges, u ∈ [0.001, 0.999]); the delta lights have 0, the
     /// environment 1/(4π) for both.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn pdf_incident_matches_sample_incident() {
         let mut rng = Rng(3);
         let [point, sun, tri, env, box_tri] = lights();
@@ -1361,6 +1367,7 @@ mod tests {
     /// radius R perpendicular to their direction, and cover it uniformly: the fraction within
     /// R/2 of the axis is 1/4 within 5σ (n = 10⁵) and the largest offset exceeds 0.99 R.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn disc_emission_covers_the_scene() {
         let [_, sun, _, env, _] = lights();
         let c = [0.01f32, 0.02, -0.01];
@@ -1393,6 +1400,7 @@ mod tests {
     /// Selection ∝ luminance power: pdfs equal lum(power)/Σ, frequencies of 2·10⁵ draws within
     /// 5σ, zero / invalid lights never drawn, all-zero gives `None`, short CDF an `Err`.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn light_distribution() {
         let ls = lights();
         let all = [
@@ -1575,6 +1583,7 @@ mod tests {
     /// Emitted radiance is one-sided for triangles, constant for the environment, zero for
     /// delta lights; shadow rays skip the receiving surface and stop short of the light.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn emitted_radiance_and_shadow_rays() {
         let [point, sun, tri, env, _] = lights();
         let (v0, v1, v2, tn, _) = tri_parts(&tri);

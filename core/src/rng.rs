@@ -96,6 +96,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn streams_are_uniform_and_distinct() {
         let mut sum = 0.0f64;
         let n = 100_000;

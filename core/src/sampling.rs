@@ -301,6 +301,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn warps_are_unit_and_in_range() {
         let mut s = 1u64;
         for _ in 0..10_000 {
@@ -334,6 +335,7 @@ mod tests {
 
     /// Mean of cos θ under each density against its closed form (10⁵ samples, 6σ).
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn warp_moments() {
         let mut s = 7u64;
         let m = 100_000;
@@ -407,6 +409,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn pdfs() {
         assert_eq!(cosine_hemisphere_pdf(f32::NAN), 0.0);
         assert_eq!(phong_lobe_pdf(f32::NAN, 3.0), 0.0);

@@ -143,6 +143,7 @@ mod tests {
     /// probabilities add to 1, refraction obeys Snell's law, and beyond the critical angle
     /// everything reflects.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn furnace_dielectric_both_sides() {
         let mut rng = SplitMix64(17);
         for ior in [1.6f32, 1.33, 1.0, 0.7, 2.4] {
@@ -200,6 +201,7 @@ mod tests {
 
     /// The reflection frequency is F (10⁵ Bernoulli trials per angle, 5σ).
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn reflection_frequency_is_fresnel() {
         let b = Bsdf::Dielectric { ior: 1.6 };
         let mut rng = SplitMix64(23);

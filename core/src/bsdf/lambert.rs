@@ -86,6 +86,7 @@ mod tests {
     const KD: [f32; 3] = [0.8, 0.5, 0.2];
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn chi2_lambert() {
         let b = Bsdf::Lambert { kd: KD };
         for (k, theta) in [0.0f64, 45.0, 89.0].into_iter().enumerate() {
@@ -95,6 +96,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn furnace_and_reciprocity() {
         let b = Bsdf::Lambert {
             kd: [1.0, 0.5, 0.0],
@@ -120,6 +122,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn pdf_integrates_to_acceptance() {
         let b = Bsdf::Lambert { kd: KD };
         let wo = dir_from_angles(70.0, 1.0);

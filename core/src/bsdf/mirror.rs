@@ -39,6 +39,7 @@ mod tests {
     use super::super::test_util::*;
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn furnace_mirror_both_sides() {
         let b = Bsdf::Mirror;
         let mut rng = SplitMix64(5);

@@ -335,6 +335,7 @@ mod tests {
     const THETAS: [f64; 4] = [0.0, 40.0, 75.0, 88.0];
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn gl16_table_matches_newton() {
         let (x, w) = gauss_legendre(16);
         for (k, &(xn, wn)) in GL16.iter().enumerate() {
@@ -367,17 +368,20 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn chi2_phong_a() {
         chi2_cases(0..3, 0x5eed);
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn chi2_phong_b() {
         chi2_cases(3..6, 0xfeed);
     }
 
     /// Very narrow lobes, histogrammed in the lobe's own quantile chart.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn chi2_phong_narrow_lobes() {
         let mut seed = 0xabc;
         for n in [1.0e4f32, 1.0e5] {
@@ -397,6 +401,7 @@ mod tests {
     /// ρ against the independent 2-D reference (rings in α with their exact φ range, many
     /// panels): n from 0 to 10⁵ (and 2·10⁵ for λ_prior), θo up to 90° − 10⁻⁴°.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn albedo_against_reference() {
         let ns = [
             0.0, 0.17, 0.5, 1.0, 1.5, 2.0, 3.7, 5.0, 10.0, 33.3, 90.0, 300.0, 1000.0, 3000.0,
@@ -439,6 +444,7 @@ mod tests {
 
     /// The same on random (n, μ), log-uniform n in [1, 2·10⁵], μ concentrated near grazing.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn albedo_against_reference_random() {
         let mut rng = SplitMix64(0x0a1b);
         let mut worst = 0.0f64;
@@ -463,6 +469,7 @@ mod tests {
     /// ([`sphere_rings`]: rings around R(wo), exact φ range above the horizon), for the χ²
     /// cases plus n = 10⁴ and 10⁵, θo up to 89.9°.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn albedo_f_normalized_lambda_prior_of_f() {
         let mut params = CASES.to_vec();
         params.push(([0.1; 3], [0.8; 3], 1.0e4));
@@ -495,6 +502,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn furnace_phong() {
         // kd + ks ≤ 1 (per channel, up to 1 exactly): ρ ≤ 1 everywhere, by quadrature (the
         // albedo itself) and by importance sampling (mean of f·cos/pdf, rejections count 0).
@@ -543,6 +551,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn reciprocity_phong() {
         for (k, (kd, ks, n)) in CASES.into_iter().enumerate() {
             check_reciprocity(&Bsdf::Phong { kd, ks, n }, 100 + k as u64);
@@ -550,6 +559,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn pdf_integrates_to_acceptance_phong() {
         let mut seed = 3;
         for (kd, ks, n) in CASES {
@@ -571,6 +581,7 @@ mod tests {
 
     /// Sampling consistency the χ² cannot see: f and pdf of a sample are those of eval.
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn sample_matches_eval() {
         let mut rng = SplitMix64(99);
         for (kd, ks, n) in CASES {
@@ -587,6 +598,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn lobe_probabilities_follow_luminance() {
         let p = Phong::new([0.1; 3], [0.7; 3], 90.0);
         assert!((p.p_d - 0.125).abs() < 1e-6);

@@ -740,6 +740,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn wilson_hilferty_is_close() {
         // χ²_{0.999}(100) = 149.449, χ²_{0.99}(10) = 23.209 (tables)
         assert!((chi2_quantile(100.0, 1e-3) - 149.449).abs() < 0.3);
@@ -748,6 +749,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn reference_quadrature_converged() {
         // the reference at two resolutions
         for (p, mu) in [
@@ -764,6 +766,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "statistical or large: too slow under Miri")]
     fn sphere_rings_integrates_known_functions() {
         for theta in [0.0, 30.0, 89.0, 89.999] {
             let wo = dir_from_angles(theta, 0.3);
