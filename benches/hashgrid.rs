@@ -130,6 +130,40 @@ fn build(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("bdpm HashGrid", n), &n, |b, _| {
             b.iter(|| black_box(owned.build(&photons, r).stored()))
         });
+        // The one-read build (16 bytes per photon of reusable scratch), same grid bit for bit.
+        let mut scratch = vec![GridBlock::ZERO; HashGrid::requirements(n).blocks];
+        let mut twin = Owned::new(n);
+        {
+            let plain = owned.build(&photons, r);
+            let fast = HashGrid::build_with_scratch(
+                &photons,
+                r,
+                GridBuffers {
+                    cell_end: &mut twin.cells,
+                    blocks: &mut twin.blocks,
+                },
+                &mut scratch,
+            )
+            .unwrap_or_else(|e| panic!("{e}"));
+            assert!(plain.blocks() == fast.blocks(), "scratch build differs");
+        }
+        g.bench_with_input(BenchmarkId::new("bdpm HashGrid, scratch", n), &n, |b, _| {
+            b.iter(|| {
+                black_box(
+                    HashGrid::build_with_scratch(
+                        &photons,
+                        r,
+                        GridBuffers {
+                            cell_end: &mut twin.cells,
+                            blocks: &mut twin.blocks,
+                        },
+                        &mut scratch,
+                    )
+                    .map(|g| g.stored())
+                    .unwrap_or(0),
+                )
+            })
+        });
         g.bench_with_input(BenchmarkId::new("kiddo ImmutableKdTree", n), &n, |b, _| {
             b.iter(|| black_box(ImmutableKdTree::<f32, u32, 3, 32>::new_from_slice(&points).size()))
         });

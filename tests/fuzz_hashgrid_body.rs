@@ -103,6 +103,30 @@ pub fn check(data: &[u8]) {
             return;
         }
     };
+    // The one-read build gives the same grid bit for bit (dirty scratch and buffers).
+    let (mut cells2, mut blocks2) = (
+        vec![7u32; table],
+        vec![bytemuck::cast::<_, GridBlock>(garbage); n.div_ceil(4)],
+    );
+    let mut scratch = vec![bytemuck::cast::<_, GridBlock>(garbage); n.div_ceil(4)];
+    let fast = HashGrid::build_with_scratch(
+        &photons,
+        radius,
+        GridBuffers {
+            cell_end: &mut cells2,
+            blocks: &mut blocks2,
+        },
+        &mut scratch,
+    )
+    .expect("the scratch build accepts what the plain build accepts");
+    let bits = |g: &HashGrid<'_>| -> Vec<[u32; 16]> {
+        g.blocks().iter().map(|b| bytemuck::cast(*b)).collect()
+    };
+    assert_eq!(
+        bits(&grid),
+        bits(&fast),
+        "build_with_scratch differs from build"
+    );
     let finite = photons.iter().filter(|p| p.has_finite_position()).count();
     assert_eq!(grid.stored(), finite);
     assert_eq!(grid.rejected(), n - finite);

@@ -11,27 +11,72 @@ use bdpm_core::photon::{
 use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+/// Grid buffers; every build is done twice — `build` and `build_with_scratch` (into a second
+/// set of buffers, with a dirty scratch) — and the two must agree bit for bit, so every test
+/// below also checks the scratch path.
 struct Bufs {
     cells: Vec<u32>,
     blocks: Vec<GridBlock>,
+    cells2: Vec<u32>,
+    blocks2: Vec<GridBlock>,
+    scratch: Vec<GridBlock>,
 }
 
 impl Bufs {
     fn new(n: usize, table: usize, fill: f32) -> Self {
+        let block: GridBlock = bytemuck::cast([fill.to_bits(); 16]);
         Bufs {
             cells: vec![fill.to_bits(); table],
-            blocks: vec![bytemuck::cast([fill.to_bits(); 16]); n],
+            blocks: vec![block; n],
+            cells2: vec![fill.to_bits(); table],
+            blocks2: vec![block; n],
+            scratch: vec![bytemuck::cast([0x7fc0_0001u32; 16]); n],
         }
     }
     fn grid<'a>(&'a mut self, photons: &'a [Photon], r: f32) -> Result<HashGrid<'a>, GridError> {
-        HashGrid::build(
+        let Bufs {
+            cells,
+            blocks,
+            cells2,
+            blocks2,
+            scratch,
+        } = self;
+        let fast = HashGrid::build_with_scratch(
             photons,
             r,
             GridBuffers {
-                cell_end: &mut self.cells,
-                blocks: &mut self.blocks,
+                cell_end: cells2,
+                blocks: blocks2,
             },
-        )
+            scratch,
+        );
+        let plain = HashGrid::build(
+            photons,
+            r,
+            GridBuffers {
+                cell_end: cells,
+                blocks,
+            },
+        );
+        match (&plain, &fast) {
+            (Ok(p), Ok(f)) => {
+                let bits = |g: &HashGrid<'_>| -> Vec<[u32; 16]> {
+                    g.blocks().iter().map(|b| bytemuck::cast(*b)).collect()
+                };
+                assert_eq!(bits(p), bits(f), "build_with_scratch differs from build");
+                assert_eq!(
+                    (p.stored(), p.rejected(), p.cell_size().to_bits()),
+                    (f.stored(), f.rejected(), f.cell_size().to_bits())
+                );
+            }
+            (Err(a), Err(b)) => assert_eq!(a, b),
+            _ => panic!(
+                "build {:?} vs build_with_scratch {:?}",
+                plain.is_ok(),
+                fast.is_ok()
+            ),
+        }
+        plain
     }
 }
 

@@ -380,6 +380,77 @@ fn bucket_of(p: &[f32; 3], inv_cell: f32, mask: u32) -> usize {
     ) as usize
 }
 
+/// A slot word no stored photon has (kinds are 0..=2): marks a left-out photon in a copy.
+const REJECTED: u32 = u32::MAX;
+
+/// Writes a record to the next slot of bucket `b` and advances the bucket's end.
+#[inline(always)]
+fn place(blocks: &mut [GridBlock], cell_end: &mut [u32], b: usize, pos: [f32; 3], word: u32) {
+    if let Some(end) = cell_end.get_mut(b) {
+        let slot = *end as usize;
+        if let Some(block) = blocks.get_mut(slot / 4) {
+            let lane = slot % 4;
+            block.x[lane] = pos[0];
+            block.y[lane] = pos[1];
+            block.z[lane] = pos[2];
+            block.word[lane] = word;
+        }
+        *end += 1;
+    }
+}
+
+/// Pass 1 of [`HashGrid::build_with_scratch`]: [`count_buckets`], also copying each photon
+/// (position and slot word, or [`REJECTED`]) to lane `i % 4` of `copy[i / 4]`.
+fn count_and_copy(
+    photons: &[Photon],
+    inv_cell: f32,
+    mask: u32,
+    cell_end: &mut [u32],
+    copy: &mut [GridBlock],
+) -> (usize, f32) {
+    cell_end.fill(0);
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    let mut stored = 0usize;
+    for (i, p) in photons.iter().enumerate() {
+        let Some(c) = copy.get_mut(i / 4) else { break };
+        let lane = i % 4;
+        if !p.has_finite_position() {
+            c.word[lane] = REJECTED;
+            continue;
+        }
+        c.x[lane] = p.position[0];
+        c.y[lane] = p.position[1];
+        c.z[lane] = p.position[2];
+        c.word[lane] = ((PhotonKind::from_u8(p.kind) as u32) << KIND_SHIFT) | i as u32;
+        for a in 0..3 {
+            lo[a] = lo[a].min(p.position[a]);
+            hi[a] = hi[a].max(p.position[a]);
+        }
+        if let Some(count) = cell_end.get_mut(bucket_of(&p.position, inv_cell, mask)) {
+            *count += 1;
+        }
+        stored += 1;
+    }
+    let extent = (0..3)
+        .map(|a| hi[a] - lo[a])
+        .fold(0.0f32, |m, e| if e > m { e } else { m });
+    (stored, extent)
+}
+
+/// Recounts from the copies (when the extent changed the cell size).
+fn count_copies(copy: &[GridBlock], n: usize, inv_cell: f32, mask: u32, cell_end: &mut [u32]) {
+    cell_end.fill(0);
+    for i in 0..n {
+        let Some(c) = copy.get(i / 4) else { break };
+        if c.word[i % 4] != REJECTED
+            && let Some(count) = cell_end.get_mut(bucket_of(&c.position(i), inv_cell, mask))
+        {
+            *count += 1;
+        }
+    }
+}
+
 /// Pass 1 of the build: zeroes `cell_end`, counts the finite photons of each bucket into it,
 /// and returns how many photons are finite and their largest axis extent.
 fn count_buckets(
@@ -434,6 +505,56 @@ impl<'a> HashGrid<'a> {
         radius: f32,
         bufs: GridBuffers<'a>,
     ) -> Result<Self, GridError> {
+        Self::build_impl(photons, radius, bufs, None)
+    }
+
+    /// [`Self::build`] reading the photon records once instead of twice: the first pass
+    /// copies each photon's position, index and kind into `scratch` (in photon order) while
+    /// counting, and the scatter reads that 16-byte copy instead of the 72-byte records again.
+    /// The same grid, bit for bit; faster where the photons do not fit in the cache (the
+    /// README's grid table), at 16 bytes per photon of scratch that may be reused for the
+    /// next build. `scratch` needs [`GridRequirements::blocks`] blocks; its contents are
+    /// ignored.
+    ///
+    /// # Errors
+    /// As [`Self::build`], and [`GridError::Capacity`] (counting blocks) when `scratch` is
+    /// shorter than `blocks`.
+    ///
+    /// # Examples
+    /// ```
+    /// use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind};
+    /// let ph: Vec<Photon> = (0..9)
+    ///     .map(|i| Photon::new([i as f32 * 0.1, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [0.0; 3], PhotonKind::Diffuse))
+    ///     .collect();
+    /// let req = HashGrid::requirements(ph.len());
+    /// let (mut c1, mut b1) = (vec![0; req.table_len], vec![GridBlock::ZERO; req.blocks]);
+    /// let (mut c2, mut b2, mut scratch) = (c1.clone(), b1.clone(), vec![GridBlock::ZERO; req.blocks]);
+    /// let plain = HashGrid::build(&ph, 0.15, GridBuffers { cell_end: &mut c1, blocks: &mut b1 }).unwrap();
+    /// let fast = HashGrid::build_with_scratch(&ph, 0.15, GridBuffers { cell_end: &mut c2, blocks: &mut b2 }, &mut scratch).unwrap();
+    /// assert_eq!(plain.blocks(), fast.blocks());
+    /// ```
+    pub fn build_with_scratch(
+        photons: &'a [Photon],
+        radius: f32,
+        bufs: GridBuffers<'a>,
+        scratch: &mut [GridBlock],
+    ) -> Result<Self, GridError> {
+        let needed = photons.len().div_ceil(4);
+        if scratch.len() < needed && photons.len() <= MAX_PHOTONS {
+            return Err(GridError::Capacity(CapacityError {
+                needed,
+                available: scratch.len(),
+            }));
+        }
+        Self::build_impl(photons, radius, bufs, Some(scratch))
+    }
+
+    fn build_impl(
+        photons: &'a [Photon],
+        radius: f32,
+        bufs: GridBuffers<'a>,
+        mut scratch: Option<&mut [GridBlock]>,
+    ) -> Result<Self, GridError> {
         if radius.is_nan() || radius < 0.0 {
             return Err(GridError::Radius);
         }
@@ -462,11 +583,19 @@ impl<'a> HashGrid<'a> {
         // counts with the radius's cell size and measures the extent on the way; only if the
         // extent then overrules the radius is the count repeated.
         let from_radius = cell_size_for(2.0 * radius * CELL_MARGIN, 0.0);
-        let (stored, extent) = count_buckets(photons, 1.0 / from_radius, mask, cell_end);
+        let (stored, extent) = match scratch.as_deref_mut() {
+            Some(copy) => count_and_copy(photons, 1.0 / from_radius, mask, cell_end, copy),
+            None => count_buckets(photons, 1.0 / from_radius, mask, cell_end),
+        };
         let cell_size = cell_size_for(2.0 * radius * CELL_MARGIN, extent);
         let inv_cell = 1.0 / cell_size;
         if cell_size.to_bits() != from_radius.to_bits() {
-            count_buckets(photons, inv_cell, mask, cell_end);
+            match scratch.as_deref() {
+                Some(copy) => count_copies(copy, n, inv_cell, mask, cell_end),
+                None => {
+                    count_buckets(photons, inv_cell, mask, cell_end);
+                }
+            }
         }
         // Counts → exclusive prefix sums (starts); the stable scatter turns them into ends.
         let mut sum = 0u32;
@@ -475,24 +604,28 @@ impl<'a> HashGrid<'a> {
             *c = sum;
             sum += count;
         }
-        // Pass 2 reads the photons in order again (sequential), recomputes each bucket and
-        // writes the whole record to its slot: one random 16-byte write per photon.
-        for (i, p) in photons.iter().enumerate() {
-            if !p.has_finite_position() {
-                continue;
-            }
-            let b = bucket_of(&p.position, inv_cell, mask);
-            if let Some(end) = cell_end.get_mut(b) {
-                let slot = *end as usize;
-                if let Some(block) = blocks.get_mut(slot / 4) {
-                    let lane = slot % 4;
-                    block.x[lane] = p.position[0];
-                    block.y[lane] = p.position[1];
-                    block.z[lane] = p.position[2];
-                    block.word[lane] =
-                        ((PhotonKind::from_u8(p.kind) as u32) << KIND_SHIFT) | i as u32;
+        // Pass 2 reads the photons (or their copies) in order again (sequential), recomputes
+        // each bucket and writes the whole record to its slot: one random 16-byte write per
+        // photon.
+        match scratch.as_deref() {
+            Some(copy) => {
+                for i in 0..n {
+                    let Some(c) = copy.get(i / 4) else { break };
+                    let word = c.word[i % 4];
+                    if word != REJECTED {
+                        let pos = c.position(i);
+                        place(blocks, cell_end, bucket_of(&pos, inv_cell, mask), pos, word);
+                    }
                 }
-                *end += 1;
+            }
+            None => {
+                for (i, p) in photons.iter().enumerate() {
+                    if p.has_finite_position() {
+                        let word = ((PhotonKind::from_u8(p.kind) as u32) << KIND_SHIFT) | i as u32;
+                        let b = bucket_of(&p.position, inv_cell, mask);
+                        place(blocks, cell_end, b, p.position, word);
+                    }
+                }
             }
         }
         invariant!(
