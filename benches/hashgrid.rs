@@ -3,7 +3,8 @@
 //! included) on the same points in the same run, and brute force on the small case.
 //! Photons lie uniformly (by area) on the 32 triangles of the classic Cornell box.
 //!
-//! Groups: `hashgrid/build/{1e5,1e6,1e7}` (throughput: photons), and for 10⁶ photons
+//! Groups: `hashgrid/build/{1e5,1e6,1e7}` (throughput: photons; `build`, `build_with_scratch`
+//! and kiddo), and for 10⁶ photons
 //! `hashgrid/query/occ{10,100,1000}` (throughput: queries; 4096 queries at photon positions,
 //! radius chosen for the stated mean occupancy). Before timing, the set-up checks that both
 //! structures return identical result sets for every query, and prints the memory per photon.
@@ -85,7 +86,7 @@ impl Owned {
         let r = HashGrid::requirements(n);
         Owned {
             cells: vec![0; r.table_len],
-            blocks: vec![GridBlock::ZERO; r.blocks],
+            blocks: bytemuck::zeroed_vec(r.blocks),
             photons: n,
         }
     }

@@ -850,7 +850,8 @@ impl GridStorage {
         let req = HashGrid::requirements(n);
         Self {
             cell_end: vec![0; req.table_len],
-            blocks: vec![GridBlock::ZERO; req.blocks],
+            // Zeroed by the allocator (lazily, page by page), not by a fill loop.
+            blocks: bytemuck::zeroed_vec(req.blocks),
         }
     }
 
