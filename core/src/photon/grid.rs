@@ -399,45 +399,6 @@ fn place(blocks: &mut [GridBlock], cell_end: &mut [u32], b: usize, pos: [f32; 3]
     }
 }
 
-/// Pass 1 of [`HashGrid::build_with_scratch`]: [`count_buckets`], also copying each photon
-/// (position and slot word, or [`REJECTED`]) to lane `i % 4` of `copy[i / 4]`.
-fn count_and_copy(
-    photons: &[Photon],
-    inv_cell: f32,
-    mask: u32,
-    cell_end: &mut [u32],
-    copy: &mut [GridBlock],
-) -> (usize, f32) {
-    cell_end.fill(0);
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    let mut stored = 0usize;
-    for (i, p) in photons.iter().enumerate() {
-        let Some(c) = copy.get_mut(i / 4) else { break };
-        let lane = i % 4;
-        if !p.has_finite_position() {
-            c.word[lane] = REJECTED;
-            continue;
-        }
-        c.x[lane] = p.position[0];
-        c.y[lane] = p.position[1];
-        c.z[lane] = p.position[2];
-        c.word[lane] = ((PhotonKind::from_u8(p.kind) as u32) << KIND_SHIFT) | i as u32;
-        for a in 0..3 {
-            lo[a] = lo[a].min(p.position[a]);
-            hi[a] = hi[a].max(p.position[a]);
-        }
-        if let Some(count) = cell_end.get_mut(bucket_of(&p.position, inv_cell, mask)) {
-            *count += 1;
-        }
-        stored += 1;
-    }
-    let extent = (0..3)
-        .map(|a| hi[a] - lo[a])
-        .fold(0.0f32, |m, e| if e > m { e } else { m });
-    (stored, extent)
-}
-
 /// Recounts from the copies (when the extent changed the cell size).
 fn count_copies(copy: &[GridBlock], n: usize, inv_cell: f32, mask: u32, cell_end: &mut [u32]) {
     cell_end.fill(0);
@@ -452,19 +413,34 @@ fn count_copies(copy: &[GridBlock], n: usize, inv_cell: f32, mask: u32, cell_end
 }
 
 /// Pass 1 of the build: zeroes `cell_end`, counts the finite photons of each bucket into it,
-/// and returns how many photons are finite and their largest axis extent.
+/// and returns how many photons are finite and their largest axis extent. With `copy`
+/// ([`HashGrid::build_with_scratch`]), also copies photon `i` (position and slot word, or
+/// [`REJECTED`]) to lane `i % 4` of `copy[i / 4]`.
 fn count_buckets(
     photons: &[Photon],
     inv_cell: f32,
     mask: u32,
     cell_end: &mut [u32],
+    mut copy: Option<&mut [GridBlock]>,
 ) -> (usize, f32) {
     cell_end.fill(0);
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
     let mut stored = 0usize;
-    for p in photons {
-        if !p.has_finite_position() {
+    for (i, p) in photons.iter().enumerate() {
+        let finite = p.has_finite_position();
+        if let Some(c) = copy.as_deref_mut().and_then(|c| c.get_mut(i / 4)) {
+            let lane = i % 4;
+            c.x[lane] = p.position[0];
+            c.y[lane] = p.position[1];
+            c.z[lane] = p.position[2];
+            c.word[lane] = if finite {
+                ((PhotonKind::from_u8(p.kind) as u32) << KIND_SHIFT) | i as u32
+            } else {
+                REJECTED
+            };
+        }
+        if !finite {
             continue;
         }
         for a in 0..3 {
@@ -583,17 +559,20 @@ impl<'a> HashGrid<'a> {
         // counts with the radius's cell size and measures the extent on the way; only if the
         // extent then overrules the radius is the count repeated.
         let from_radius = cell_size_for(2.0 * radius * CELL_MARGIN, 0.0);
-        let (stored, extent) = match scratch.as_deref_mut() {
-            Some(copy) => count_and_copy(photons, 1.0 / from_radius, mask, cell_end, copy),
-            None => count_buckets(photons, 1.0 / from_radius, mask, cell_end),
-        };
+        let (stored, extent) = count_buckets(
+            photons,
+            1.0 / from_radius,
+            mask,
+            cell_end,
+            scratch.as_deref_mut(),
+        );
         let cell_size = cell_size_for(2.0 * radius * CELL_MARGIN, extent);
         let inv_cell = 1.0 / cell_size;
         if cell_size.to_bits() != from_radius.to_bits() {
             match scratch.as_deref() {
                 Some(copy) => count_copies(copy, n, inv_cell, mask, cell_end),
                 None => {
-                    count_buckets(photons, inv_cell, mask, cell_end);
+                    count_buckets(photons, inv_cell, mask, cell_end, None);
                 }
             }
         }
