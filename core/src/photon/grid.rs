@@ -961,6 +961,7 @@ impl<'a> HashGrid<'a> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests: unwrap is the assertion
 mod tests {
     //! Small grids against brute force, inside the core so that Miri runs them too
     //! (`cargo +nightly miri test -p bdpm-core --lib photon`); the large randomized
