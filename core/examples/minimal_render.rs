@@ -204,32 +204,14 @@ fn render(w: u32, h: u32) -> Vec<[f32; 3]> {
         );
         1024
     ];
-    let stats = match trace_light_paths(
-        &scene,
-        &cfg,
-        7,
-        Domain::LightPath,
-        0,
-        0,
-        paths,
-        &mut stack,
-        &mut photons,
-    ) {
+    let pass = |stack: &mut [StackEntry], out: &mut [Photon]| {
+        trace_light_paths(&scene, &cfg, 7, Domain::LightPath, 0, 0, paths, stack, out)
+    };
+    let stats = match pass(&mut stack, &mut photons) {
         Ok(s) => s,
         Err(e) => {
             photons.resize(e.needed, photons[0]);
-            trace_light_paths(
-                &scene,
-                &cfg,
-                7,
-                Domain::LightPath,
-                0,
-                0,
-                paths,
-                &mut stack,
-                &mut photons,
-            )
-            .expect("the exact size fits")
+            pass(&mut stack, &mut photons).expect("the exact size fits")
         }
     };
     photons.truncate(stats.photons as usize);
