@@ -277,7 +277,8 @@ fn two_albedo_sphere_weights_from_the_frozen_map_match_the_closed_form() {
                 let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
                 let se = (var / v.len() as f64).sqrt();
                 let expected = if strategy == Strategy::Optimal {
-                    predicted(&phi, nbar, a_k)
+                    // The unconstrained optimum, clipped at 1 like the strategy.
+                    predicted(&phi, nbar, a_k).min(1.0)
                 } else {
                     predicted_box(&phi, nbar, a_k)
                 };

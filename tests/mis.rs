@@ -36,6 +36,14 @@ fn weights(terms: &[BallTerm], nu: f64, a_z: f64, a_y: f64, nbar: f64) -> (f64, 
     )
 }
 
+/// `(κf + Ĝ)/D′` of the unconstrained form before the clip at 1 (same inputs as [`weights`]).
+fn raw_unconstrained(terms: &[BallTerm], nu: f64, a_z: f64, a_y: f64, nbar: f64) -> f64 {
+    let f = a_z / PI;
+    let un = WeightContext::optimal(terms, nu, 1.0);
+    let d = bdpm_core::mis::denominator(1.0, f, 0.5, 0.5 / PI, a_y / PI, nbar * a_y / PI);
+    (f + un.g) / d
+}
+
 #[test]
 fn p1_uniform_furnace_gives_one_over_one_plus_albedo_for_every_density() {
     // Uniform irradiance, one albedo a: weighted (indirect) photons in ball(z) are a fraction
@@ -123,11 +131,15 @@ fn p3_two_albedo_sphere_closed_form_and_box_match_the_table() {
         let exact_box = p3_box(a, phi_real, nbar);
         for j in 0..2 {
             let (w_un, w_box) = weights(&terms, nu, 0.1, a[j], nbar);
+            // The unconstrained closed form (which exceeds 1 towards the dark half), and the
+            // `optimal` strategy's weight: the same, clipped at 1 so w0 stays ≥ 0.
+            let raw = raw_unconstrained(&terms, nu, 0.1, a[j], nbar);
             assert!(
-                (w_un - exact[j]).abs() <= 1e-9,
-                "n̄ {nbar} region {j}: {w_un} vs {}",
+                (raw - exact[j]).abs() <= 1e-9,
+                "n̄ {nbar} region {j}: {raw} vs {}",
                 exact[j]
             );
+            assert_eq!(w_un, raw.min(1.0), "n̄ {nbar} region {j}: clipping");
             assert!(
                 (w_box - exact_box[j]).abs() <= 1e-9,
                 "box n̄ {nbar} region {j}: {w_box} vs {}",

@@ -29,8 +29,13 @@
 //!   fixed-point iteration (it needs O(1/(1 − 𝔅)) steps).
 //! * The unconstrained form divides by `1 − 𝔅`, which the exact integrals keep in (0, 1] but
 //!   photon sums can push to ≤ 0; with `𝔅 > 1 − ε` ([`B_GUARD`]) the context uses `1 − 𝔅 := ε`,
-//!   so weights stay finite (they may exceed 1: w0 < 0 is optimal for photons from dim
-//!   directions, `math.md` §5.1).
+//!   so weights stay finite. The exact unconstrained optimum may exceed 1 towards dim
+//!   directions (w0 < 0 is optimal there under exact inputs, `math.md` §5.1), but with
+//!   estimated inputs a negative w0 turns a photon into negative radiance and fireflies
+//!   (§5.3), so [`Strategy::Optimal`] clips at 1: every strategy keeps `0 ≤ w1 ≤ 1`, hence
+//!   `w0 ≥ 0` and a non-negative image. Clipping is deterministic, so it keeps
+//!   `w0 + w1 = 1` and the mixture unbiased; it only gives up optimality where it binds
+//!   (the box form, which is the optimum under the bound, gives up less).
 //! * Baselines: "balance" `κf/(κf + hλ)` — the N_S → 0 limit (η = 0, Ĝ = 0) — and a constant.
 
 use crate::error::CapacityError;
@@ -73,7 +78,9 @@ pub fn statistical_floor(b: f64, k: usize) -> f64 {
 pub enum Strategy {
     /// A fixed BDD (no mixing; w1 ≡ 0 at the given M).
     Fixed,
-    /// The unconstrained optimum `(κf + Ĝ)/D′` with the `1 − 𝔅 ≥ ε` guard (may exceed 1).
+    /// The unconstrained optimum `min(1, (κf + Ĝ)/D′)`, `Ĝ = 𝔄′/(1 − 𝔅)` with the
+    /// `1 − 𝔅 ≥ ε` guard, clipped at 1 (`math.md` §5.3: "bound w1 ≤ 1 (clamp or box
+    /// solution)") so that w0 = 1 − w1 never goes negative.
     Optimal,
     /// The box-constrained optimum `min(1, (κf + Ĝ_c)/D′)` (`math.md` §5.3).
     OptimalBox,
@@ -154,9 +161,11 @@ pub fn eta_lambda(nu: f64, s1: f64, s2: f64, lambda_prior: f64) -> (f64, f64) {
 /// let mut scratch = [BallTerm::default(); 10];
 /// let un = WeightContext::optimal(&terms, 0.1, 1.0);
 /// let bx = WeightContext::optimal_box(&terms, 0.1, 1.0, &mut scratch).unwrap();
-/// // Towards a dim direction the unconstrained weight may exceed 1; the box one never does.
+/// // Towards a dim direction the unconstrained (κf + Ĝ)/D′ exceeds 1: it is clipped, and the
+/// // box weight saturates there too.
+/// assert!((1.0 + un.g) / 1.0 > 1.0);
 /// let (w_un, w_box) = (un.weight(1.0, 1.0, 1.0, 0.0, 0.0), bx.weight(1.0, 1.0, 1.0, 0.0, 0.0));
-/// assert!(w_un > 1.0 && w_box == 1.0);
+/// assert!(w_un == 1.0 && w_box == 1.0);
 /// assert_eq!(WeightContext::balance(1.0).weight(1.0, 1.0, 1.0, 1.0, 5.0), 0.5);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -249,7 +258,8 @@ impl WeightContext {
     }
 
     /// `w1` for a direction with `f`, `|cos|`, `q` at z and `(λ, η)` at y. Zero-pdf directions
-    /// give 0; the box strategy stays in `[0, 1]`, the others are finite.
+    /// give 0; the optimal, box and balance strategies stay in `[0, 1]`; a constant is
+    /// returned as given (the host bounds it to `[0, 1]`).
     #[inline]
     pub fn weight(&self, f: f64, cos: f64, q: f64, lambda: f64, eta: f64) -> f64 {
         match self.strategy {
@@ -267,7 +277,9 @@ impl WeightContext {
             }
             Strategy::Optimal => {
                 let d = denominator(self.kappa, f, cos, q, lambda, eta);
-                ratio(self.kappa * f + self.g, d)
+                let w = ratio(self.kappa * f + self.g, d).min(1.0);
+                invariant!((0.0..=1.0).contains(&w), "clipped weight outside [0, 1]");
+                w
             }
             Strategy::OptimalBox => {
                 let d = denominator(self.kappa, f, cos, q, lambda, eta);

@@ -309,12 +309,30 @@ impl<'a> SceneView<'a> {
         let material = *self.arrays.material.get(hit.prim as usize)?;
         let (u, v) = (hit.u, hit.v);
         let w = 1.0 - u - v;
-        let position = [0, 1, 2].map(|a| w * tri.v0[a] + u * tri.v1[a] + v * tri.v2[a]);
+        // Clamped into the triangle's bounding box: the interpolation rounds, and a hit at an
+        // inner edge of a box must not land a hair outside the adjacent wall's plane (a ray
+        // scattered from there would start outside the scene and escape).
+        let position = [0, 1, 2].map(|a| {
+            let x = w * tri.v0[a] + u * tri.v1[a] + v * tri.v2[a];
+            let lo = tri.v0[a].min(tri.v1[a]).min(tri.v2[a]);
+            let hi = tri.v0[a].max(tri.v1[a]).max(tri.v2[a]);
+            x.max(lo).min(hi)
+        });
         let e1 = sub(tri.v1, tri.v0);
         let e2 = sub(tri.v2, tri.v0);
         let ng = normalize(cross(e1, e2))?;
         let n = [0, 1, 2].map(|a| w * ns[0][a] + u * ns[1][a] + v * ns[2][a]);
         let n = normalize(n).unwrap_or(ng);
+        // The side rule (module note "Shading normals"): the side a ray arrives on is decided
+        // by the geometric normal; where the shading normal disagrees (grazing arrival on a
+        // tessellated curve), the hit is shaded in the geometric frame, so a ray arriving on
+        // the front is never taken for a back-face hit and absorbed.
+        let ng_front = if dot(ng, n) < 0.0 { ng.map(|c| -c) } else { ng };
+        let n = if dot(ray.dir, n) * dot(ray.dir, ng_front) <= 0.0 {
+            ng_front
+        } else {
+            n
+        };
         let len = crate::simd::sqrt(dot(ray.dir, ray.dir));
         Some(SurfacePoint {
             position,
@@ -371,11 +389,65 @@ impl SceneView<'_> {
 }
 
 /// A ray leaving the surface point `p` along `dir`, starting `SHADOW_EPSILON·|p|∞` away
-/// (the margin of [`Light::shadow_ray`], relative to the coordinate magnitude).
+/// (the margin of [`Light::shadow_ray`], relative to the coordinate magnitude). For a
+/// scattering off a known surface use [`SurfacePoint::scatter`], which also keeps the ray on
+/// the right side of the surface.
 #[inline]
 pub fn spawn_ray(p: [f32; 3], dir: [f32; 3]) -> Ray {
     let s = p[0].abs().max(p[1].abs()).max(p[2].abs());
     Ray::segment(p, dir, SHADOW_EPSILON * s, f32::INFINITY)
+}
+
+impl SurfacePoint {
+    /// The geometric normal turned to the shading normal's side (the front of a one-sided
+    /// BSDF).
+    #[inline]
+    pub fn front_geometric_normal(&self) -> [f32; 3] {
+        let ng = self.geometric_normal;
+        if dot(ng, self.frame.n) < 0.0 {
+            ng.map(|c| -c)
+        } else {
+            ng
+        }
+    }
+
+    /// The ray that continues a path scattered here into the local direction `wi` (of
+    /// `self.frame`; `wo` is the local direction it arrived from, towards the viewer).
+    ///
+    /// **Side rule for shading normals.** A BSDF sampled in the shading frame can return a
+    /// reflection that points below the *geometric* surface (or a refraction above it) when
+    /// the shading normal is tilted against the facet: traced as is, such a ray passes
+    /// through the facet and leaves a closed scene (1.6 % of the paths of an albedo-1
+    /// icosphere of level 5 escaped within 255 bounces). Like pbrt-v4 and Mitsuba, the side
+    /// is decided by the geometric normal; unlike Mitsuba, which discards such samples (a
+    /// loss of energy of the same size as the leak), the direction is mirrored across the
+    /// facet's plane onto the side the scattering type requires, keeping the sample's
+    /// throughput. The change only touches directions within the normals' tilt of the
+    /// horizon, where the cosine factor is that tilt: its effect on any estimate is second
+    /// order in the tilt (≤ 10⁻⁴ at level 5). Flat meshes (shading = geometric normal) are
+    /// untouched.
+    ///
+    /// The origin is offset off the facet by `SHADOW_EPSILON·|p|∞` along the geometric
+    /// normal on the ray's side, and the ray starts at t = 0: a start margin along the ray
+    /// (what [`spawn_ray`] does) skips any surface nearer than the margin, which lets rays
+    /// leaving a point near an inner edge or corner jump through the adjacent face.
+    #[inline]
+    pub fn scatter(&self, wo: [f32; 3], wi: [f32; 3]) -> Ray {
+        let ng = self.front_geometric_normal();
+        let mut dir = self.frame.to_world(wi);
+        // Reflection stays on wo's side of the facet, transmission crosses it.
+        let want_front = (wi[2] >= 0.0) == (wo[2] >= 0.0);
+        let c = dot(dir, ng);
+        if (c < 0.0 && want_front) || (c > 0.0 && !want_front) {
+            dir = [0, 1, 2].map(|a| dir[a] - 2.0 * c * ng[a]);
+        }
+        let side = if dot(dir, ng) >= 0.0 { 1.0 } else { -1.0 };
+        let p = self.position;
+        let s = p[0].abs().max(p[1].abs()).max(p[2].abs()).max(1.0e-30);
+        let off = SHADOW_EPSILON * s * side;
+        let origin = [0, 1, 2].map(|a| p[a] + off * ng[a]);
+        Ray::segment(origin, dir, 0.0, f32::INFINITY)
+    }
 }
 
 #[inline]

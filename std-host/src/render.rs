@@ -51,9 +51,12 @@ pub fn parse_strategy(text: &str) -> Result<Strategy, String> {
         "optimal-box" => Ok(Strategy::OptimalBox),
         "balance" => Ok(Strategy::Balance),
         _ => match text.strip_prefix("constant:").map(str::parse::<f32>) {
-            Some(Ok(c)) if c.is_finite() => Ok(Strategy::Constant(c)),
+            Some(Ok(c)) if (0.0..=1.0).contains(&c) => Ok(Strategy::Constant(c)),
+            Some(Ok(c)) => Err(format!(
+                "strategy '{text}': the constant weight {c} is outside [0, 1] (w0 = 1 - w1 would be negative)"
+            )),
             _ => Err(format!(
-                "strategy '{text}': expected fixed, optimal, optimal-box, balance or constant:C (C a number)"
+                "strategy '{text}': expected fixed, optimal, optimal-box, balance or constant:C (C a number in [0, 1])"
             )),
         },
     }
@@ -224,9 +227,11 @@ impl RenderSettings {
             ));
         }
         if let Strategy::Constant(c) = self.strategy
-            && !c.is_finite()
+            && !(0.0..=1.0).contains(&c)
         {
-            return Err(format!("strategy constant:{c}: expected a finite weight"));
+            return Err(format!(
+                "strategy constant:{c}: expected a weight in [0, 1] (w0 = 1 - w1 would be negative)"
+            ));
         }
         if self.strategy != Strategy::Fixed && self.method == Method::PathTracer {
             return Err("strategy: mixing needs --method bdpm".into());
@@ -700,11 +705,25 @@ pub const FROZEN_TARGET_COUNT: f64 = 128.0;
 /// Paths of the deterministic probe pass that sizes the default frozen map.
 pub const FROZEN_PROBE_PATHS: u64 = 2048;
 
+/// At most this many probe photons are used as query points when the probe counts the
+/// photons per ball (evenly strided): the estimate needs a mean, not every photon, and a
+/// query per probe photon would cost the square of the photons stored (an albedo-1 sphere
+/// stores 255 per path).
+pub const FROZEN_PROBE_QUERIES: usize = 512;
+
+/// The smallest pilot pass the default frozen map is cut down to (or the render's own `N`
+/// if that is smaller). Below it the radius shrinks instead, so that the map keeps photons
+/// from many light paths.
+pub const FROZEN_MIN_PATHS: u64 = 256;
+
 /// The default frozen map (N′, r′): r′ = 2r and N′ = N, unless a probe pass (its own key:
 /// `Domain::Pilot`, iteration `u32::MAX`, independent of every render sample) predicts more
 /// than [`FROZEN_TARGET_COUNT`] photons per ball; then r′ = r, and if still too many, N′ is
-/// reduced to the target (at least the probe's size). The validation scenes at r = 0.2 would
-/// otherwise put ~8000 photons in every frozen ball.
+/// reduced to the target but not below `min(N, FROZEN_MIN_PATHS)`; if even that many paths
+/// put too many photons in a ball, r′ shrinks below r (photons per ball scale with r′² on a
+/// surface). Any (N′, r′) keeps the image unbiased; they only set how noisy the weights are
+/// and what the frozen caches cost. The validation scenes at r = 0.2 would otherwise put
+/// ~8000 photons in every frozen ball, and an albedo-1 sphere at r = 1 every photon.
 fn default_frozen_size(sv: &SceneView<'_>, s: &RenderSettings) -> Result<(u64, f32), String> {
     let n = s.light_paths;
     let (probe, _, _) = trace_light_pass(
@@ -719,32 +738,61 @@ fn default_frozen_size(sv: &SceneView<'_>, s: &RenderSettings) -> Result<(u64, f
     if probe.is_empty() {
         return Ok((n, FROZEN_RADIUS_FACTOR * s.radius));
     }
-    // Mean number of other probe photons within ρ of a probe photon, scaled to N′ paths.
+    // Mean number of other probe photons within ρ of a probe photon, per light path.
+    let stride = probe.len().div_ceil(FROZEN_PROBE_QUERIES).max(1);
     let count_at = |rho: f32| -> Result<f64, String> {
         let mut storage = GridStorage::new(probe.len());
         let grid = storage.build(&probe, rho)?;
-        let mut total = 0u64;
-        for p in &probe {
+        let (mut total, mut queries) = (0u64, 0u64);
+        for p in probe.iter().step_by(stride) {
             grid.query(
                 p.position,
                 rho,
                 &bdpm_core::photon::QueryFilter::ALL,
                 |_, _| total += 1,
             );
+            queries += 1;
         }
-        let others = total.saturating_sub(probe.len() as u64) as f64;
-        Ok(others / probe.len() as f64 / FROZEN_PROBE_PATHS as f64)
+        let others = total.saturating_sub(queries) as f64;
+        Ok(others / queries.max(1) as f64 / FROZEN_PROBE_PATHS as f64)
     };
-    let wide = FROZEN_RADIUS_FACTOR * s.radius;
-    if count_at(wide)? * n as f64 <= FROZEN_TARGET_COUNT {
+    frozen_size_from_counts(
+        n,
+        s.radius,
+        count_at(FROZEN_RADIUS_FACTOR * s.radius)?,
+        || count_at(s.radius),
+    )
+}
+
+/// The decision of [`default_frozen_size`] from the probe's photons per ball and light path
+/// at r′ = 2r (`per_path_wide`) and at r (`per_path_at_r`, asked only when needed). Never
+/// panics: every bound is ordered (`min ≤ max`) whatever `N` is.
+///
+/// # Errors
+/// The error of `per_path_at_r`.
+pub fn frozen_size_from_counts<E>(
+    n: u64,
+    radius: f32,
+    per_path_wide: f64,
+    per_path_at_r: impl FnOnce() -> Result<f64, E>,
+) -> Result<(u64, f32), E> {
+    let wide = FROZEN_RADIUS_FACTOR * radius;
+    if per_path_wide * n as f64 <= FROZEN_TARGET_COUNT {
         return Ok((n, wide));
     }
-    let per_path = count_at(s.radius)?;
+    let per_path = per_path_at_r()?;
     if per_path * n as f64 <= FROZEN_TARGET_COUNT {
-        return Ok((n, s.radius));
+        return Ok((n, radius));
     }
-    let paths = (FROZEN_TARGET_COUNT / per_path).clamp(FROZEN_PROBE_PATHS as f64, n as f64);
-    Ok((paths as u64, s.radius))
+    let floor = FROZEN_MIN_PATHS.min(n).max(1);
+    let paths = ((FROZEN_TARGET_COUNT / per_path) as u64).clamp(floor, n.max(floor));
+    let count = per_path * paths as f64;
+    if count <= FROZEN_TARGET_COUNT {
+        return Ok((paths, radius));
+    }
+    let shrink = (FROZEN_TARGET_COUNT / count).sqrt() as f32;
+    let r = radius * shrink;
+    Ok((paths, if r > 0.0 && r.is_finite() { r } else { radius }))
 }
 
 /// A frozen map with its per-photon caches, owned; [`FrozenStore::map`] lends the grid.

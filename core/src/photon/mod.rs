@@ -63,7 +63,7 @@ pub const NO_PRIM: u32 = u32::MAX;
 /// | 60..64 | `path` — light-path index within its pass |
 /// | 64..68 | `origin_prim` — the triangle y lies on, or [`NO_PRIM`] |
 /// | 68 | `kind` ([`PhotonKind`]) |
-/// | 69 | `bounces` — scatterings before x |
+/// | 69 | `bounces` — non-specular scatterings before x (diffuse depth) |
 /// | 70..72 | `flags` — bit 0: the origin is specular; bit 1: emitted by a delta light |
 ///
 /// # Examples
@@ -93,7 +93,8 @@ pub struct Photon {
     pub origin_prim: u32,
     /// [`PhotonKind`] as a byte.
     pub kind: u8,
-    /// Scatterings before x.
+    /// Non-specular scatterings before x (the light path's diffuse depth; specular ones are
+    /// not counted, see `transport::MAX_LIGHT_BOUNCES`).
     pub bounces: u8,
     /// Bit 0 ([`FLAG_SPECULAR_ORIGIN`]): the origin vertex is specular; bit 1
     /// ([`FLAG_DELTA_LIGHT`]): emitted by a delta light.

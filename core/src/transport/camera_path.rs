@@ -21,8 +21,8 @@
 
 use super::mixed::{Mixing, ZVertex};
 use super::{
-    AreaDirect, MAX_CAMERA_VERTICES, MAX_LIGHT_BOUNCES, PhotonMaps, add_scaled, emission_found,
-    emission_mis_weight, gather_sum, gathered_direct_or_caustic, mul3, nee_area,
+    AreaDirect, MAX_CAMERA_VERTICES, PhotonMaps, add_scaled, emission_found,
+    emission_mis_weight, gather_sum, gathered_direct_or_caustic, mul3, nee_area, within_depth_cap,
 };
 use crate::bsdf::Bsdf;
 use crate::bvh::StackEntry;
@@ -34,7 +34,7 @@ use crate::photon::Photon;
 use crate::photon::{KindMask, PhotonKind};
 use crate::rng::KeyedRng;
 use crate::scene::SurfacePoint;
-use crate::scene::{SceneView, spawn_ray};
+use crate::scene::SceneView;
 
 /// Settings of the camera pass.
 ///
@@ -89,8 +89,10 @@ enum Tail {
 /// (`mixing = None`) or by the mixture of BDD = M and M+1 (`math.md` eq. 2 with
 /// `math_errata.md` Appendix A): DIFFUSE photons at z_M scaled by `w0 = 1 − w1(z_M, v, y_j)`
 /// (their origin y_j), and everything gathered at z_{M+1} — L0, NEE by light sampling only
-/// (nothing is traced beyond z_{M+1}), DIRECT/CAUSTIC/DIFFUSE photons with at most
-/// `MAX_LIGHT_BOUNCES − 1` bounces (item 6) — scaled by `w1(z_M, v, z_{M+1})`. Direct light,
+/// (nothing is traced beyond z_{M+1}), DIRECT/CAUSTIC/DIFFUSE photons — scaled by
+/// `w1(z_M, v, z_{M+1})`. Every DIFFUSE gather at the m-th non-specular vertex keeps the
+/// photons with diffuse depth `d + m − 1 ≤ MAX_LIGHT_BOUNCES` ([`within_depth_cap`], item 6),
+/// so all strategies estimate the same truncated sum. Direct light,
 /// DIRECT and CAUSTIC photons at z_1..z_M, and the BSDF half of z_M's NEE keep weight 1.
 ///
 /// `first_hit` is the primary hit if the caller already traced it (e.g. as part of a packet;
@@ -181,7 +183,7 @@ pub fn trace_camera_sample(
                         t1,
                         &mut radiance,
                     );
-                    let young = |p: &Photon| p.bounces < MAX_LIGHT_BOUNCES;
+                    let young = |p: &Photon| within_depth_cap(p.bounces, bdd + 1);
                     if let Some(grid) = maps.caustic {
                         let s =
                             gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |_, p| {
@@ -211,7 +213,7 @@ pub fn trace_camera_sample(
             if came != Came::Camera {
                 came = Came::Specular;
             }
-            ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
+            ray = sp.scatter(wo, s.wi);
             continue;
         }
         if !bsdf.flags().is_non_specular() || wo[2] <= 0.0 {
@@ -247,7 +249,9 @@ pub fn trace_camera_sample(
                 None => {
                     if let Some(grid) = maps.diffuse {
                         let kinds = KindMask::only(PhotonKind::Diffuse);
-                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_, _| 1.0);
+                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_, p| {
+                            f32::from(u8::from(within_depth_cap(p.bounces, m)))
+                        });
                         add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
                     }
                     if !nee_on {
@@ -261,6 +265,9 @@ pub fn trace_camera_sample(
                     if let Some(grid) = maps.diffuse {
                         let kinds = KindMask::only(PhotonKind::Diffuse);
                         let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |i, p| {
+                            if !within_depth_cap(p.bounces, m) {
+                                return 0.0;
+                            }
                             let cached = mx.origin_cache.and_then(|c| c.get(i as usize));
                             mx.photon_w0_cached(scene, &ctx, &z, p, cached) as f32
                         });
@@ -276,7 +283,7 @@ pub fn trace_camera_sample(
         };
         throughput = mul3(throughput, s.weight());
         came = Came::NonSpecular(s.pdf);
-        ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
+        ray = sp.scatter(wo, s.wi);
     }
     invariant!(
         radiance.iter().all(|&c| c >= 0.0),

@@ -9,11 +9,13 @@
 //! * At each scattering the survival probability is `P = min(1, lum(e ⊙ w)/lum(e))` with
 //!   `w = f·|cos|/pdf` the BSDF sample's throughput, and `e ← e ⊙ w/P` — so `lum(e)` stays
 //!   constant whenever `P < 1` (item 10). Paths end by roulette only (item 6), up to the
-//!   byte-sized [`MAX_LIGHT_BOUNCES`] guard.
+//!   byte-sized [`MAX_LIGHT_BOUNCES`] cap on non-specular scatterings (consistent across
+//!   strategies) and the [`MAX_LIGHT_SCATTERINGS`] guard against specular loops.
 //! * A photon is stored at every hit of a non-specular surface from its front side (the side
 //!   its one-sided BSDF reflects on; back-face hits are absorbed and store nothing), with its
 //!   kind (DIRECT before any scattering, CAUSTIC after specular scatterings only, DIFFUSE
-//!   after any non-specular one), bounce count, light-path index, the triangle of its origin
+//!   after any non-specular one), diffuse depth (non-specular scatterings before it),
+//!   light-path index, the triangle of its origin
 //!   vertex, and flags (specular origin, delta light). [`LightPathConfig`] says which kinds
 //!   the caller wants stored ("leave out what a scene does not need"); the others are
 //!   traced through but not written.
@@ -21,13 +23,13 @@
 //!   returns `Err(CapacityError { needed, available })` with the exact number needed: the
 //!   caller retraces the chunk into a buffer that size, and gets the same photons.
 
-use super::MAX_LIGHT_BOUNCES;
+use super::{MAX_LIGHT_BOUNCES, MAX_LIGHT_SCATTERINGS};
 use crate::bvh::StackEntry;
 use crate::error::CapacityError;
 use crate::photon::{FLAG_DELTA_LIGHT, FLAG_SPECULAR_ORIGIN, NO_PRIM, Photon, PhotonKind};
 use crate::rng::{Domain, KeyedRng};
 use crate::sampling::lum;
-use crate::scene::{SceneView, spawn_ray};
+use crate::scene::SceneView;
 
 /// Which photons to store.
 ///
@@ -89,7 +91,8 @@ pub struct LightPassStats {
     pub photons: u64,
     /// Rays traced (emission and scattering rays).
     pub rays: u64,
-    /// Paths that reached [`MAX_LIGHT_BOUNCES`] scatterings.
+    /// Paths ended by a guard: [`MAX_LIGHT_BOUNCES`] non-specular scatterings, or
+    /// [`MAX_LIGHT_SCATTERINGS`] scatterings in all.
     pub truncated: u64,
 }
 
@@ -189,6 +192,7 @@ fn trace_one(
     let mut origin_specular = false;
     let mut kind = PhotonKind::Direct;
     let mut bounces: u8 = 0;
+    let mut scatterings: u32 = 0;
     loop {
         stats.rays += 1;
         let hit = scene.bvh.intersect1(&ray, stack);
@@ -226,7 +230,8 @@ fn trace_one(
             );
             *n += 1;
         }
-        if bounces == MAX_LIGHT_BOUNCES {
+        let specular = bsdf.is_delta();
+        if (bounces == MAX_LIGHT_BOUNCES && !specular) || scatterings >= MAX_LIGHT_SCATTERINGS {
             stats.truncated += 1;
             return;
         }
@@ -246,15 +251,17 @@ fn trace_one(
         if !power.iter().all(|c| c.is_finite()) {
             return;
         }
-        let specular = bsdf.is_delta();
         kind = match (kind, specular) {
             (PhotonKind::Diffuse, _) | (_, false) => PhotonKind::Diffuse,
             _ => PhotonKind::Caustic,
         };
-        bounces += 1;
+        if !specular {
+            bounces += 1;
+        }
+        scatterings += 1;
         origin = sp.position;
         origin_prim = sp.prim;
         origin_specular = specular;
-        ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
+        ray = sp.scatter(wo, s.wi);
     }
 }

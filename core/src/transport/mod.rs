@@ -39,12 +39,32 @@ pub use light_path::{LightPassStats, LightPathConfig, trace_light_paths};
 pub use mixed::{FrozenEntry, FrozenMap, Mixing, ZVertex};
 pub use reference::path_trace_sample;
 
-/// The largest scattering count a light path reaches (`Photon::bounces` is a byte): a path
-/// still alive after this many scatterings ends and is counted in
-/// [`LightPassStats::truncated`]. Light paths otherwise end by Russian roulette only
-/// (`math_errata.md` item 6); with luminance-analog roulette the survival after 255
-/// scatterings is below 10⁻¹⁰ in every canonical scene (the best albedo is 0.8).
+/// The largest **non-specular** scattering count (diffuse depth) a light path reaches
+/// (`Photon::bounces` is a byte): a path that would scatter a 256th time off a non-specular
+/// surface ends there and is counted in [`LightPassStats::truncated`]. Specular scatterings
+/// do not count, because they do not change which strategy a path belongs to: a full path
+/// gathered at the m-th non-specular camera vertex z_m from a photon of diffuse depth d has
+/// `d + m − 1` non-specular vertices between the light and z_1, whatever the BDD and
+/// whatever the specular vertices on either side. Every gather keeps exactly the paths with
+/// `d + m − 1 ≤ MAX_LIGHT_BOUNCES` ([`within_depth_cap`]), so every strategy (fixed BDD M or
+/// M+1, the mixture) estimates the same truncated sum (`math_errata.md` item 6). Light paths
+/// otherwise end by Russian roulette only; with luminance-analog roulette the survival after
+/// 255 diffuse scatterings is below 10⁻¹⁰ in every canonical scene (the best albedo is 0.8).
 pub const MAX_LIGHT_BOUNCES: u8 = 255;
+
+/// The most scatterings, specular ones included, a light path makes: a guard against
+/// endless specular loops (a photon trapped between perfect mirrors), counted in
+/// [`LightPassStats::truncated`] like the depth cap. Unlike that cap it is not consistent
+/// across strategies, so it sits far above anything a scene with absorption reaches.
+pub const MAX_LIGHT_SCATTERINGS: u32 = 16_384;
+
+/// True when a DIFFUSE photon of diffuse depth `bounces` may be gathered at the `m`-th
+/// non-specular camera vertex (`m ≥ 1`): `bounces + m − 1 ≤ MAX_LIGHT_BOUNCES`
+/// (see [`MAX_LIGHT_BOUNCES`]).
+#[inline]
+pub fn within_depth_cap(bounces: u8, m: u32) -> bool {
+    u32::from(bounces) + m.saturating_sub(1) <= u32::from(MAX_LIGHT_BOUNCES)
+}
 
 /// The most vertices (specular ones included) a camera path visits: guards against endless
 /// specular loops (a camera ray trapped between mirrors); never reached in the canonical

@@ -14,7 +14,7 @@ use crate::bvh::StackEntry;
 use crate::direct::direct_delta;
 use crate::geometry::{Hit, Ray};
 use crate::rng::KeyedRng;
-use crate::scene::{SceneView, spawn_ray};
+use crate::scene::SceneView;
 
 /// The most vertices a reference path visits (a guard; roulette ends paths long before).
 pub const MAX_REFERENCE_VERTICES: u32 = 1024;
@@ -65,7 +65,7 @@ pub fn path_trace_sample(
             };
             throughput = mul3(throughput, s.weight());
             bsdf_pdf = None;
-            ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
+            ray = sp.scatter(wo, s.wi);
             continue;
         }
         if !bsdf.flags().is_non_specular() || wo[2] <= 0.0 {
@@ -106,7 +106,7 @@ pub fn path_trace_sample(
             throughput = throughput.map(|c| c / q);
         }
         bsdf_pdf = Some(s.pdf);
-        ray = spawn_ray(sp.position, sp.frame.to_world(s.wi));
+        ray = sp.scatter(wo, s.wi);
     }
     radiance
 }

@@ -8,6 +8,34 @@ use bdpm_host::bench_rays::{Kernel, MeshChoice, RayKind, Setup, measure};
 use bdpm_host::preview;
 use clap::{Parser, Subcommand};
 
+/// Writes one line to standard output. A closed pipe (`bdpm check x | head -1`) ends the
+/// process quietly with status 0, as other command-line tools do, instead of the panic of
+/// `println!`; any other write error is reported on stderr with status 1.
+macro_rules! say {
+    ($($t:tt)*) => {
+        emit(format_args!("{}\n", format_args!($($t)*)))
+    };
+}
+
+/// [`say!`] without the newline.
+macro_rules! say_raw {
+    ($($t:tt)*) => {
+        emit(format_args!($($t)*))
+    };
+}
+
+fn emit(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(args).and_then(|()| out.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("bdpm: writing to standard output: {e}");
+        std::process::exit(1);
+    }
+}
+
 #[derive(Parser)]
 #[command(
     name = "bdpm",
@@ -224,7 +252,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Preview { scene, out } => preview::run(&scene, &out).map(|()| {
-            println!(
+            say!(
                 "wrote {} and {}",
                 out.with_extension("exr").display(),
                 out.with_extension("png").display()
@@ -338,12 +366,12 @@ fn bench_rays(
             "wide_depth": setup.wide.max_depth,
             "results": results,
         });
-        println!(
+        say!(
             "{}",
             serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
         );
     } else {
-        println!(
+        say!(
             "mesh {mesh}: {} triangles, {} {:?} rays; BVH2 build {:.3} s (depth {}), CWBVH build {:.3} s",
             setup.triangles.len(),
             setup.rays.len(),
@@ -358,7 +386,7 @@ fn bench_rays(
             .iter()
             .map(|p| p.slot.iter().filter(|&&s| s != u32::MAX).count())
             .sum();
-        println!(
+        say!(
             "wide8: {} nodes, {} triangle packs ({:.2} triangles per pack), depth {}, collapse {:.3} s",
             setup.wide.nodes.len(),
             setup.wide.packs.len(),
@@ -366,12 +394,12 @@ fn bench_rays(
             setup.wide.max_depth,
             setup.wide.collapse_time.as_secs_f64()
         );
-        println!(
+        say!(
             "{:<24} {:>7} {:>10} {:>10}",
             "kernel", "threads", "Mrays/s", "hits"
         );
         for r in &results {
-            println!(
+            say!(
                 "{:<24} {:>7} {:>10.2} {:>10}",
                 r.kernel, r.threads, r.mrays_per_s, r.hits
             );
@@ -390,10 +418,10 @@ fn scenes(export: Option<&str>) -> Result<(), String> {
                     builtin::NAMES.join(", ")
                 )
             })?;
-            print!("{}", export_toml(&desc)?);
+            say_raw!("{}", export_toml(&desc)?);
         }
         None => {
-            println!(
+            say!(
                 "{:<20} {:>9} {:>7}  lights / features",
                 "scene", "triangles", "size"
             );
@@ -412,7 +440,7 @@ fn scenes(export: Option<&str>) -> Result<(), String> {
                         tags.push(t);
                     }
                 }
-                println!(
+                say!(
                     "{:<20} {:>9} {:>3}x{:<3}  {}",
                     name,
                     s.triangles.len(),
@@ -428,7 +456,7 @@ fn scenes(export: Option<&str>) -> Result<(), String> {
 
 fn check(scene: &str) -> Result<(), String> {
     let s = bdpm_host::scene::Scene::resolve(scene).map_err(|e| e.to_string())?;
-    println!(
+    say!(
         "{}: {} triangles, {} materials, {} emitting triangles, {} other lights",
         s.source,
         s.triangles.len(),
@@ -437,7 +465,7 @@ fn check(scene: &str) -> Result<(), String> {
         s.desc.lights.len()
     );
     for line in s.features.summary() {
-        println!("  {line}");
+        say!("  {line}");
     }
     Ok(())
 }
@@ -567,13 +595,13 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         (written, doc)
     };
     if a.json {
-        println!(
+        say!(
             "{}",
             serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
         );
         return Ok(());
     }
-    println!(
+    say!(
         "{}: {}x{} {:?}, BDD {} strategy {}, r {} (alpha {}), {} light paths/iteration, {} spp, {} threads, seed {}",
         scene.source,
         out.width,
@@ -589,7 +617,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         s.seed
     );
     if st.frozen_photons > 0 {
-        println!(
+        say!(
             "  frozen map: {} light paths, {} photons, r' {}, built in {:.2} s; {} samples retraced for weight scratch",
             st.frozen_paths,
             st.frozen_photons,
@@ -599,7 +627,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         );
     }
     let secs = |d: std::time::Duration| d.as_secs_f64();
-    println!(
+    say!(
         "  {} iterations in {:.2} s: BVH build {:.2} s, photon pass {:.2} s, grid build {:.2} s, camera pass {:.2} s",
         st.iterations,
         secs(st.total),
@@ -609,7 +637,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         secs(st.camera_pass)
     );
     if s.method == Method::Bdpm {
-        println!(
+        say!(
             "  photons stored: {} caustic, {} diffuse, {} direct; {} light rays; {} paths hit the bounce guard; {} chunks retraced",
             st.photons_by_kind[1],
             st.photons_by_kind[2],
@@ -620,7 +648,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         );
     }
     for l in &st.left_out {
-        println!("  left out: {l}");
+        say!("  left out: {l}");
     }
     if let Some(r) = rows.last() {
         let err = match (r.reference, r.split_half_rmse) {
@@ -636,12 +664,12 @@ fn render(a: &RenderArgs) -> Result<(), String> {
             (None, Some(sh)) => format!("split-half RMSE estimate {sh:.4e} (no reference)"),
             _ => "no error estimate (one iteration, no reference)".into(),
         };
-        println!(
+        say!(
             "  last checkpoint: iteration {}, {:.2} s wall, {:.2} s CPU, {err}",
             r.iterations, r.wall_seconds, r.cpu_seconds
         );
     }
-    println!(
+    say!(
         "wrote {}, {}, {} and {}",
         written.exr.display(),
         written.png.display(),
@@ -698,7 +726,7 @@ fn compare(
         eprint!("\r{msg:<40}")
     })?;
     eprintln!();
-    println!(
+    say!(
         "{}: {}x{}, {} light paths x {} iterations per render, r {}, {} renders per strategy, {} threads",
         scene.source,
         scene.desc.camera.width,
@@ -709,7 +737,7 @@ fn compare(
         runs,
         s.threads
     );
-    print!("{}", table(&ms));
+    say_raw!("{}", table(&ms));
     Ok(())
 }
 
@@ -756,20 +784,20 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
     )
     .map_err(|e| e.to_string())?;
     for c in &comments {
-        println!("{c}");
+        say!("{c}");
     }
     let what = if reference.is_some() {
         "RMSE"
     } else {
         "split-half RMSE"
     };
-    println!(
+    say!(
         "{:<24} {:>10} {:>10} {:>10} {:>14}",
         "strategy", "iterations", "wall s", "CPU s", what
     );
     for x in &series {
         if let Some(r) = x.rows.last() {
-            println!(
+            say!(
                 "{:<24} {:>10} {:>10.2} {:>10.2} {:>14}",
                 x.entry.label(),
                 r.iterations,
@@ -779,7 +807,7 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
             );
         }
     }
-    println!(
+    say!(
         "wrote {}, {} and {}",
         csv.display(),
         svg.display(),
@@ -815,7 +843,7 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
         "light_paths_per_iteration": s.light_paths,
     });
     let written = write_outputs(&out_path, &out, &rows, &comments, doc)?;
-    println!(
+    say!(
         "reference of {}: {} iterations in {:.1} s (radius {} shrinking with alpha {:.3}); last split-half RMSE {}",
         scene.source,
         out.stats.iterations,
@@ -826,7 +854,7 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
             .and_then(|r| r.split_half_rmse)
             .map_or("-".into(), |e| format!("{e:.4e}"))
     );
-    println!(
+    say!(
         "wrote {} (sidecar {})",
         written.exr.display(),
         written.json.display()

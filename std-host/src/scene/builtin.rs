@@ -14,6 +14,7 @@ pub const NAMES: [&str; 9] = [
     "cornell-point",
     "furnace-sphere",
     "two-albedo-sphere",
+    "three-zone-sphere",
 ];
 
 fn lambert(name: &str, kd: [f32; 3]) -> MaterialDesc {
@@ -52,6 +53,7 @@ fn sphere(center: [f32; 3], radius: f32, material: &str) -> SphereDesc {
         inside: false,
         cap: None,
         lower_material: None,
+        bands: Vec::new(),
     }
 }
 
@@ -409,6 +411,7 @@ fn validation_sphere(name: &str, top: f32, bottom: f32) -> SceneDesc {
                 material: "cap".into(),
             }),
             lower_material,
+            bands: Vec::new(),
         }],
         lights: Vec::new(),
         render: RenderDesc {
@@ -417,6 +420,49 @@ fn validation_sphere(name: &str, top: f32, bottom: f32) -> SceneDesc {
             ..RenderDesc::default()
         },
     }
+}
+
+/// Albedos of the three-zone sphere, top (z > 1/3) to bottom (z < −1/3).
+pub const THREE_ZONE_ALBEDOS: [f32; 3] = [0.9, 0.5, 0.2];
+
+/// The three-zone validation sphere (docs/scenes.md): the inside of a unit sphere (level-5
+/// icosphere, inward normals) in three latitude bands of equal area — albedo 0.9 above
+/// z = 1/3, 0.5 between, 0.2 below z = −1/3 — lit by a point light of total flux 1 W at
+/// the centre, where the pinhole camera also sits, looking down (90°: every pixel sees the
+/// 0.2 band). The direct light is exact (L0) and uniform, E₀ = 1/(4π); every bounce stays
+/// uniform, so the total irradiance is E = E₀/(1 − ā), ā = 8/15, the radiance leaving band
+/// k is a_k E/π, and the optimal weights of the mixture have the closed form of the
+/// two-albedo sphere with three regions and λ_k = a_k ā/π. Unlike the cap-lit spheres
+/// nothing in it emits, so no region is dark. It is the stiff case of the weight solver: at
+/// high photon density the whole lobe is lit and 1 − 𝔅 is small.
+fn three_zone_sphere(name: &str) -> SceneDesc {
+    let [top, mid, bottom] = THREE_ZONE_ALBEDOS;
+    let mut d = validation_sphere(name, top, top);
+    d.materials = vec![
+        lambert("top", [top; 3]),
+        lambert("middle", [mid; 3]),
+        lambert("bottom", [bottom; 3]),
+    ];
+    let sphere = &mut d.spheres[0];
+    sphere.material = "top".into();
+    sphere.cap = None;
+    sphere.bands = vec![
+        SphereBand {
+            below: -1.0 / 3.0,
+            material: "bottom".into(),
+        },
+        SphereBand {
+            below: 1.0 / 3.0,
+            material: "middle".into(),
+        },
+    ];
+    d.lights = vec![LightDesc::Point {
+        position: [0.0; 3],
+        intensity: [(0.25 / std::f64::consts::PI) as f32; 3],
+    }];
+    // n̄ = N·πr²·E = 20 photons per gather disc at r = 0.2 (N = 933).
+    d.render.photons = 933;
+    d
 }
 
 /// The built-in scene `name`, or `None`.
@@ -455,6 +501,7 @@ pub fn builtin(name: &str) -> Option<SceneDesc> {
         "cornell-point" => cornell(name, false, true),
         "furnace-sphere" => validation_sphere(name, FURNACE_ALBEDO, FURNACE_ALBEDO),
         "two-albedo-sphere" => validation_sphere(name, 0.9, 0.1),
+        "three-zone-sphere" => three_zone_sphere(name),
         _ => return None,
     })
 }

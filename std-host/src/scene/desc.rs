@@ -303,6 +303,22 @@ pub struct SphereDesc {
     /// Optional material for triangles whose centroid lies below the centre (z < 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lower_material: Option<String>,
+    /// Optional latitude bands: a triangle whose centroid has z below a band's `below` (in
+    /// radii, relative to the centre) takes the band's material; the first such band in
+    /// order wins, and the cap comes before every band. `lower_material` is the band
+    /// `below = 0` after these.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bands: Vec<SphereBand>,
+}
+
+/// A latitude band of a sphere with its own material ([`SphereDesc::bands`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereBand {
+    /// Triangles with centroid z < `below` (in radii, relative to the centre), in `-1..=1`.
+    pub below: f32,
+    /// Material name.
+    pub material: String,
 }
 
 /// The cap of a sphere with its own material.

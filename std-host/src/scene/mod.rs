@@ -570,6 +570,21 @@ impl Scene {
                 )?),
                 None => None,
             };
+            let mut bands = Vec::with_capacity(s.bands.len());
+            for b in &s.bands {
+                if !(b.below.is_finite() && (-1.0..=1.0).contains(&b.below)) {
+                    return Err(cx.err(
+                        "spheres",
+                        Some(i),
+                        Some("bands.below"),
+                        format!("expected a height in -1..=1 (radii), got {}", b.below),
+                    ));
+                }
+                bands.push((
+                    b.below,
+                    find(&cx, "spheres", i, "bands.material", &b.material, &desc.materials)?,
+                ));
+            }
             let cap = match &s.cap {
                 Some(c) => Some((
                     c.z,
@@ -579,9 +594,11 @@ impl Scene {
             };
             for t in crate::mesh::icosphere(s.subdivisions, 1.0, [0.0; 3]) {
                 let zc = (t.v0[2] + t.v1[2] + t.v2[2]) / 3.0;
-                let mat = match (cap, lower) {
-                    (Some((cz, cm)), _) if zc > cz => cm,
-                    (_, Some(lm)) if zc < 0.0 => lm,
+                let band = bands.iter().find(|(below, _)| zc < *below).map(|b| b.1);
+                let mat = match (cap, band, lower) {
+                    (Some((cz, cm)), _, _) if zc > cz => cm,
+                    (_, Some(bm), _) => bm,
+                    (_, _, Some(lm)) if zc < 0.0 => lm,
                     _ => main,
                 };
                 let sign = if s.inside { -1.0 } else { 1.0 };
