@@ -4,7 +4,7 @@
 use super::desc::*;
 
 /// Names of the built-in scenes, the default first.
-pub const NAMES: [&str; 9] = [
+pub const NAMES: [&str; 10] = [
     "svcm-point",
     "svcm-sun",
     "svcm-area",
