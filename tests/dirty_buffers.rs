@@ -127,6 +127,7 @@ fn solver_scratch_ignores_contents() {
             f: 0.1 + f64::from(i) * 0.01,
             d: 1.0 + f64::from(i % 7),
             e: 1.0,
+            p: 0.0,
         })
         .collect();
     let mut clean = vec![BallTerm::default(); 100];
@@ -134,7 +135,8 @@ fn solver_scratch_ignores_contents() {
         BallTerm {
             f: f64::NAN,
             d: -1.0,
-            e: f64::INFINITY
+            e: f64::INFINITY,
+            p: 0.0,
         };
         100
     ];

@@ -58,7 +58,7 @@ pub fn check(data: &[u8]) {
         assert!(d > 0.0, "D′ = {d}");
         let (eta2, lam2) = eta_lambda(nu, f, lam, eta);
         assert!(eta2 >= 0.0 && lam2 >= 0.0 && !eta2.is_nan() && !lam2.is_nan());
-        terms.push(BallTerm { f, d, e });
+        terms.push(BallTerm { f, d, e, p: 0.0 });
     }
     let mut scratch = vec![BallTerm::default(); n];
     if n > 0 {

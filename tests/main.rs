@@ -44,3 +44,4 @@ mod regressions;
 mod render;
 mod report;
 mod scenes;
+mod stiff;

@@ -99,7 +99,8 @@ fn run() {
         BallTerm {
             f,
             d: denominator(1.0, f, cos, q, lambda, eta),
-            e: 1.0
+            e: 1.0,
+            p: 0.0,
         };
         k
     ];

@@ -111,6 +111,83 @@ pub struct BallTerm {
     pub d: f64,
     /// `e′_k = lum(e_k)/ē′₀` (1 for luminance-analog photons).
     pub e: f64,
+    /// The term's **lit-lobe excess** `p_k = l_k − b_k ≥ 0` in positive form
+    /// ([`lit_excess`]; 0 when unknown, e.g. no frozen photons at y_k). `b_k = e′f/D′` is
+    /// the term's share of 𝔅/ν and `l_k = e′q/(η|cos|)` its share of the lit part of the
+    /// sampling lobe (`ν Σ l_k` estimates `∫_lit q`), so `ν Σ p_k` estimates the positive form
+    /// of `1 − 𝔅` of a fully lit lobe without a subtraction ([`LobeNormalisation`]).
+    pub p: f64,
+}
+
+/// `p = l − b = e′ (f/D′)(κq + |cos| λ)/(η |cos|)` — the lit-lobe excess of a term
+/// ([`BallTerm::p`]), exactly `e′q/(η|cos|) − e′f/D′` with `D′ = f(κq + |cos|(λ + η))/q`, but
+/// formed as a product of positive factors. 0 when `η`, `|cos|` or `D′` make it undefined.
+#[inline]
+pub fn lit_excess(kappa: f64, f: f64, d: f64, cos: f64, q: f64, lambda: f64, eta: f64, e: f64) -> f64 {
+    let c = cos.abs();
+    let lam = if lambda.is_finite() && lambda > 0.0 { lambda } else { 0.0 };
+    if !(eta > 0.0 && eta.is_finite() && c > 0.0 && d.is_finite() && d > 0.0 && q > 0.0) {
+        return 0.0;
+    }
+    let p = e * (f / d) * (kappa * q + c * lam) / (eta * c);
+    if p.is_finite() && p > 0.0 { p } else { 0.0 }
+}
+
+/// The self-normalisation of the ball sums at z_M (`math.md` §5.3, "estimate 1 − 𝔅 with its
+/// positive form"; see `docs/method.md`, "Conditioning").
+///
+/// At high photon density the whole sampling lobe is lit, the exact `1 − 𝔅` is `O(1/N_S)`
+/// and `𝔅̂ = ν Σ b_k` carries the Poisson noise of the number of frozen photons in the ball
+/// (relative `1/√K`): the root of the box problem (slope `1 − β ≈ 1 − 𝔅`) and `1/(1 − 𝔅̂)`
+/// amplify that noise by `1/(1 − 𝔅)` — 50× on the three-zone sphere at n̄ = 200. The same
+/// photons also estimate the lit part of the lobe, `L̂ = ν Σ (b_k + p_k) ≈ ∫_lit q` (≤ 1:
+/// `q` is a pdf), with the same count noise. Scaling ν by `(1 − δ̂)/L̂` makes the ball's lit
+/// lobe integrate to `1 − δ̂` exactly, so the count noise cancels in the ratio, and
+/// `1 − 𝔅̂ = δ̂ + ν_eff Σ p_k` is a sum of positive terms. `δ̂ = max(0, 1 − L̂ − 2σ_L)` is the
+/// unlit (or unsampleable) part of the lobe, believed only where `L̂` falls short of 1 by
+/// more than two standard deviations `σ_L = ν √(Σ (b_k + p_k)²)`: a lobe that is partly
+/// dark keeps `1 − 𝔅 ≥ δ`, which is well-conditioned without the rescaling.
+///
+/// The weights stay deterministic functions of the frozen map and the join path, so the
+/// image stays unbiased whatever this estimates; only how close to optimal they are changes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LobeNormalisation {
+    /// `ν_eff = ν (1 − δ̂)/L̂` (ν itself when `L̂` is 0 or not finite).
+    pub nu: f64,
+    /// `δ̂`, the unlit part of the lobe believed.
+    pub unlit: f64,
+    /// `L̂`, the lit part of the lobe estimated with the raw ν.
+    pub lit: f64,
+}
+
+impl LobeNormalisation {
+    /// The normalisation of `terms` at raw `nu`.
+    pub fn of(terms: &[BallTerm], nu: f64) -> Self {
+        let (mut l, mut l2) = (0.0f64, 0.0f64);
+        for t in terms {
+            if t.d.is_finite() && t.d > 0.0 && t.f > 0.0 && t.e > 0.0 {
+                let lk = t.e * t.f / t.d + t.p;
+                if lk.is_finite() {
+                    l += lk;
+                    l2 += lk * lk;
+                }
+            }
+        }
+        let (lit, sigma) = (nu * l, nu * crate::simd::sqrt64(l2));
+        if !(lit > 0.0 && lit.is_finite() && sigma.is_finite()) {
+            return Self {
+                nu,
+                unlit: 0.0,
+                lit: 0.0,
+            };
+        }
+        let unlit = (1.0 - lit - 2.0 * sigma).clamp(0.0, 1.0);
+        Self {
+            nu: nu * (1.0 - unlit) / lit,
+            unlit,
+            lit,
+        }
+    }
 }
 
 /// `D′ = κ f + h (λ + η)` with `h = f |cos|/q`; `+∞` when `f ≤ 0`, `q ≤ 0` or any input is
@@ -157,7 +234,7 @@ pub fn eta_lambda(nu: f64, s1: f64, s2: f64, lambda_prior: f64) -> (f64, f64) {
 /// # Examples
 /// ```
 /// use bdpm_core::mis::{BallTerm, WeightContext};
-/// let terms = [BallTerm { f: 1.0, d: 3.0, e: 1.0 }; 10];
+/// let terms = [BallTerm { f: 1.0, d: 3.0, e: 1.0, p: 0.0 }; 10];
 /// let mut scratch = [BallTerm::default(); 10];
 /// let un = WeightContext::optimal(&terms, 0.1, 1.0);
 /// let bx = WeightContext::optimal_box(&terms, 0.1, 1.0, &mut scratch).unwrap();
@@ -204,6 +281,47 @@ impl WeightContext {
             g: if g.is_finite() && g > 0.0 { g } else { 0.0 },
             kappa,
             b,
+        }
+    }
+
+    /// The unconstrained optimum over self-normalised ball sums ([`LobeNormalisation`]):
+    /// `Ĝ = 𝔄′/(1 − 𝔅̂)` with `𝔄′, 𝔅̂` at `ν_eff` and `1 − 𝔅̂ = δ̂ + ν_eff Σ p_k` (positive form,
+    /// floored at [`B_GUARD`]).
+    pub fn optimal_normalised(terms: &[BallTerm], nu: f64, kappa: f64) -> Self {
+        let norm = LobeNormalisation::of(terms, nu);
+        let (mut b, mut a, mut p) = (0.0f64, 0.0f64, 0.0f64);
+        for t in terms {
+            if t.d.is_finite() && t.d > 0.0 {
+                b += t.e * t.f / t.d;
+                a += t.e * kappa * t.f * t.f / t.d;
+                p += t.p;
+            }
+        }
+        let (b, a) = (norm.nu * b, norm.nu * a);
+        let one_minus_b = if norm.lit > 0.0 {
+            norm.unlit + norm.nu * p
+        } else {
+            1.0 - b
+        };
+        let g = a / one_minus_b.max(B_GUARD);
+        Self {
+            strategy: Strategy::Optimal,
+            g: if g.is_finite() && g > 0.0 { g } else { 0.0 },
+            kappa,
+            b,
+        }
+    }
+
+    /// The box-constrained optimum over self-normalised ball sums ([`LobeNormalisation`]),
+    /// with the root's slope `1 − β` in positive form; sorts `terms` in place.
+    pub fn optimal_box_normalised_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> Self {
+        let norm = LobeNormalisation::of(terms, nu);
+        let unlit = (norm.lit > 0.0).then_some(norm.unlit);
+        Self {
+            strategy: Strategy::OptimalBox,
+            g: box_root_core(terms, norm.nu, kappa, unlit),
+            kappa,
+            b: 0.0,
         }
     }
 
@@ -373,6 +491,13 @@ pub fn box_root_breakpoints(
 
 /// [`box_root_breakpoints`] working in `terms` itself (reordered and compacted; no scratch).
 pub fn box_root_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> f64 {
+    box_root_core(terms, nu, kappa, None)
+}
+
+/// The breakpoint walk; with `unlit = Some(δ̂)` (self-normalised sums, `ν Σ (b + p) = 1 − δ̂`)
+/// the slope on the root's interval is formed as `1 − β = δ̂ + ν(Σ_sat (b + p) + Σ_unsat p)`,
+/// a sum of positive terms, instead of by the subtraction `1 − ν Σ_unsat b`.
+fn box_root_core(terms: &mut [BallTerm], nu: f64, kappa: f64, unlit: Option<f64>) -> f64 {
     // Keep the usable terms at the front.
     let mut m = 0usize;
     for i in 0..terms.len() {
@@ -416,17 +541,24 @@ pub fn box_root_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> f64 {
     let lo = if j == 0 { 0.0 } else { bp(&s[j - 1]) };
     let hi = if j < m { bp(&s[j]) } else { f64::INFINITY };
     let (mut a_sat, mut a_un, mut b_un) = (0.0f64, 0.0f64, 0.0f64);
+    let mut positive = 0.0f64; // Σ_sat (b + p) + Σ_unsat p
     for (k, t) in s.iter().enumerate() {
         if k < j {
             a_sat += t.e * t.f;
+            positive += t.e * t.f / t.d + t.p;
         } else {
             a_un += t.e * t.f * kappa * t.f / t.d;
             b_un += t.e * t.f / t.d;
+            positive += t.p;
         }
     }
     let (alpha, beta) = (nu * (a_sat + a_un), (nu * b_un).max(0.0));
+    let slope = match unlit {
+        Some(d) => d + nu * positive,
+        None => 1.0 - beta,
+    };
     // On [lo, hi]: F(g) = α + β g, root g = α/(1 − β).
-    let g = if beta < 1.0 { alpha / (1.0 - beta) } else { hi };
+    let g = if slope > 0.0 { alpha / slope } else { hi };
     let g = g.clamp(lo, hi.min(f64::MAX));
     let g = if g.is_finite() { g } else { 0.0 };
     invariant!(
@@ -502,6 +634,7 @@ mod tests {
                         f,
                         d: f + h * (lam + eta),
                         e: 1.0,
+                        p: 0.0,
                     }
                 })
                 .collect();
@@ -522,6 +655,7 @@ mod tests {
             f: 1.0,
             d: 2.0,
             e: 1.0,
+            p: 0.0,
         }; 3];
         let mut s = [BallTerm::default(); 2];
         assert_eq!(

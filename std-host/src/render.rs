@@ -697,10 +697,11 @@ fn split_maps(photons: &[Photon], area_direct: AreaDirect) -> (Vec<Photon>, Vec<
     (caustic, diffuse)
 }
 
-/// At most this many frozen photons per ball on average by default: enough for weights
-/// within ~10 % (the sums' relative noise is 1/√count), while the cost of every weight —
-/// and of the caches, one query per frozen photon — grows with the count.
-pub const FROZEN_TARGET_COUNT: f64 = 128.0;
+/// About this many frozen photons per ball on average by default: weights within ~6 % (the
+/// sums' relative noise is 1/√count; on the three-zone sphere at n̄ = 200 the weights' noise
+/// at 128 photons cost more variance than their mean's error), while the cost of every
+/// weight — and of the caches, one query per frozen photon — grows with the count.
+pub const FROZEN_TARGET_COUNT: f64 = 256.0;
 
 /// Paths of the deterministic probe pass that sizes the default frozen map.
 pub const FROZEN_PROBE_PATHS: u64 = 2048;
@@ -777,7 +778,17 @@ pub fn frozen_size_from_counts<E>(
     per_path_at_r: impl FnOnce() -> Result<f64, E>,
 ) -> Result<(u64, f32), E> {
     let wide = FROZEN_RADIUS_FACTOR * radius;
-    if per_path_wide * n as f64 <= FROZEN_TARGET_COUNT {
+    let at_wide = per_path_wide * n as f64;
+    if at_wide <= FROZEN_TARGET_COUNT {
+        // Too few photons per ball for resolved weights: more pilot paths, up to
+        // FROZEN_MAX_FACTOR·N but never past FROZEN_GROW_PATHS (a one-time cost, small for
+        // small N; the weights' noise is 1/√count, their cost grows with the count).
+        if per_path_wide > 0.0 && per_path_wide.is_finite() {
+            let want = (FROZEN_TARGET_COUNT / per_path_wide).ceil();
+            let cap = (n as f64 * FROZEN_MAX_FACTOR).min(FROZEN_GROW_PATHS as f64);
+            let paths = want.min(cap).max(n as f64) as u64;
+            return Ok((paths.max(1), wide));
+        }
         return Ok((n, wide));
     }
     let per_path = per_path_at_r()?;
@@ -794,6 +805,13 @@ pub fn frozen_size_from_counts<E>(
     let r = radius * shrink;
     Ok((paths, if r > 0.0 && r.is_finite() { r } else { radius }))
 }
+
+/// The default frozen map grows to at most this many times the render's light paths when
+/// its balls would hold fewer than [`FROZEN_TARGET_COUNT`] photons.
+pub const FROZEN_MAX_FACTOR: f64 = 16.0;
+
+/// ... and past at most this many light paths (a render with more paths keeps N′ = N).
+pub const FROZEN_GROW_PATHS: u64 = 1 << 17;
 
 /// A frozen map with its per-photon caches, owned; [`FrozenStore::map`] lends the grid.
 #[derive(Debug)]

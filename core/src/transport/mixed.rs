@@ -22,7 +22,7 @@
 use super::{AreaDirect, gathered_direct_or_caustic};
 use crate::bsdf::Bsdf;
 use crate::error::CapacityError;
-use crate::mis::{BallTerm, Strategy, WeightContext, denominator, eta_lambda, statistical_floor};
+use crate::mis::{BallTerm, Strategy, WeightContext, denominator, eta_lambda, lit_excess};
 use crate::photon::{FLAG_SPECULAR_ORIGIN, HashGrid, NO_PRIM, Photon, PhotonKind, QueryFilter};
 use crate::sampling::lum;
 use crate::scene::{SceneView, SurfacePoint, normalize, sub};
@@ -339,15 +339,18 @@ impl Mixing<'_> {
                 f64::from(c.s2),
                 f64::from(c.lambda_prior),
             );
-            let d = denominator(kappa, f, f64::from(wi[2]), q, lam, eta);
+            let cos = f64::from(wi[2]);
+            let d = denominator(kappa, f, cos, q, lam, eta);
             if d.is_infinite() {
                 return;
             }
+            let e = f64::from(lum(p.power)) * inv_e0;
             if let Some(slot) = scratch.get_mut(n) {
                 *slot = BallTerm {
                     f,
                     d,
-                    e: f64::from(lum(p.power)) * inv_e0,
+                    e,
+                    p: lit_excess(kappa, f, d, cos, q, lam, eta, e),
                 };
             }
             n += 1;
@@ -360,11 +363,10 @@ impl Mixing<'_> {
         }
         let terms = &mut scratch[..n];
         Ok(match self.strategy {
-            Strategy::Optimal => {
-                let un = WeightContext::optimal(terms, self.nu, kappa);
-                WeightContext::optimal_floored(terms, self.nu, kappa, statistical_floor(un.b, n))
-            }
-            _ => WeightContext::optimal_box_in_place(terms, self.nu, kappa),
+            // Self-normalised ball sums with 1 − 𝔅 in positive form (`mis::LobeNormalisation`):
+            // well-conditioned where the whole lobe is lit and 1 − 𝔅 is O(1/N_S).
+            Strategy::Optimal => WeightContext::optimal_normalised(terms, self.nu, kappa),
+            _ => WeightContext::optimal_box_normalised_in_place(terms, self.nu, kappa),
         })
     }
 
