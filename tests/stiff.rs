@@ -10,6 +10,7 @@ use bdpm_core::mis::Strategy;
 use bdpm_core::transport::mixed::nu;
 use bdpm_core::transport::{FrozenMap, Mixing, ZVertex};
 use bdpm_host::accel::BuildQuality;
+use bdpm_host::compare::{Entry, compare, variance_ratio};
 use bdpm_host::render::{FrozenStore, Prepared, RenderSettings};
 use bdpm_host::scene::{MaterialKind, Scene};
 use bdpm_host::scene::builtin::THREE_ZONE_ALBEDOS;
@@ -20,6 +21,34 @@ struct ThreeZone {
     a: [f64; 3],
     phi: [f64; 3],
     a_z: f64,
+}
+
+/// The variance of one camera sample under per-band weights `w` in the model of
+/// `math.md` §3.5 (photon noise at z_M, camera-sampling and photon noise of the w1 branch;
+/// the correlated third term and the O(1) cross terms are dropped as there), up to the
+/// weight-independent exact L0. Units: total flux 1, box kernel of area S = πr².
+impl ThreeZone {
+    fn variance(&self, nbar: f64, w: [f64; 3]) -> f64 {
+        let pi = std::f64::consts::PI;
+        let e = 1.0 / (4.0 * pi * (1.0 - self.abar()));
+        let ns = nbar / e; // N·S
+        let e_ind = self.abar() * e;
+        let (mut photon, mut second, mut mean) = (0.0, 0.0, 0.0);
+        for k in 0..3 {
+            // DIFFUSE photons at z from band k: Poisson, mean N S a_k E φ_k, each (a_z/π)/(N S).
+            let c = (self.a_z / pi).powi(2) * self.a[k] * e * self.phi[k] / ns;
+            photon += (1.0 - w[k]).powi(2) * c;
+            // Continuation into band k (probability φ_k): a_z (a_k/π)(E₀ + gathered).
+            let m = self.a_z.powi(2) * (self.a[k] / pi).powi(2) * (e * e + e_ind / ns);
+            second += self.phi[k] * w[k] * w[k] * m;
+            mean += self.phi[k] * w[k] * self.a_z * self.a[k] * e / pi;
+        }
+        photon + second - mean * mean
+    }
+    /// Variance relative to fixed BDD M (w = 0).
+    fn ratio(&self, nbar: f64, w: [f64; 3]) -> f64 {
+        self.variance(nbar, w) / self.variance(nbar, [0.0; 3])
+    }
 }
 
 impl ThreeZone {
@@ -83,7 +112,11 @@ fn band(scene: &Scene, prim: u32) -> usize {
 
 /// Mean and standard deviation of w1 per band over camera vertices and continuation
 /// directions, from the default frozen map of `s`.
-fn weights_per_band(scene: &Scene, prepared: &Prepared<'_>, s: &RenderSettings) -> [(f64, f64); 3] {
+fn weights_per_band(
+    scene: &Scene,
+    prepared: &Prepared<'_>,
+    s: &RenderSettings,
+) -> [(f64, f64, u32); 3] {
     let mut store: FrozenStore = prepared.build_frozen(s).unwrap();
     let (radius, paths) = (store.radius, store.paths);
     let (grid, cache) = store.map().unwrap();
@@ -134,26 +167,104 @@ fn weights_per_band(scene: &Scene, prepared: &Prepared<'_>, s: &RenderSettings) 
             }
             acc.map(|(s, s2, c)| {
                 let m = s / f64::from(c);
-                (m, (s2 / f64::from(c) - m * m).max(0.0).sqrt())
+                (m, (s2 / f64::from(c) - m * m).max(0.0).sqrt(), c)
             })
         })
         .unwrap()
 }
 
 #[test]
-fn three_zone_weights_diagnostic() {
+fn three_zone_model_closed_forms_are_its_minimisers() {
+    // The test's own model against itself: the closed form is the unconstrained minimiser of
+    // the variance (gradient zero) and the box form is the minimiser on [0, 1]³ (KKT), so the
+    // variance bounds used below are the model's exact optima.
+    let m = ThreeZone::new();
+    for nbar in [2.0, 20.0, 200.0] {
+        let (wu, wb) = (m.unconstrained(nbar), m.boxed(nbar));
+        let h = 1e-6;
+        for k in 0..3 {
+            let mut up = wu;
+            up[k] += h;
+            let mut dn = wu;
+            dn[k] -= h;
+            let g = (m.variance(nbar, up) - m.variance(nbar, dn)) / (2.0 * h);
+            assert!(g.abs() <= 1e-3 * m.variance(nbar, wu), "n̄ {nbar}: gradient {g}");
+            let mut b = wb;
+            b[k] = (b[k] - 1e-3).max(0.0);
+            assert!(m.variance(nbar, b) >= m.variance(nbar, wb), "box not minimal");
+        }
+        assert!(m.ratio(nbar, wu) <= m.ratio(nbar, wb) + 1e-12);
+    }
+}
+
+#[test]
+fn three_zone_optimal_box_reaches_the_exact_optimum_variance() {
+    // The bar on a scene the weights were not tuned on: with the default frozen map,
+    // optimal-box's pixel variance relative to fixed BDD 1 must be within 10 % of the exact
+    // box optimum's at n̄ = 2 and 20 and within 25 % at n̄ = 200 (the optimum under the bound
+    // 0 ≤ w1 ≤ 1 that every strategy keeps; the unconstrained optimum is reported beside it).
+    // The variance model is first checked against the renderer itself: fixed BDD 2 against
+    // fixed BDD 1 must match the model's ratio within 4 batch standard errors + 5 %.
+    // 64 renders per entry (16×16 pixels, one iteration, r = 0.2), 8 batches for the error
+    // bars; the frozen map is the default one (a single pilot pass, as a user gets it), for
+    // two pilot seeds.
+    let model = ThreeZone::new();
+    let scene = small("three-zone-sphere", 16);
+    let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
+    let entries = ["fixed:1", "fixed:2", "optimal-box"].map(|e| Entry::parse(e, 1).unwrap());
+    for (nbar, slack) in [(2.0, 1.10), (20.0, 1.10), (200.0, 1.25)] {
+        for frozen_seed in [0x5EED, 77] {
+            let mut base = RenderSettings::from_scene(&scene);
+            base.light_paths = model.paths(nbar, 0.2);
+            base.radius = 0.2;
+            base.iterations = Some(1);
+            base.threads = 2;
+            base.frozen_seed = Some(frozen_seed);
+            let ms = compare(&prepared, &base, &entries, 64, 8, |_| {}).unwrap();
+            let (r2, e2) = variance_ratio(&ms[1], &ms[0]);
+            let model2 = model.ratio(nbar, [1.0; 3]);
+            let (rb, eb) = variance_ratio(&ms[2], &ms[0]);
+            let exact_box = model.ratio(nbar, model.boxed(nbar));
+            let exact_un = model.ratio(nbar, model.unconstrained(nbar));
+            eprintln!(
+                "n̄ {nbar} (N {}, pilot {frozen_seed}): fixed:2 {r2:.3} ± {e2:.3} (model {model2:.3}); optimal-box {rb:.3} ± {eb:.3}, exact box {exact_box:.3}, unconstrained {exact_un:.3}",
+                base.light_paths
+            );
+            assert!(
+                (r2 - model2).abs() <= 4.0 * e2 + 0.05 * model2,
+                "n̄ {nbar}: the variance model does not describe the renderer ({r2} vs {model2})"
+            );
+            assert!(
+                rb <= slack * exact_box,
+                "n̄ {nbar}: optimal-box {rb} ± {eb} is not within {slack} of the exact box optimum {exact_box}"
+            );
+        }
+    }
+}
+
+#[test]
+fn three_zone_weights_match_the_box_closed_form() {
+    // Mean w1 per band over 64 camera vertices × 64 continuations, default frozen map, against
+    // the exact box weights; tolerance 8 % of the exact weight + 3 standard errors of the
+    // mean (the spread printed is the weights' noise from the frozen sums, 1/√256 ≈ 6 %, and
+    // the level-5 tessellation). A per-band mean that is right is what the self-normalised sums
+    // buy: the raw sums gave 0.94× instead of 0.45× the fixed-BDD variance at n̄ = 200.
     let model = ThreeZone::new();
     let scene = small("three-zone-sphere", 16);
     let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
     for nbar in [2.0, 20.0, 200.0] {
-        for strategy in [Strategy::Optimal, Strategy::OptimalBox] {
-            let mut s = RenderSettings::from_scene(&scene);
-            s.strategy = strategy;
-            s.light_paths = model.paths(nbar, 0.2);
-            s.radius = 0.2;
-            s.threads = 2;
-            let w = weights_per_band(&scene, &prepared, &s);
-            eprintln!("n̄ {nbar} {strategy:?}: {w:?} exact box {:?} unconstrained {:?}", model.boxed(nbar), model.unconstrained(nbar));
+        let mut s = RenderSettings::from_scene(&scene);
+        s.strategy = Strategy::OptimalBox;
+        s.light_paths = model.paths(nbar, 0.2);
+        s.radius = 0.2;
+        s.threads = 2;
+        let got = weights_per_band(&scene, &prepared, &s);
+        let exact = model.boxed(nbar);
+        for k in 0..3 {
+            let (mean, sd, count) = got[k];
+            let tol = 0.08 * exact[k] + 3.0 * sd / (count as f64).sqrt();
+            eprintln!("n̄ {nbar} band {k}: w1 {mean:.4} (sd {sd:.3}, {count}) vs exact {:.4}", exact[k]);
+            assert!((mean - exact[k]).abs() <= tol, "n̄ {nbar} band {k}: {mean} vs {}", exact[k]);
         }
     }
 }
