@@ -268,3 +268,196 @@ fn three_zone_weights_match_the_box_closed_form() {
         }
     }
 }
+
+const WHITE_SPHERE: &str = r#"
+name = "white-sphere"
+meshes = []
+[camera]
+position = [0.0, 0.0, 0.0]
+forward = [0.0, 0.0, -1.0]
+up = [0.0, 1.0, 0.0]
+hfov_deg = 90.0
+width = 8
+height = 8
+[[materials]]
+name = "wall"
+type = "lambert"
+kd = [1.0, 1.0, 1.0]
+[[spheres]]
+center = [0.0, 0.0, 0.0]
+radius = 1.0
+material = "wall"
+subdivisions = 5
+inside = true
+[[lights]]
+type = "point"
+position = [0.0, 0.0, 0.0]
+intensity = [1.0, 1.0, 1.0]
+"#;
+
+/// A closed unit box of ideal mirrors over an albedo-1 Lambertian floor, a point light inside.
+const MIRROR_BOX: &str = r#"
+name = "mirror-box"
+spheres = []
+[camera]
+position = [0.5, 0.5, 0.9]
+forward = [0.0, 0.0, -1.0]
+up = [0.0, 1.0, 0.0]
+hfov_deg = 60.0
+width = 8
+height = 8
+[[materials]]
+name = "floor"
+type = "lambert"
+kd = [1.0, 1.0, 1.0]
+[[materials]]
+name = "mirror"
+type = "mirror"
+[[meshes]]
+material = "floor"
+vertices = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]]
+quads = [[0, 1, 2, 3]]
+[[meshes]]
+material = "mirror"
+vertices = [[0.0, 0.0, 1.0], [0.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 1.0]]
+quads = [[0, 1, 2, 3]]
+[[meshes]]
+material = "mirror"
+vertices = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
+quads = [[0, 1, 2, 3]]
+[[meshes]]
+material = "mirror"
+vertices = [[0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0], [0.0, 1.0, 1.0]]
+quads = [[0, 1, 2, 3]]
+[[meshes]]
+material = "mirror"
+vertices = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]]
+quads = [[0, 1, 2, 3]]
+[[meshes]]
+material = "mirror"
+vertices = [[1.0, 0.0, 0.0], [1.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 0.0]]
+quads = [[0, 1, 2, 3]]
+[[lights]]
+type = "point"
+position = [0.5, 0.5, 0.5]
+intensity = [1.0, 1.0, 1.0]
+"#;
+
+fn scene_from(text: &str, name: &str) -> Scene {
+    let desc = bdpm_host::scene::parse_toml(text, name).unwrap();
+    Scene::from_desc(desc, name, Some(text), None).unwrap()
+}
+
+fn render(scene: &Scene, f: impl FnOnce(&mut RenderSettings)) -> bdpm_host::render::RenderOutput {
+    let prepared = Prepared::new(scene, BuildQuality::Medium).unwrap();
+    let mut s = RenderSettings::from_scene(scene);
+    s.iterations = Some(1);
+    s.threads = 2;
+    f(&mut s);
+    prepared.render(&s, |_| {}).unwrap()
+}
+
+fn assert_clean(label: &str, img: &[[f32; 3]]) {
+    let bad = img
+        .iter()
+        .filter(|p| p.iter().any(|c| !(c.is_finite() && *c >= 0.0)))
+        .count();
+    assert_eq!(bad, 0, "{label}: {bad} pixels negative or not finite");
+}
+
+#[test]
+fn frozen_size_bounds_are_ordered_for_every_input() {
+    // The old clamp(2048, N) panicked for N < 2048 whenever the probe predicted more than
+    // the target count per ball. Every decision must be in range, whatever N and the counts.
+    use bdpm_host::render::{FROZEN_TARGET_COUNT, frozen_size_from_counts};
+    for n in [1u64, 7, 1000, 2047, 2048, 100_000, 1 << 30] {
+        for per_path in [0.0, 1e-9, 1e-3, 0.128, 1.0, 255.0, 1e6, f64::NAN, f64::INFINITY] {
+            let (paths, r) =
+                frozen_size_from_counts::<()>(n, 0.05, 4.0 * per_path, || Ok(per_path)).unwrap();
+            assert!(paths >= 1 && r > 0.0 && r.is_finite(), "n {n} per path {per_path}");
+            assert!(paths <= n.max(1 << 17) * 16, "n {n}: {paths}");
+            if per_path.is_finite() && per_path * n as f64 > FROZEN_TARGET_COUNT {
+                assert!(r <= 0.05 && paths <= n, "n {n} per path {per_path}: ({paths}, {r})");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_issue_panic_cases_render_clean_images() {
+    // Three inputs that used to exit 101 in the default frozen-map size (the furnace at
+    // N = 1000, r = 1; the mirror box with an albedo-1 floor at r = 0.05, N = 2000; an
+    // albedo-1 sphere, whose probe stored 255 photons per path and cost their square).
+    let furnace = small("furnace-sphere", 8);
+    let out = render(&furnace, |s| {
+        s.strategy = Strategy::OptimalBox;
+        s.light_paths = 1000;
+        s.radius = 1.0;
+    });
+    assert_clean("furnace r = 1", &out.image);
+    let mirror = scene_from(MIRROR_BOX, "mirror-box.toml");
+    let out = render(&mirror, |s| {
+        s.strategy = Strategy::OptimalBox;
+        s.light_paths = 2000;
+        s.radius = 0.05;
+    });
+    assert_clean("mirror box", &out.image);
+    let white = scene_from(WHITE_SPHERE, "white-sphere.toml");
+    let out = render(&white, |s| {
+        s.strategy = Strategy::OptimalBox;
+        s.light_paths = 300;
+        s.radius = 1.0;
+    });
+    assert_clean("albedo-1 sphere r = 1", &out.image);
+}
+
+#[test]
+fn closed_scenes_do_not_leak_light_paths() {
+    // In a closed albedo-1 sphere (level-5 icosphere, smooth shading normals) roulette never
+    // ends a path, so every path that does not escape reaches the 255-bounce cap: escapes =
+    // paths − truncated. Bar: under 1e-4 of the paths per 255 bounces (20 000 paths: at most
+    // one escape; before the side rule 1.55 % escaped). The closed mirror box (flat faces;
+    // its loss came from rays leaving points at inner edges) at most 5e-4 (before: 1.05 %).
+    let white = scene_from(WHITE_SPHERE, "white-sphere.toml");
+    let out = render(&white, |s| {
+        s.light_paths = 20_000;
+        s.radius = 0.05;
+    });
+    let l = out.stats.light;
+    eprintln!("albedo-1 sphere: {} of {} paths escaped", l.paths - l.truncated, l.paths);
+    assert!((l.paths - l.truncated) as f64 <= 1e-4 * l.paths as f64 + 1.0);
+    let mirror = scene_from(MIRROR_BOX, "mirror-box.toml");
+    let out = render(&mirror, |s| {
+        s.light_paths = 10_000;
+        s.radius = 0.05;
+    });
+    let l = out.stats.light;
+    eprintln!("mirror box: {} of {} paths escaped", l.paths - l.truncated, l.paths);
+    assert!((l.paths - l.truncated) as f64 <= 5e-4 * l.paths as f64);
+}
+
+#[test]
+fn no_strategy_writes_a_negative_or_non_finite_pixel_on_any_canonical_scene() {
+    // Every built-in scene, every mixing strategy (and the fixed BDDs), one iteration at
+    // 24×24 pixels with 20 000 light paths: no pixel may be negative or non-finite. Run by
+    // .ci/run again with the core's `debug-checks`, where a negative camera sample panics.
+    for name in bdpm_host::scene::builtin::NAMES {
+        let scene = small(name, 24);
+        let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
+        for strategy in [
+            Strategy::Fixed,
+            Strategy::Optimal,
+            Strategy::OptimalBox,
+            Strategy::Balance,
+            Strategy::Constant(1.0),
+        ] {
+            let mut s = RenderSettings::from_scene(&scene);
+            s.iterations = Some(1);
+            s.threads = 2;
+            s.light_paths = 20_000;
+            s.strategy = strategy;
+            let out = prepared.render(&s, |_| {}).unwrap();
+            assert_clean(&format!("{name} {strategy:?}"), &out.image);
+        }
+    }
+}
