@@ -20,7 +20,15 @@ use bdpm_core::mis::{
 fn region_terms(k: usize, a_z: f64, a_y: f64, nbar: f64) -> Vec<BallTerm> {
     let f = a_z / PI;
     let d = denominator(1.0, f, 0.5, 0.5 / PI, a_y / PI, nbar * a_y / PI);
-    vec![BallTerm { f, d, e: 1.0, p: 0.0 }; k]
+    vec![
+        BallTerm {
+            f,
+            d,
+            e: 1.0,
+            p: 0.0
+        };
+        k
+    ]
 }
 
 /// w1 of the unconstrained and box contexts for a direction towards region `a_y`.
@@ -271,7 +279,12 @@ fn stiff_and_extreme_inputs_stay_finite_and_in_range() {
             let (eta, lam) = eta_lambda(nu, s1, s2, f64::from(y.lambda_prior(wo_y)));
             let d = denominator(1.0, f, f64::from(wi[2]), q, lam, eta);
             assert!(d > 0.0, "case {case}: D′ {d}");
-            terms.push(BallTerm { f, d, e: 1.0, p: 0.0 });
+            terms.push(BallTerm {
+                f,
+                d,
+                e: 1.0,
+                p: 0.0,
+            });
         }
         let un = WeightContext::optimal(&terms, nu, 1.0);
         let bx = WeightContext::optimal_box(&terms, nu, 1.0, &mut scratch).unwrap();

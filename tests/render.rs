@@ -564,3 +564,48 @@ fn bad_settings_and_arrays_are_refused() {
         Err(SceneViewError::Capacity(_))
     ));
 }
+
+/// The kernel effect of the one-sided gather on a curved wall (docs/validation.md): a photon
+/// that lands within r of z on a unit sphere, coming from an origin y nearer z's tangent plane
+/// than where it landed, arrives from below z's tangent plane, where the one-sided BSDF at z
+/// is 0, and is not counted. For uniform Lambertian illumination of the inside of a sphere
+/// of radius R that loses a fraction (r/R)²/8 of the radiance gathered from photons whose
+/// origin is on the wall near z (DIFFUSE photons); photons from a distant light (the cap at
+/// the opposite pole) arrive steeply and lose nothing.
+fn kernel_loss(r: f64) -> f64 {
+    r * r / 8.0
+}
+
+#[test]
+fn furnace_at_a_wide_radius_reads_its_value_less_the_stated_kernel_effect() {
+    // r = 0.4 on the unit furnace sphere: the indirect part (a fraction ā of the radiance,
+    // gathered from DIFFUSE photons whichever owner the cap's direct light has) is short by
+    // (r/R)²/8 = 2 %, nothing else (no leak since the side rule). Tolerance: 4 standard
+    // errors over 10 runs + the tessellation allowance.
+    let scene = small(Scene::builtin("furnace-sphere").unwrap(), 32);
+    let exact = furnace_radiance(&scene);
+    let abar = {
+        let (mut area, mut aa) = (0.0f64, 0.0f64);
+        for (t, &m) in scene.triangles.iter().zip(&scene.material) {
+            let a = f64::from(triangle_area(t));
+            area += a;
+            if let MaterialKind::Lambert { kd } = scene.desc.materials[m as usize].kind {
+                aa += f64::from(lum(kd)) * a;
+            }
+        }
+        aa / area
+    };
+    for owner in [AreaDirect::Nee, AreaDirect::Photons] {
+        let mut s = settings(&scene, Method::Bdpm, 20_000, 2);
+        s.radius = 0.4;
+        s.area_direct = owner;
+        let v = window_means(&scene, &s, full(&scene), 10);
+        let expected = exact * (1.0 - abar * kernel_loss(0.4));
+        check(
+            &format!("furnace r 0.4 {owner:?}"),
+            mean_se(&v),
+            expected,
+            FURNACE_GEOMETRY * expected,
+        );
+    }
+}

@@ -29,6 +29,7 @@ fn every_builtin_builds_with_expected_features() {
             "cornell-glossy" => (false, true, false, true, false),
             "cornell-point" => (false, false, true, false, false),
             "furnace-sphere" | "two-albedo-sphere" => (false, false, false, true, false),
+            "three-zone-sphere" => (false, false, true, false, false),
             _ => unreachable!(),
         };
         assert_eq!(

@@ -12,8 +12,8 @@ use bdpm_core::transport::{FrozenMap, Mixing, ZVertex};
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::compare::{Entry, compare, variance_ratio};
 use bdpm_host::render::{FrozenStore, Prepared, RenderSettings};
-use bdpm_host::scene::{MaterialKind, Scene};
 use bdpm_host::scene::builtin::THREE_ZONE_ALBEDOS;
+use bdpm_host::scene::{MaterialKind, Scene};
 
 /// The three-zone sphere's model (docs/validation.md): bands of equal area φ = 1/3, z in
 /// the 0.2 band, exact L0 from the centre, λ_k = a_k ā/π, n̄ = N·πr²·E with E = E₀/(1 − ā).
@@ -80,7 +80,10 @@ impl ThreeZone {
     }
     /// The box optimum by bisection: g = Σ φ_j n̄ a_j min(1, (1 + g)/D_j).
     fn boxed(&self, nbar: f64) -> [f64; 3] {
-        let (mut lo, mut hi) = (0.0, (0..3).map(|j| self.phi[j] * nbar * self.a[j]).sum::<f64>());
+        let (mut lo, mut hi) = (
+            0.0,
+            (0..3).map(|j| self.phi[j] * nbar * self.a[j]).sum::<f64>(),
+        );
         for _ in 0..200 {
             let g = 0.5 * (lo + hi);
             let f: f64 = (0..3)
@@ -149,7 +152,10 @@ fn weights_per_band(
                 let z = ZVertex { sp, bsdf, wo };
                 let ctx = mx.context_at(&z, &mut scratch).unwrap();
                 for k in 0..64u32 {
-                    let u = [((k * 7) % 64) as f32 / 64.0 + 0.004, (k as f32 + 0.5) / 64.0];
+                    let u = [
+                        ((k * 7) % 64) as f32 / 64.0 + 0.004,
+                        (k as f32 + 0.5) / 64.0,
+                    ];
                     let Some(smp) = bsdf.sample_f(wo, u, 0.5) else {
                         continue;
                     };
@@ -188,10 +194,16 @@ fn three_zone_model_closed_forms_are_its_minimisers() {
             let mut dn = wu;
             dn[k] -= h;
             let g = (m.variance(nbar, up) - m.variance(nbar, dn)) / (2.0 * h);
-            assert!(g.abs() <= 1e-3 * m.variance(nbar, wu), "n̄ {nbar}: gradient {g}");
+            assert!(
+                g.abs() <= 1e-3 * m.variance(nbar, wu),
+                "n̄ {nbar}: gradient {g}"
+            );
             let mut b = wb;
             b[k] = (b[k] - 1e-3).max(0.0);
-            assert!(m.variance(nbar, b) >= m.variance(nbar, wb), "box not minimal");
+            assert!(
+                m.variance(nbar, b) >= m.variance(nbar, wb),
+                "box not minimal"
+            );
         }
         assert!(m.ratio(nbar, wu) <= m.ratio(nbar, wb) + 1e-12);
     }
@@ -263,8 +275,15 @@ fn three_zone_weights_match_the_box_closed_form() {
         for k in 0..3 {
             let (mean, sd, count) = got[k];
             let tol = 0.08 * exact[k] + 3.0 * sd / (count as f64).sqrt();
-            eprintln!("n̄ {nbar} band {k}: w1 {mean:.4} (sd {sd:.3}, {count}) vs exact {:.4}", exact[k]);
-            assert!((mean - exact[k]).abs() <= tol, "n̄ {nbar} band {k}: {mean} vs {}", exact[k]);
+            eprintln!(
+                "n̄ {nbar} band {k}: w1 {mean:.4} (sd {sd:.3}, {count}) vs exact {:.4}",
+                exact[k]
+            );
+            assert!(
+                (mean - exact[k]).abs() <= tol,
+                "n̄ {nbar} band {k}: {mean} vs {}",
+                exact[k]
+            );
         }
     }
 }
@@ -371,13 +390,29 @@ fn frozen_size_bounds_are_ordered_for_every_input() {
     // the target count per ball. Every decision must be in range, whatever N and the counts.
     use bdpm_host::render::{FROZEN_TARGET_COUNT, frozen_size_from_counts};
     for n in [1u64, 7, 1000, 2047, 2048, 100_000, 1 << 30] {
-        for per_path in [0.0, 1e-9, 1e-3, 0.128, 1.0, 255.0, 1e6, f64::NAN, f64::INFINITY] {
+        for per_path in [
+            0.0,
+            1e-9,
+            1e-3,
+            0.128,
+            1.0,
+            255.0,
+            1e6,
+            f64::NAN,
+            f64::INFINITY,
+        ] {
             let (paths, r) =
                 frozen_size_from_counts::<()>(n, 0.05, 4.0 * per_path, || Ok(per_path)).unwrap();
-            assert!(paths >= 1 && r > 0.0 && r.is_finite(), "n {n} per path {per_path}");
+            assert!(
+                paths >= 1 && r > 0.0 && r.is_finite(),
+                "n {n} per path {per_path}"
+            );
             assert!(paths <= n.max(1 << 17) * 16, "n {n}: {paths}");
             if per_path.is_finite() && per_path * n as f64 > FROZEN_TARGET_COUNT {
-                assert!(r <= 0.05 && paths <= n, "n {n} per path {per_path}: ({paths}, {r})");
+                assert!(
+                    r <= 0.05 && paths <= n,
+                    "n {n} per path {per_path}: ({paths}, {r})"
+                );
             }
         }
     }
@@ -424,7 +459,11 @@ fn closed_scenes_do_not_leak_light_paths() {
         s.radius = 0.05;
     });
     let l = out.stats.light;
-    eprintln!("albedo-1 sphere: {} of {} paths escaped", l.paths - l.truncated, l.paths);
+    eprintln!(
+        "albedo-1 sphere: {} of {} paths escaped",
+        l.paths - l.truncated,
+        l.paths
+    );
     assert!((l.paths - l.truncated) as f64 <= 1e-4 * l.paths as f64 + 1.0);
     let mirror = scene_from(MIRROR_BOX, "mirror-box.toml");
     let out = render(&mirror, |s| {
@@ -432,7 +471,11 @@ fn closed_scenes_do_not_leak_light_paths() {
         s.radius = 0.05;
     });
     let l = out.stats.light;
-    eprintln!("mirror box: {} of {} paths escaped", l.paths - l.truncated, l.paths);
+    eprintln!(
+        "mirror box: {} of {} paths escaped",
+        l.paths - l.truncated,
+        l.paths
+    );
     assert!((l.paths - l.truncated) as f64 <= 5e-4 * l.paths as f64);
 }
 

@@ -123,9 +123,22 @@ pub struct BallTerm {
 /// ([`BallTerm::p`]), exactly `e′q/(η|cos|) − e′f/D′` with `D′ = f(κq + |cos|(λ + η))/q`, but
 /// formed as a product of positive factors. 0 when `η`, `|cos|` or `D′` make it undefined.
 #[inline]
-pub fn lit_excess(kappa: f64, f: f64, d: f64, cos: f64, q: f64, lambda: f64, eta: f64, e: f64) -> f64 {
+pub fn lit_excess(
+    kappa: f64,
+    f: f64,
+    d: f64,
+    cos: f64,
+    q: f64,
+    lambda: f64,
+    eta: f64,
+    e: f64,
+) -> f64 {
     let c = cos.abs();
-    let lam = if lambda.is_finite() && lambda > 0.0 { lambda } else { 0.0 };
+    let lam = if lambda.is_finite() && lambda > 0.0 {
+        lambda
+    } else {
+        0.0
+    };
     if !(eta > 0.0 && eta.is_finite() && c > 0.0 && d.is_finite() && d > 0.0 && q > 0.0) {
         return 0.0;
     }
@@ -134,7 +147,7 @@ pub fn lit_excess(kappa: f64, f: f64, d: f64, cos: f64, q: f64, lambda: f64, eta
 }
 
 /// The self-normalisation of the ball sums at z_M (`math.md` §5.3, "estimate 1 − 𝔅 with its
-/// positive form"; see `docs/method.md`, "Conditioning").
+/// positive form"; see `docs/validation.md`, "Conditioning of the weights").
 ///
 /// At high photon density the whole sampling lobe is lit, the exact `1 − 𝔅` is `O(1/N_S)`
 /// and `𝔅̂ = ν Σ b_k` carries the Poisson noise of the number of frozen photons in the ball
@@ -148,6 +161,11 @@ pub fn lit_excess(kappa: f64, f: f64, d: f64, cos: f64, q: f64, lambda: f64, eta
 /// more than two standard deviations `σ_L = ν √(Σ (b_k + p_k)²)`: a lobe that is partly
 /// dark keeps `1 − 𝔅 ≥ δ`, which is well-conditioned without the rescaling.
 ///
+/// The rescaling is a ratio estimator, biased by up to `2σ_L` where a lobe is partly dark,
+/// so it is used only where it is needed: where the raw `1 − 𝔅̂` is below four standard
+/// deviations `4ν√(Σ b_k²)` of `𝔅̂` (the regime where the raw form breaks down). Elsewhere
+/// the raw sums are kept (`lit = 0` marks that).
+///
 /// The weights stay deterministic functions of the frozen map and the join path, so the
 /// image stays unbiased whatever this estimates; only how close to optimal they are changes.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -156,25 +174,37 @@ pub struct LobeNormalisation {
     pub nu: f64,
     /// `δ̂`, the unlit part of the lobe believed.
     pub unlit: f64,
-    /// `L̂`, the lit part of the lobe estimated with the raw ν.
+    /// `L̂`, the lit part of the lobe estimated with the raw ν; 0 when the raw sums are kept.
     pub lit: f64,
 }
 
 impl LobeNormalisation {
     /// The normalisation of `terms` at raw `nu`.
     pub fn of(terms: &[BallTerm], nu: f64) -> Self {
-        let (mut l, mut l2) = (0.0f64, 0.0f64);
+        let (mut l, mut l2, mut b, mut b2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         for t in terms {
             if t.d.is_finite() && t.d > 0.0 && t.f > 0.0 && t.e > 0.0 {
-                let lk = t.e * t.f / t.d + t.p;
+                let bk = t.e * t.f / t.d;
+                let lk = bk + t.p;
                 if lk.is_finite() {
                     l += lk;
                     l2 += lk * lk;
+                    b += bk;
+                    b2 += bk * bk;
                 }
             }
         }
         let (lit, sigma) = (nu * l, nu * crate::simd::sqrt64(l2));
         if !(lit > 0.0 && lit.is_finite() && sigma.is_finite()) {
+            return Self {
+                nu,
+                unlit: 0.0,
+                lit: 0.0,
+            };
+        }
+        // Well-conditioned already (the raw 1 − 𝔅̂ exceeds four standard deviations of 𝔅̂):
+        // the raw sums are unbiased, keep them.
+        if 1.0 - nu * b > 4.0 * nu * crate::simd::sqrt64(b2) {
             return Self {
                 nu,
                 unlit: 0.0,

@@ -21,8 +21,8 @@
 
 use super::mixed::{Mixing, ZVertex};
 use super::{
-    AreaDirect, MAX_CAMERA_VERTICES, PhotonMaps, add_scaled, emission_found,
-    emission_mis_weight, gather_sum, gathered_direct_or_caustic, mul3, nee_area, within_depth_cap,
+    AreaDirect, MAX_CAMERA_VERTICES, PhotonMaps, add_scaled, emission_found, emission_mis_weight,
+    gather_sum, gathered_direct_or_caustic, mul3, nee_area, within_depth_cap,
 };
 use crate::bsdf::Bsdf;
 use crate::bvh::StackEntry;
@@ -33,8 +33,8 @@ use crate::mis::{BallTerm, WeightContext};
 use crate::photon::Photon;
 use crate::photon::{KindMask, PhotonKind};
 use crate::rng::KeyedRng;
-use crate::scene::SurfacePoint;
 use crate::scene::SceneView;
+use crate::scene::SurfacePoint;
 
 /// Settings of the camera pass.
 ///

@@ -396,12 +396,18 @@ fn bench_rays(
         );
         say!(
             "{:<24} {:>7} {:>10} {:>10}",
-            "kernel", "threads", "Mrays/s", "hits"
+            "kernel",
+            "threads",
+            "Mrays/s",
+            "hits"
         );
         for r in &results {
             say!(
                 "{:<24} {:>7} {:>10.2} {:>10}",
-                r.kernel, r.threads, r.mrays_per_s, r.hits
+                r.kernel,
+                r.threads,
+                r.mrays_per_s,
+                r.hits
             );
         }
     }
@@ -423,7 +429,9 @@ fn scenes(export: Option<&str>) -> Result<(), String> {
         None => {
             say!(
                 "{:<20} {:>9} {:>7}  lights / features",
-                "scene", "triangles", "size"
+                "scene",
+                "triangles",
+                "size"
             );
             for name in builtin::NAMES {
                 let s = Scene::builtin(name).map_err(|e| e.to_string())?;
@@ -666,7 +674,9 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         };
         say!(
             "  last checkpoint: iteration {}, {:.2} s wall, {:.2} s CPU, {err}",
-            r.iterations, r.wall_seconds, r.cpu_seconds
+            r.iterations,
+            r.wall_seconds,
+            r.cpu_seconds
         );
     }
     say!(
@@ -793,7 +803,11 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
     };
     say!(
         "{:<24} {:>10} {:>10} {:>10} {:>14}",
-        "strategy", "iterations", "wall s", "CPU s", what
+        "strategy",
+        "iterations",
+        "wall s",
+        "CPU s",
+        what
     );
     for x in &series {
         if let Some(r) = x.rows.last() {

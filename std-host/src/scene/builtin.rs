@@ -425,7 +425,7 @@ fn validation_sphere(name: &str, top: f32, bottom: f32) -> SceneDesc {
 /// Albedos of the three-zone sphere, top (z > 1/3) to bottom (z < −1/3).
 pub const THREE_ZONE_ALBEDOS: [f32; 3] = [0.9, 0.5, 0.2];
 
-/// The three-zone validation sphere (docs/scenes.md): the inside of a unit sphere (level-5
+/// The three-zone validation sphere (docs/validation.md): the inside of a unit sphere (level-5
 /// icosphere, inward normals) in three latitude bands of equal area — albedo 0.9 above
 /// z = 1/3, 0.5 between, 0.2 below z = −1/3 — lit by a point light of total flux 1 W at
 /// the centre, where the pinhole camera also sits, looking down (90°: every pixel sees the

@@ -582,7 +582,14 @@ impl Scene {
                 }
                 bands.push((
                     b.below,
-                    find(&cx, "spheres", i, "bands.material", &b.material, &desc.materials)?,
+                    find(
+                        &cx,
+                        "spheres",
+                        i,
+                        "bands.material",
+                        &b.material,
+                        &desc.materials,
+                    )?,
                 ));
             }
             let cap = match &s.cap {
