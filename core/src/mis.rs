@@ -98,7 +98,7 @@ pub enum Strategy {
 /// use bdpm_core::mis::{BallTerm, denominator};
 /// // A Lambertian z (f = a/π, cosine sampling q = cos/π) and a y with λ = 0.1, η = 2.
 /// let f = 0.5 / core::f64::consts::PI;
-/// let t = BallTerm { f, d: denominator(1.0, f, 0.6, 0.6 / core::f64::consts::PI, 0.1, 2.0), e: 1.0 };
+/// let t = BallTerm { f, d: denominator(1.0, f, 0.6, 0.6 / core::f64::consts::PI, 0.1, 2.0), e: 1.0, p: 0.0 };
 /// assert!((t.d - (f + 0.5 * 2.1)).abs() < 1e-12);
 /// // The zero-pdf rule: a direction the camera cannot sample has D′ = ∞ (weight 0).
 /// assert!(denominator(1.0, f, 0.6, 0.0, 0.1, 2.0).is_infinite());
