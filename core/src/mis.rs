@@ -123,6 +123,7 @@ pub struct BallTerm {
 /// ([`BallTerm::p`]), exactly `e′q/(η|cos|) − e′f/D′` with `D′ = f(κq + |cos|(λ + η))/q`, but
 /// formed as a product of positive factors. 0 when `η`, `|cos|` or `D′` make it undefined.
 #[inline]
+#[allow(clippy::too_many_arguments)]
 pub fn lit_excess(
     kappa: f64,
     f: f64,
