@@ -6,6 +6,7 @@
 //!
 //! Statistics: fixed seeds, error bars from independent runs, tolerances stated at each check.
 
+#![allow(clippy::needless_range_loop)] // per-band formulas read best indexed by band
 use bdpm_core::mis::Strategy;
 use bdpm_core::transport::mixed::nu;
 use bdpm_core::transport::{FrozenMap, Mixing, ZVertex};
