@@ -10,11 +10,13 @@
 use bdpm_core::mis::Strategy;
 use bdpm_core::photon::{FLAG_SPECULAR_ORIGIN, Photon, PhotonKind};
 use bdpm_core::scene::spawn_ray;
-use bdpm_core::transport::mixed::{nu, origin_entry};
-use bdpm_core::transport::{AreaDirect, FrozenMap, Mixing, ZVertex};
+use bdpm_core::transport::mixed::origin_entry;
+use bdpm_core::transport::{AreaDirect, ZVertex};
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::render::{FrozenStore, Method, Prepared, RenderSettings};
 use bdpm_host::scene::{MaterialKind, Scene, triangle_area};
+
+use crate::support::{small_builtin as small, with_mixing};
 
 const STRATEGIES: [Strategy; 4] = [
     Strategy::Optimal,
@@ -22,43 +24,6 @@ const STRATEGIES: [Strategy; 4] = [
     Strategy::Balance,
     Strategy::Constant(0.3),
 ];
-
-fn small(name: &str, side: u32) -> Scene {
-    let mut s = Scene::builtin(name).unwrap();
-    s.desc.camera.width = side;
-    s.desc.camera.height = side;
-    s
-}
-
-/// Runs `f` with the scene view and a `Mixing` over a frozen map of `settings`.
-fn with_mixing<R>(
-    prepared: &Prepared<'_>,
-    settings: &RenderSettings,
-    store: &mut FrozenStore,
-    f: impl FnOnce(&bdpm_core::scene::SceneView<'_>, &Mixing<'_>) -> R,
-) -> R {
-    let radius = store.radius;
-    let paths = store.paths;
-    let (grid, cache) = store.map().unwrap();
-    prepared
-        .with_view(|sv| {
-            let mx = Mixing {
-                strategy: settings.strategy,
-                frozen: FrozenMap {
-                    grid: &grid,
-                    cache,
-                    radius,
-                    light_paths: paths,
-                    e0: sv.emission.total(),
-                    area_direct: settings.area_direct,
-                },
-                nu: nu(settings.light_paths, settings.radius, paths, radius),
-                origin_cache: None,
-            };
-            f(sv, &mx)
-        })
-        .unwrap()
-}
 
 #[test]
 fn one_join_path_gets_w0_plus_w1_equal_to_one_exactly() {

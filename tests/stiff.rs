@@ -8,11 +8,12 @@
 
 #![allow(clippy::needless_range_loop)] // per-band formulas read best indexed by band
 use bdpm_core::mis::Strategy;
-use bdpm_core::transport::mixed::nu;
-use bdpm_core::transport::{FrozenMap, Mixing, ZVertex};
+use bdpm_core::transport::ZVertex;
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::compare::{Entry, compare, variance_ratio};
-use bdpm_host::render::{FrozenStore, Prepared, RenderSettings};
+use bdpm_host::render::{Prepared, RenderSettings};
+
+use crate::support::{small_builtin as small, with_mixing};
 use bdpm_host::scene::builtin::THREE_ZONE_ALBEDOS;
 use bdpm_host::scene::{MaterialKind, Scene};
 
@@ -97,13 +98,6 @@ impl ThreeZone {
     }
 }
 
-fn small(name: &str, side: u32) -> Scene {
-    let mut s = Scene::builtin(name).unwrap();
-    s.desc.camera.width = side;
-    s.desc.camera.height = side;
-    s
-}
-
 /// Band of a triangle's material: 0 top, 1 middle, 2 bottom.
 fn band(scene: &Scene, prim: u32) -> usize {
     let m = scene.material[prim as usize] as usize;
@@ -121,63 +115,46 @@ fn weights_per_band(
     prepared: &Prepared<'_>,
     s: &RenderSettings,
 ) -> [(f64, f64, u32); 3] {
-    let mut store: FrozenStore = prepared.build_frozen(s).unwrap();
-    let (radius, paths) = (store.radius, store.paths);
-    let (grid, cache) = store.map().unwrap();
-    prepared
-        .with_view(|sv| {
-            let mx = Mixing {
-                strategy: s.strategy,
-                frozen: FrozenMap {
-                    grid: &grid,
-                    cache,
-                    radius,
-                    light_paths: paths,
-                    e0: sv.emission.total(),
-                    area_direct: s.area_direct,
-                },
-                nu: nu(s.light_paths, s.radius, paths, radius),
-                origin_cache: None,
-            };
-            let mut stack = vec![Default::default(); sv.bvh.stack_len()];
-            let mut scratch = vec![Default::default(); 1 << 16];
-            let mut acc = [(0.0f64, 0.0f64, 0u32); 3];
-            for i in 0..64u32 {
-                let ray = sv
-                    .camera
-                    .ray(0.5 + (i % 8) as f32 * 2.0, 0.5 + (i / 8) as f32 * 2.0);
-                let hit = sv.bvh.intersect1(&ray, &mut stack);
-                let sp = sv.surface(&ray, &hit).unwrap();
-                let bsdf = sv.bsdf(sp.material);
-                let wo = sp.frame.to_local([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
-                let z = ZVertex { sp, bsdf, wo };
-                let ctx = mx.context_at(&z, &mut scratch).unwrap();
-                for k in 0..64u32 {
-                    let u = [
-                        ((k * 7) % 64) as f32 / 64.0 + 0.004,
-                        (k as f32 + 0.5) / 64.0,
-                    ];
-                    let Some(smp) = bsdf.sample_f(wo, u, 0.5) else {
-                        continue;
-                    };
-                    let r = sp.scatter(wo, smp.wi);
-                    let h = sv.bvh.intersect1(&r, &mut stack);
-                    let Some(y) = sv.surface(&r, &h) else {
-                        continue;
-                    };
-                    let b = band(scene, y.prim);
-                    let w = mx.continuation_w1(sv, &ctx, &z, &y);
-                    acc[b].0 += w;
-                    acc[b].1 += w * w;
-                    acc[b].2 += 1;
-                }
+    let mut store = prepared.build_frozen(s).unwrap();
+    with_mixing(prepared, s, &mut store, |sv, mx| {
+        let mut stack = vec![Default::default(); sv.bvh.stack_len()];
+        let mut scratch = vec![Default::default(); 1 << 16];
+        let mut acc = [(0.0f64, 0.0f64, 0u32); 3];
+        for i in 0..64u32 {
+            let ray = sv
+                .camera
+                .ray(0.5 + (i % 8) as f32 * 2.0, 0.5 + (i / 8) as f32 * 2.0);
+            let hit = sv.bvh.intersect1(&ray, &mut stack);
+            let sp = sv.surface(&ray, &hit).unwrap();
+            let bsdf = sv.bsdf(sp.material);
+            let wo = sp.frame.to_local([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
+            let z = ZVertex { sp, bsdf, wo };
+            let ctx = mx.context_at(&z, &mut scratch).unwrap();
+            for k in 0..64u32 {
+                let u = [
+                    ((k * 7) % 64) as f32 / 64.0 + 0.004,
+                    (k as f32 + 0.5) / 64.0,
+                ];
+                let Some(smp) = bsdf.sample_f(wo, u, 0.5) else {
+                    continue;
+                };
+                let r = sp.scatter(wo, smp.wi);
+                let h = sv.bvh.intersect1(&r, &mut stack);
+                let Some(y) = sv.surface(&r, &h) else {
+                    continue;
+                };
+                let b = band(scene, y.prim);
+                let w = mx.continuation_w1(sv, &ctx, &z, &y);
+                acc[b].0 += w;
+                acc[b].1 += w * w;
+                acc[b].2 += 1;
             }
-            acc.map(|(s, s2, c)| {
-                let m = s / f64::from(c);
-                (m, (s2 / f64::from(c) - m * m).max(0.0).sqrt(), c)
-            })
+        }
+        acc.map(|(s, s2, c)| {
+            let m = s / f64::from(c);
+            (m, (s2 / f64::from(c) - m * m).max(0.0).sqrt(), c)
         })
-        .unwrap()
+    })
 }
 
 #[test]
@@ -258,10 +235,13 @@ fn three_zone_optimal_box_reaches_the_exact_optimum_variance() {
 #[test]
 fn three_zone_weights_match_the_box_closed_form() {
     // Mean w1 per band over 64 camera vertices × 64 continuations, default frozen map, against
-    // the exact box weights; tolerance 8 % of the exact weight + 3 standard errors of the
-    // mean (the spread printed is the weights' noise from the frozen sums, 1/√256 ≈ 6 %, and
-    // the level-5 tessellation). A per-band mean that is right is what the self-normalised sums
-    // buy: the raw sums gave 0.94× instead of 0.45× the fixed-BDD variance at n̄ = 200.
+    // the exact box weights. This is a regression guard, not the bar (the variance test above
+    // is): the means are 2–5 % above the exact weights at n̄ = 2 and 20 (measured 0.529/0.772
+    // and 0.317/0.550 against 0.516/0.746 and 0.302/0.523 — not explained yet; the 1/√256
+    // noise of the frozen sums and the Jensen bias of 1/η̂ account for under 1 %), and 2–5 %
+    // below at n̄ = 200. The tolerance, 8 % of the exact weight + 3 standard errors of the
+    // mean, was set above those measurements: it catches a return of the old failure (the raw
+    // sums missed by 2× and more at n̄ = 200), not a few per cent.
     let model = ThreeZone::new();
     let scene = small("three-zone-sphere", 16);
     let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();

@@ -45,25 +45,6 @@ use crate::error::CapacityError;
 /// N_S = 10⁹, and `f64` sums resolve it to ~10⁻¹⁵.
 pub const B_GUARD: f64 = 1e-12;
 
-/// The statistical floor of `1 − 𝔅̂` for a photon estimate over `k` terms:
-/// `max(B_GUARD, 2 𝔅̂/√k)`.
-///
-/// `𝔅̂ = ν Σ e′f/D′` carries the Poisson noise of the number of frozen photons in the ball
-/// around z_M (relative `1/√k`), which pushes `𝔅̂` past 1 wherever the exact `1 − 𝔅` is
-/// smaller than that noise (a fully lit lobe at high photon density: 0.03 on the two-albedo
-/// sphere at n̄ = 200, against 5 % noise at 400 photons). There the unconstrained form's
-/// `1/(1 − 𝔅̂)` is the "catastrophic difference" of `math.md` §5.3; flooring `1 − 𝔅̂` at two
-/// standard deviations of `𝔅̂` keeps `Ĝ` within what the photons resolve (the weights stay
-/// deterministic, so the image stays unbiased; they only lose optimality where the floor
-/// binds). The box form ([`Strategy::OptimalBox`]) needs no such floor and is recommended.
-#[inline]
-pub fn statistical_floor(b: f64, k: usize) -> f64 {
-    if k == 0 {
-        return B_GUARD;
-    }
-    (2.0 * b.abs() / crate::simd::sqrt64(k as f64)).max(B_GUARD)
-}
-
 /// How the BDD = M and BDD = M+1 estimators are mixed.
 ///
 /// # Examples
@@ -180,6 +161,20 @@ pub struct LobeNormalisation {
 }
 
 impl LobeNormalisation {
+    /// No rescaling: the raw sums at `nu`.
+    pub fn raw(nu: f64) -> Self {
+        Self {
+            nu,
+            unlit: 0.0,
+            lit: 0.0,
+        }
+    }
+
+    /// `Some(δ̂)` when the rescaling applies, `None` for the raw sums.
+    pub fn applied(&self) -> Option<f64> {
+        (self.lit > 0.0).then_some(self.unlit)
+    }
+
     /// The normalisation of `terms` at raw `nu`.
     pub fn of(terms: &[BallTerm], nu: f64) -> Self {
         let (mut l, mut l2, mut b, mut b2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
@@ -196,21 +191,11 @@ impl LobeNormalisation {
             }
         }
         let (lit, sigma) = (nu * l, nu * crate::simd::sqrt64(l2));
-        if !(lit > 0.0 && lit.is_finite() && sigma.is_finite()) {
-            return Self {
-                nu,
-                unlit: 0.0,
-                lit: 0.0,
-            };
-        }
-        // Well-conditioned already (the raw 1 − 𝔅̂ exceeds four standard deviations of 𝔅̂):
-        // the raw sums are unbiased, keep them.
-        if 1.0 - nu * b > 4.0 * nu * crate::simd::sqrt64(b2) {
-            return Self {
-                nu,
-                unlit: 0.0,
-                lit: 0.0,
-            };
+        // Nothing to normalise by, or well-conditioned already (the raw 1 − 𝔅̂ exceeds four
+        // standard deviations of 𝔅̂): the raw sums are unbiased, keep them.
+        let conditioned = 1.0 - nu * b > 4.0 * nu * crate::simd::sqrt64(b2);
+        if !(lit > 0.0 && lit.is_finite() && sigma.is_finite()) || conditioned {
+            return Self::raw(nu);
         }
         let unlit = (1.0 - lit - 2.0 * sigma).clamp(0.0, 1.0);
         Self {
@@ -289,37 +274,20 @@ pub struct WeightContext {
 }
 
 impl WeightContext {
-    /// The unconstrained optimum over `terms` with `ν`: `Ĝ = 𝔄′/max(1 − 𝔅, B_GUARD)` (exact
-    /// inputs; see [`Self::optimal_floored`] for photon estimates).
+    /// The unconstrained optimum over `terms` with `ν`: `Ĝ = 𝔄′/max(1 − 𝔅, B_GUARD)` (the raw
+    /// sums; [`Self::optimal_normalised`] is what the renderer uses on photon estimates).
     pub fn optimal(terms: &[BallTerm], nu: f64, kappa: f64) -> Self {
-        Self::optimal_floored(terms, nu, kappa, B_GUARD)
-    }
-
-    /// The unconstrained optimum with `1 − 𝔅` floored at `floor` (e.g. [`statistical_floor`]).
-    pub fn optimal_floored(terms: &[BallTerm], nu: f64, kappa: f64, floor: f64) -> Self {
-        let (mut b, mut a) = (0.0f64, 0.0f64);
-        for t in terms {
-            if t.d.is_finite() && t.d > 0.0 {
-                b += t.e * t.f / t.d;
-                a += t.e * kappa * t.f * t.f / t.d;
-            }
-        }
-        let (b, a) = (nu * b, nu * a);
-        let one_minus_b = (1.0 - b).max(floor.max(B_GUARD));
-        let g = a / one_minus_b;
-        Self {
-            strategy: Strategy::Optimal,
-            g: if g.is_finite() && g > 0.0 { g } else { 0.0 },
-            kappa,
-            b,
-        }
+        Self::unconstrained(terms, LobeNormalisation::raw(nu), kappa)
     }
 
     /// The unconstrained optimum over self-normalised ball sums ([`LobeNormalisation`]):
-    /// `Ĝ = 𝔄′/(1 − 𝔅̂)` with `𝔄′, 𝔅̂` at `ν_eff` and `1 − 𝔅̂ = δ̂ + ν_eff Σ p_k` (positive form,
-    /// floored at [`B_GUARD`]).
+    /// `Ĝ = 𝔄′/(1 − 𝔅̂)` with `𝔄′, 𝔅̂` at `ν_eff` and `1 − 𝔅̂ = δ̂ + ν_eff Σ p_k` (positive form)
+    /// where the normalisation applies, the raw form elsewhere; floored at [`B_GUARD`].
     pub fn optimal_normalised(terms: &[BallTerm], nu: f64, kappa: f64) -> Self {
-        let norm = LobeNormalisation::of(terms, nu);
+        Self::unconstrained(terms, LobeNormalisation::of(terms, nu), kappa)
+    }
+
+    fn unconstrained(terms: &[BallTerm], norm: LobeNormalisation, kappa: f64) -> Self {
         let (mut b, mut a, mut p) = (0.0f64, 0.0f64, 0.0f64);
         for t in terms {
             if t.d.is_finite() && t.d > 0.0 {
@@ -329,10 +297,9 @@ impl WeightContext {
             }
         }
         let (b, a) = (norm.nu * b, norm.nu * a);
-        let one_minus_b = if norm.lit > 0.0 {
-            norm.unlit + norm.nu * p
-        } else {
-            1.0 - b
+        let one_minus_b = match norm.applied() {
+            Some(unlit) => unlit + norm.nu * p,
+            None => 1.0 - b,
         };
         let g = a / one_minus_b.max(B_GUARD);
         Self {
@@ -347,10 +314,9 @@ impl WeightContext {
     /// with the root's slope `1 − β` in positive form; sorts `terms` in place.
     pub fn optimal_box_normalised_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> Self {
         let norm = LobeNormalisation::of(terms, nu);
-        let unlit = (norm.lit > 0.0).then_some(norm.unlit);
         Self {
             strategy: Strategy::OptimalBox,
-            g: box_root_core(terms, norm.nu, kappa, unlit),
+            g: box_root_core(terms, norm.nu, kappa, norm.applied()),
             kappa,
             b: 0.0,
         }

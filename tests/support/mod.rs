@@ -445,3 +445,46 @@ pub fn bad_rays() -> Vec<Ray> {
     out.push(Ray::segment(o, d, f32::INFINITY, f32::INFINITY));
     out
 }
+
+/// The built-in scene `name` at `side`×`side` pixels.
+pub fn small_builtin(name: &str, side: u32) -> bdpm_host::scene::Scene {
+    let mut s = bdpm_host::scene::Scene::builtin(name).unwrap();
+    s.desc.camera.width = side;
+    s.desc.camera.height = side;
+    s
+}
+
+/// Runs `f` with the scene view and a `Mixing` over a frozen map of `settings`.
+pub fn with_mixing<R>(
+    prepared: &bdpm_host::render::Prepared<'_>,
+    settings: &bdpm_host::render::RenderSettings,
+    store: &mut bdpm_host::render::FrozenStore,
+    f: impl FnOnce(&bdpm_core::scene::SceneView<'_>, &bdpm_core::transport::Mixing<'_>) -> R,
+) -> R {
+    let radius = store.radius;
+    let paths = store.paths;
+    let (grid, cache) = store.map().unwrap();
+    prepared
+        .with_view(|sv| {
+            let mx = bdpm_core::transport::Mixing {
+                strategy: settings.strategy,
+                frozen: bdpm_core::transport::FrozenMap {
+                    grid: &grid,
+                    cache,
+                    radius,
+                    light_paths: paths,
+                    e0: sv.emission.total(),
+                    area_direct: settings.area_direct,
+                },
+                nu: bdpm_core::transport::mixed::nu(
+                    settings.light_paths,
+                    settings.radius,
+                    paths,
+                    radius,
+                ),
+                origin_cache: None,
+            };
+            f(sv, &mx)
+        })
+        .unwrap()
+}

@@ -30,7 +30,6 @@ use crate::direct::direct_delta;
 use crate::error::CapacityError;
 use crate::geometry::{Hit, Ray};
 use crate::mis::{BallTerm, WeightContext};
-use crate::photon::Photon;
 use crate::photon::{KindMask, PhotonKind};
 use crate::rng::KeyedRng;
 use crate::scene::SceneView;
@@ -183,20 +182,18 @@ pub fn trace_camera_sample(
                         t1,
                         &mut radiance,
                     );
-                    let young = |p: &Photon| within_depth_cap(p.bounces, bdd + 1);
+                    // DIRECT and CAUSTIC photons have diffuse depth 0: always within the cap.
                     if let Some(grid) = maps.caustic {
                         let s =
                             gather_sum(grid, maps.radius, direct_kinds, &sp, &bsdf, wo, |_, p| {
-                                f32::from(u8::from(
-                                    gathered_direct_or_caustic(p, cfg.area_direct) && young(p),
-                                ))
+                                f32::from(u8::from(gathered_direct_or_caustic(p, cfg.area_direct)))
                             });
                         add_scaled(&mut radiance, t1, s.map(|c| c * scale));
                     }
                     if let Some(grid) = maps.diffuse {
                         let kinds = KindMask::only(PhotonKind::Diffuse);
                         let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_, p| {
-                            f32::from(u8::from(young(p)))
+                            f32::from(u8::from(within_depth_cap(p.bounces, bdd + 1)))
                         });
                         add_scaled(&mut radiance, t1, s.map(|c| c * scale));
                     }
