@@ -1,4 +1,4 @@
-//! One BDPM iteration on `svcm-point` at 512×512, single thread (issue #5): the photon pass
+//! One BDPM iteration on `svcm-point` at 512×512, single thread: the photon pass
 //! (512² = 262 144 light paths, as SmallVCM traces one light path per pixel), the two grid
 //! builds, the camera pass (one sample per pixel, fixed BDD 1), and the whole iteration —
 //! and, in the same run, the reference path tracer's pass over the same pixels as the
@@ -7,7 +7,7 @@
 //!
 //! Groups: `render/svcm-point-512/{light_pass,grid_build,camera_pass,camera_pass_fixed_bdd2,
 //! camera_pass_optimal_box,iteration,path_tracer}` — the mixed pass against fixed BDD 1 and 2
-//! gives the weight solver's share (issue #6).
+//! gives the weight solver's share.
 //! Run: `cargo bench -p bdpm-benches --bench render` (about 2 minutes here).
 
 use std::hint::black_box;
@@ -118,7 +118,7 @@ fn bench(c: &mut Criterion) {
                     black_box(img[0])
                 })
             });
-            // The same pass mixing BDD 1 and 2 with the box-optimal weights (issue #6: the
+            // The same pass mixing BDD 1 and 2 with the box-optimal weights (the
             // solver's cost), over a frozen map of the same size and r′ = 2r.
             let mut mixed = settings.clone();
             mixed.strategy = Strategy::OptimalBox;

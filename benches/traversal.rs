@@ -1,5 +1,5 @@
 //! Ray traversal throughput: our kernels against obvhs's own `Bvh2` and `CwBvh` traversal on
-//! the same rays in the same run, one criterion group per mesh (SCENES.md / issue #2):
+//! the same rays in the same run, one criterion group per mesh (`docs/scenes.md`):
 //! (a) icosahedron subdivided 8 times (1,310,720 triangles), (b) 10⁶ random small triangles,
 //! (c) the 32-triangle classic Cornell box; coherent primary rays (1024×1024, 45° FOV, 4×2
 //! tiles) and incoherent rays (2¹⁸, origins uniform in the bounds, directions uniform).

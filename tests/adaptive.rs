@@ -1,6 +1,6 @@
-//! The mixed BDD/BDD+1 renderer (issue #6): the partition of unity on one join path through
+//! The mixed BDD/BDD+1 renderer: the partition of unity on one join path through
 //! the renderer's own weight functions, weights computed from a frozen map against the
-//! closed form of the two-albedo sphere (`math.md` §7.3, P3, with the cap as a third region),
+//! closed form of the two-albedo sphere (`docs/method.md` §7.3, P3, with the cap as a third region),
 //! the mean of every strategy on the bias-free validation spheres, and measured variance
 //! ratios against the §7.3 table.
 //!
@@ -80,7 +80,7 @@ fn one_join_path_gets_w0_plus_w1_equal_to_one_exactly() {
                         p.origin_prim = y.prim;
                         p.bounces = 1;
                         let w0 = mx.photon_w0(sv, &ctx, &z, &p);
-                        // The Lambertian-origin cache (math_errata.md item 4) gives the same
+                        // The Lambertian-origin cache (`docs/method.md` rule 4) gives the same
                         // bits as the on-demand evaluation.
                         let entry = origin_entry(sv, &mx.frozen, &p);
                         if matches!(sv.bsdf(y.material), bdpm_core::bsdf::Bsdf::Lambert { .. }) {
@@ -160,7 +160,7 @@ fn predicted_box(phi: &[(f64, f64)], nbar: f64, a_k: f64) -> f64 {
 
 #[test]
 fn two_albedo_sphere_weights_from_the_frozen_map_match_the_closed_form() {
-    // math.md §7.5: camera at the centre looking down (z_M in the 0.1 half), M = 1, r = 0.2,
+    // `docs/method.md` §7.5: camera at the centre looking down (z_M in the 0.1 half), M = 1, r = 0.2,
     // 3-D balls, DIRECT photons own the cap's direct light (as in §7.3's brute force), and
     // N for n̄ ∈ {2, 20, 200}. The weights for y in the top (0.9) and bottom (0.1) halves are
     // averaged over 16 camera vertices × 48 y each, for 4 independent frozen maps of
@@ -302,7 +302,7 @@ fn mean_se(v: &[f64]) -> (f64, f64) {
 
 #[test]
 fn every_strategy_keeps_the_fixed_bdd_mean_on_the_bias_free_spheres() {
-    // math_errata.md item 1: without kernel bias (uniform irradiance, 3-D balls on a sphere)
+    // `docs/method.md` rule 1: without kernel bias (uniform irradiance, 3-D balls on a sphere)
     // any deterministic weights give the fixed-BDD mean. Furnace and two-albedo spheres, M = 1,
     // NEE and DIRECT-photon ownership; 8 renders each; tolerance 4 combined standard errors.
     for (name, owner) in [
@@ -312,7 +312,7 @@ fn every_strategy_keeps_the_fixed_bdd_mean_on_the_bias_free_spheres() {
         let scene = small(name, 16);
         let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
         let mut base = RenderSettings::from_scene(&scene);
-        // n̄ ≈ 20 per gather disc (the default r = 0.2): the regime of math.md §7.3.
+        // n̄ ≈ 20 per gather disc (the default r = 0.2): the regime of `docs/method.md` §7.3.
         base.light_paths = 1_000;
         base.iterations = Some(4);
         base.threads = 2;
@@ -369,7 +369,7 @@ fn mixed_renders_are_deterministic_across_thread_counts() {
 
 #[test]
 fn variance_ratios_on_the_two_albedo_sphere_match_the_table() {
-    // math.md §7.3, n̄ = 20 (N = 1040, r = 0.2, M = 1, DIRECT photons own the cap): the
+    // `docs/method.md` §7.3, n̄ = 20 (N = 1040, r = 0.2, M = 1, DIRECT photons own the cap): the
     // variance of a pixel relative to the optimal weights is 1.198 for w1 ≡ 0 (BDD 1),
     // 5.03 for w1 ≡ 1 (BDD 2), 1.876 for w1 ≡ ½ and 1.014 for the box optimum. Every
     // strategy renders the same R = 480 seeds (common random numbers) with one shared
@@ -452,14 +452,14 @@ fn variance_ratios_on_the_two_albedo_sphere_match_the_table() {
 
 #[test]
 fn furnace_weights_are_one_over_one_plus_a_and_one_over_one_plus_a_squared_with_exact_l0() {
-    // math.md §7.2 / P1: uniform irradiance, one albedo a = 0.5 ⇒ w1* = 1/(1 + a) = 2/3 for
+    // `docs/method.md` §7.2 / P1: uniform irradiance, one albedo a = 0.5 ⇒ w1* = 1/(1 + a) = 2/3 for
     // every photon density, with DIRECT photons owning the cap's light. With a point light at
-    // the centre and exact L0 (math_errata.md item 17; DIRECT photons of a delta light are
+    // the centre and exact L0 (`docs/method.md` rule 17; DIRECT photons of a delta light are
     // not gathered, so λ = a²/π) ⇒ w1* = 1/(1 + a²) = 0.8. Weights averaged over 16 camera
     // vertices × 96 directions for 4 frozen maps; tolerance 4 standard errors + 1 %. At
     // n̄ ≈ 2 (N = 100): P1 holds for every n̄, and there 1 − 𝔅 ≈ 0.5, so the weights are not
     // dominated by the photon-count noise of 𝔅̂ (at n̄ = 20, 1 − 𝔅 ≈ 0.1 and a 3 % count
-    // fluctuation moves w1 by 25 %: the catastrophic difference of math.md §5.3).
+    // fluctuation moves w1 by 25 %: the catastrophic difference of `docs/method.md` §5.3).
     use bdpm_host::scene::LightDesc;
     let base = small("furnace-sphere", 16);
     let mut desc = base.desc.clone();

@@ -1,5 +1,5 @@
 //! Scratch and output buffers lent to the core may hold anything: every kernel ignores their
-//! previous contents (issue #9). Each check runs a kernel twice — once on zeroed buffers,
+//! previous contents. Each check runs a kernel twice — once on zeroed buffers,
 //! once on buffers filled with garbage (NaN, ∞, huge indices) — and compares the outputs bit
 //! for bit.
 

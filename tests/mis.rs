@@ -1,8 +1,8 @@
 //! The weight solver (`bdpm_core::mis`) on stiff and extreme inputs, its exact properties
-//! P1–P4 and limits of `math.md` §5.2 (as the formula gives them), and the partition of unity
-//! of one synthetic join path through the renderer's own weight functions (issue #6).
+//! P1–P4 and limits of `docs/method.md` §5.2 (as the formula gives them), and the partition of unity
+//! of one synthetic join path through the renderer's own weight functions.
 //!
-//! Units: the q-form of `math_errata.md` item 9. For a Lambertian z of albedo a_z sampled by
+//! Units: the q-form of `docs/method.md` rule 9. For a Lambertian z of albedo a_z sampled by
 //! cosine, `f = a_z/π`, `q = cos/π`, so `h = f cos/q = a_z`, and with y Lambertian of albedo
 //! a_y under uniform irradiance, `λ = a_y/π` and `η = n̄ a_y/π` (n̄: mean photon count of a
 //! render-radius disc). `D′ = (a_z/π)(1 + a_y(1 + n̄))`.
@@ -55,7 +55,7 @@ fn raw_unconstrained(terms: &[BallTerm], nu: f64, a_z: f64, a_y: f64, nbar: f64)
 #[test]
 fn p1_uniform_furnace_gives_one_over_one_plus_albedo_for_every_density() {
     // Uniform irradiance, one albedo a: weighted (indirect) photons in ball(z) are a fraction
-    // a of all, so ν K = n̄ a; then w1 = 1/(1 + a) for every n̄ (math.md §5.2 P1), at any a_z
+    // a of all, so ν K = n̄ a; then w1 = 1/(1 + a) for every n̄ (`docs/method.md` §5.2 P1), at any a_z
     // (P2: the albedo at z cancels).
     for &a in &[0.05, 0.5, 0.9, 1.0] {
         for &nbar in &[1e-6, 1e-3, 0.2, 2.0, 20.0, 200.0, 1e4, 1e9] {
@@ -66,7 +66,7 @@ fn p1_uniform_furnace_gives_one_over_one_plus_albedo_for_every_density() {
                 let (w_un, w_box) = weights(&t, nu, a_z, a, nbar);
                 let exact = 1.0 / (1.0 + a);
                 // Tolerance: 1 − 𝔅 = (1 + a)/(1 + a(1 + n̄)) is formed by cancellation (the
-                // catastrophic difference of math.md §5.3), so the relative error is about
+                // catastrophic difference of `docs/method.md` §5.3), so the relative error is about
                 // K·ε_f64/(1 − 𝔅); 1e-9 plus 64·ε/(1 − 𝔅) bounds it.
                 let one_minus_b = (1.0 + a) / (1.0 + a * (1.0 + nbar));
                 let tol = (1e-9 + 64.0 * f64::EPSILON / one_minus_b) * exact;
@@ -80,7 +80,7 @@ fn p1_uniform_furnace_gives_one_over_one_plus_albedo_for_every_density() {
     }
 }
 
-/// math.md §7.3 / P3: w_k = 1/[(1 − 𝔅)(1 + a_k(1 + n̄))], 𝔅 = Σ_j φ_j n̄ a_j/(1 + a_j(1 + n̄)).
+/// `docs/method.md` §7.3 / P3: w_k = 1/[(1 − 𝔅)(1 + a_k(1 + n̄))], 𝔅 = Σ_j φ_j n̄ a_j/(1 + a_j(1 + n̄)).
 fn p3(a: [f64; 2], phi: [f64; 2], nbar: f64) -> [f64; 2] {
     let b: f64 = (0..2)
         .map(|j| phi[j] * nbar * a[j] / (1.0 + a[j] * (1.0 + nbar)))
@@ -114,7 +114,7 @@ fn p3_two_albedo_sphere_closed_form_and_box_match_the_table() {
     // region j: ν K_j = φ_j n̄ a_j (indirect radiance a_j E/π over half the lobe).
     let a = [0.9, 0.1];
     let phi = [0.5, 0.5];
-    // math.md §7.3 table, predicted column.
+    // `docs/method.md` §7.3 table, predicted column.
     let table = [
         (0.2, [0.507, 0.942]),
         (2.0, [0.398, 1.131]),
@@ -189,7 +189,7 @@ fn p4_and_the_small_density_limit_give_the_balance_heuristic() {
 
 #[test]
 fn partially_dark_lobe_drives_lit_weights_to_zero_as_density_grows() {
-    // math.md §5.2 row "N or S very large", case (a): a fraction δ of the lobe sees nothing,
+    // `docs/method.md` §5.2 row "N or S very large", case (a): a fraction δ of the lobe sees nothing,
     // so 1 − 𝔅 → δ and w1 = O(1/N_S) towards the lit part. Dark directions carry no photons
     // (no terms) but belong to the lobe: the finite K below plays that role through ν.
     let (a_z, a_y) = (0.5, 0.5);
@@ -319,7 +319,7 @@ fn stiff_and_extreme_inputs_stay_finite_and_in_range() {
 
 #[test]
 fn noisy_sums_with_b_at_least_one_keep_the_box_root_unique_and_the_guard_finite() {
-    // A bright lobe with 𝔅̂ = ν Σ f/D′ ≥ 1 from noise (math_errata.md item 8): the
+    // A bright lobe with 𝔅̂ = ν Σ f/D′ ≥ 1 from noise (`docs/method.md` rule 8): the
     // unconstrained guard keeps Ĝ finite; the box root exists and is the fixed point.
     let terms: Vec<BallTerm> = (0..40)
         .map(|i| BallTerm {

@@ -1,4 +1,4 @@
-//! The fixed-BDD renderer against known answers (issue #5). Every test is statistical in the
+//! The fixed-BDD renderer against known answers. Every test is statistical in the
 //! same way: R renders with seeds 1..=R (independent keyed streams), one number per render
 //! (the mean luminance over a pixel window), and the tolerance is `K_SIGMA` standard errors
 //! of the mean over the R renders, plus, where the scene has one, a stated systematic
@@ -72,7 +72,7 @@ fn full(scene: &Scene) -> Window {
 /// The furnace sphere's exact wall radiance: the irradiance of a sphere's interior is the
 /// same everywhere for any Lambertian emission on its wall (cos θ_x cos θ_y / d² = 1/(4R²)),
 /// so E = Φ/(A (1 − ā)) with ā the area-weighted albedo (the cap counts 0) and the camera,
-/// which sees only wall of albedo a, sees L = a E/π (math.md §7.2).
+/// which sees only wall of albedo a, sees L = a E/π (`docs/method.md` §7.2).
 fn furnace_radiance(scene: &Scene) -> f64 {
     let (mut area, mut albedo_area, mut flux) = (0.0f64, 0.0f64, 0.0f64);
     let mut wall = 0.0f64;
@@ -146,7 +146,7 @@ fn furnace_sphere_radiance_is_exact_for_every_bdd_and_owner() {
 #[test]
 fn bdd_m_and_m_plus_1_agree_on_the_two_albedo_sphere() {
     // No kernel bias here (uniform irradiance, a 3-D ball cuts πr² from the sphere), so
-    // BDD = 1 and BDD = 2 estimate the same image (math_errata.md item 1): compare the two
+    // BDD = 1 and BDD = 2 estimate the same image (`docs/method.md` rule 1): compare the two
     // halves of the image separately (the camera looks down at the 0.1 hemisphere's pole
     // with a 90° field of view; the window is the whole image).
     let scene = small(Scene::builtin("two-albedo-sphere").unwrap(), 32);

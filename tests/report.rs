@@ -1,4 +1,4 @@
-//! Error against run time (issue #7): the metrics against an independent computation, the
+//! Error against run time: the metrics against an independent computation, the
 //! split-half estimate against the true error of the furnace sphere (known answer), the SVG
 //! plot (valid XML, one series per strategy), and reference EXRs from elsewhere (RGBA, half,
 //! compressed) together with the clear errors for missing, corrupt, truncated, mismatched and

@@ -1,5 +1,5 @@
 //! Built-in scenes, the TOML scene format and the OBJ loader: every built-in builds with the
-//! features SCENES.md implies; `export → parse → build` gives the same scene bit for bit;
+//! features `docs/scenes.md` implies; `export → parse → build` gives the same scene bit for bit;
 //! bad files give errors that name the file, line and field; OBJ quads, missing normals, MTL
 //! materials and bad indices; the validation spheres' cap emits exactly 1 W; the sphere
 //! tessellation error is what `mesh::SVCM_SPHERE_LEVELS` documents.
@@ -49,7 +49,7 @@ fn every_builtin_builds_with_expected_features() {
             assert!((l - 1.0).abs() < 1e-5, "{name}: normal {n:?}");
         }
     }
-    // Triangle counts from SCENES.md: 10 box walls + 2·81,920 sphere triangles; cornell 32.
+    // Triangle counts from `docs/scenes.md`: 10 box walls + 2·81,920 sphere triangles; cornell 32.
     assert_eq!(
         Scene::builtin("svcm-point").unwrap().triangles.len(),
         10 + 2 * 81_920
@@ -332,7 +332,7 @@ fn core_lights_and_camera_of_the_builtins() {
     let s = Scene::builtin("svcm-point").unwrap();
     let lights = s.core_lights();
     assert_eq!(lights.len(), 1);
-    // Power 70 W per channel (SCENES.md: intensity 70/(4π) W/sr).
+    // Power 70 W per channel (`docs/scenes.md`: intensity 70/(4π) W/sr).
     assert!(
         lights[0].power().iter().all(|&p| (p - 70.0).abs() < 1e-3),
         "{:?}",
@@ -342,7 +342,7 @@ fn core_lights_and_camera_of_the_builtins() {
     let lights = c.core_lights();
     assert_eq!(lights.len(), 2, "the light quad is two triangles");
     assert!(lights.iter().all(|l| matches!(l, Light::Triangle { .. })));
-    // π·L·A with A = 130 × 105 mm² (SCENES.md), radiance (17, 12, 4).
+    // π·L·A with A = 130 × 105 mm² (`docs/scenes.md`), radiance (17, 12, 4).
     let p: f32 = lights.iter().map(|l| l.power()[0]).sum();
     let want = std::f32::consts::PI * 130.0 * 105.0 * 17.0;
     assert!((p - want).abs() < 1e-4 * want, "{p} vs {want}");

@@ -26,7 +26,7 @@ struct ThreeZone {
 }
 
 /// The variance of one camera sample under per-band weights `w` in the model of
-/// `math.md` §3.5 (photon noise at z_M, camera-sampling and photon noise of the w1 branch;
+/// `docs/method.md` §3.5 (photon noise at z_M, camera-sampling and photon noise of the w1 branch;
 /// the correlated third term and the O(1) cross terms are dropped as there), up to the
 /// weight-independent exact L0. Units: total flux 1, box kernel of area S = πr².
 impl ThreeZone {
@@ -189,7 +189,7 @@ fn three_zone_model_closed_forms_are_its_minimisers() {
 
 #[test]
 fn three_zone_optimal_box_reaches_the_exact_optimum_variance() {
-    // The issue's bar on a scene the weights were not tuned on: with the default frozen map,
+    // The bar, on a scene the weights were not tuned on: with the default frozen map,
     // optimal-box's pixel variance relative to fixed BDD 1 must be within 10 % of the exact
     // box optimum's at n̄ = 2 and 20 and within 25 % at n̄ = 200 (the optimum under the bound
     // 0 ≤ w1 ≤ 1 that every strategy keeps; the unconstrained optimum is reported beside it).
@@ -400,7 +400,7 @@ fn frozen_size_bounds_are_ordered_for_every_input() {
 }
 
 #[test]
-fn the_issue_panic_cases_render_clean_images() {
+fn inputs_that_used_to_panic_render_clean_images() {
     // Three inputs that used to exit 101 in the default frozen-map size (the furnace at
     // N = 1000, r = 1; the mirror box with an albedo-1 floor at r = 0.05, N = 2000; an
     // albedo-1 sphere, whose probe stored 255 photons per path and cost their square).

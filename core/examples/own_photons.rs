@@ -5,7 +5,7 @@
 //!
 //! The photons are uniform on the unit square z = 0, all arriving straight down, so a disc
 //! of radius r holds N·πr² of them on average; the weights use the furnace case of
-//! `math.md` §5.2 (P1), where the optimum is 1/(1 + a) whatever the density.
+//! `docs/method.md` §5.2 (P1), where the optimum is 1/(1 + a) whatever the density.
 //!
 //! Run: `cargo run --release -p bdpm-core --example own_photons`; `cargo test -p bdpm-core
 //! --examples` runs the checks.

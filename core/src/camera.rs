@@ -1,7 +1,7 @@
 //! The pinhole camera: primary rays (single, jittered, and 4×2 packets for
 //! [`crate::bvh::BvhView::intersect8`]) and the inverse projection for light tracing.
 //!
-//! ## Conventions (`shared/scenes/SCENES.md`)
+//! ## Conventions (`docs/scenes.md`)
 //!
 //! * A camera is given by position, forward, up and the **horizontal** field of view. The
 //!   basis is `f = forward/|forward|`, `right = cross(f, up)/|…|`, and the true up

@@ -1,12 +1,12 @@
 //! Exact direct light L0 from the delta lights (point and directional), by shadow rays
 //! through the BVH — the owner of those lights' direct light in the renderer
-//! (`math_errata.md` Appendix A: "… z_m → L, delta light: L0 shadow ray at z_m, S opaque").
+//! (`docs/method.md` (ownership table): "… z_m → L, delta light: L0 shadow ray at z_m, S opaque").
 //! Every triangle occludes, so mirror and glass are opaque to shadow rays, as the ownership
 //! table requires (their light arrives as caustic photons instead).
 //!
 //! `L0(p; wo) = Σ_delta f(wo, wi) · |cos θ_i| · E_i · V(p, light_i)` with `E_i = I/d²` for a
 //! point light and the irradiance for a directional one; `f` and `cos θ_i` in the shading
-//! frame (`math_errata.md` item 12: the same normal as the throughput).
+//! frame (`docs/method.md` rule 12: the same normal as the throughput).
 
 use crate::bsdf::Bsdf;
 use crate::bvh::{BvhView, StackEntry, WideBvhView};

@@ -1,7 +1,7 @@
 //! # bdpm-core
 //!
 //! `no_std`, allocation-free kernels for bidirectional photon mapping with variance-optimal
-//! BDD/BDD+1 MIS weights (Ershov et al. 2020, see `shared/design/math.md`).
+//! BDD/BDD+1 MIS weights (Ershov et al. 2020, see `docs/method.md`).
 //!
 //! | module | what it holds |
 //! |---|---|
@@ -11,7 +11,7 @@
 //! | [`rng`] | keyed random streams (seed, domain, iteration, index) |
 //! | [`scene`] | [`scene::SceneView`]: the caller's arrays as the transport kernels see them |
 //! | [`transport`] | the photon pass, the camera pass (fixed BDD or the BDD/BDD+1 mixture), a reference path tracer, the frozen-map weight function |
-//! | [`mis`] | the variance-optimal weight solver (`math.md` §3.7–§5.3, `math_errata.md` Appendix B) |
+//! | [`mis`] | the variance-optimal weight solver (`docs/method.md` §3.7–§5.3, `docs/method.md` (weight pseudo-code)) |
 //!
 //! The examples `own_bvh`, `own_photons` and `minimal_render` (`cargo run -p bdpm-core
 //! --example NAME`) show an engine lending its own BVH, its own photons, and running a whole

@@ -35,7 +35,7 @@
 //!   direction. `flux = L·cos/(pdf_pos·pdf_dir)` is the photon's power weight, so that the
 //!   mean of `flux` over the sample space is [`Light::power`] — divide by the number of light
 //!   paths for the per-path power. Every light here emits a **constant** `flux`, so with the
-//!   light chosen ∝ luminance power ([`LightDistribution`], `math_errata.md` item 10) every
+//!   light chosen ∝ luminance power ([`LightDistribution`], `docs/method.md` rule 10) every
 //!   photon's `flux / probability` has the same luminance, [`LightDistribution::total`]:
 //!   photons start luminance-analog.
 //! * [`IncidentSample`]: `pdf` is per unit solid angle at the receiving point (the triangle's
@@ -592,7 +592,7 @@ impl Light {
     /// triangle (which may be in the BVH); both margins are relative to the coordinate
     /// magnitudes, which bound the rounding of hit points and of the triangle test. A light
     /// closer than `2ε·s_p` gets an empty interval (never occluded, i.e. visible). Treat mirror
-    /// and glass as opaque (`math_errata.md` item 7).
+    /// and glass as opaque (`docs/method.md` rule 7).
     pub fn shadow_ray(&self, p: [f32; 3], s: &IncidentSample) -> Ray {
         let light_scale = match *self {
             Light::Point { position, .. } => max_abs(position),
@@ -635,7 +635,7 @@ impl Light {
     }
 }
 
-/// Light selection ∝ luminance power over a caller-lent CDF (`math_errata.md` item 10).
+/// Light selection ∝ luminance power over a caller-lent CDF (`docs/method.md` rule 10).
 ///
 /// Light `i` has weight `w_i = lum(power_i)` (Rec. 709: 0.212671, 0.715160, 0.072169), or 0
 /// when that is not finite and positive (invalid lights, lights that emit nothing, overflow).
@@ -749,7 +749,7 @@ impl<'a> LightDistribution<'a> {
 
     /// Sum of the lights' luminance powers (W); 0 when no light can be chosen. With every
     /// light emitting a constant flux, this is the luminance of every photon's
-    /// `flux / probability` (the `ē′₀` of `math_errata.md` item 10).
+    /// `flux / probability` (the `ē′₀` of `docs/method.md` rule 10).
     #[inline]
     pub fn total(&self) -> f32 {
         self.total

@@ -1,11 +1,11 @@
 //! The weight solver: variance-optimal MIS weights between BDD = M and BDD = M+1
-//! (`math.md` §3.7–§5.3 in the ρ-free q-form of `math_errata.md` item 9 and Appendix B).
+//! (`docs/method.md` §3.7–§5.3 in the ρ-free q-form of `docs/method.md` rule 9 and the weight pseudo-code).
 //!
 //! Everything here is a pure function of numbers the transport code gathers from the frozen
 //! map; nothing samples, allocates or reads global state, so a weight is a deterministic
-//! function of the join path (`math.md` §4). Sums accumulate in `f64`.
+//! function of the join path (`docs/method.md` §4). Sums accumulate in `f64`.
 //!
-//! Notation (errata item 9, with η for the photon density of item 16):
+//! Notation (rule 9, with η for the photon density of rule 16):
 //!
 //! ```text
 //! f(u)  = lum f(z,u;v)                  the BSDF at z_M for light arriving along u
@@ -18,10 +18,10 @@
 //! w1(z,v,y) = (κ f(u) + Ĝ)/D′(u),  u = unit(z − y)  (box: min(1, ·) — part of the KKT solution)
 //! ```
 //!
-//! * Zero-pdf rule (item 9): where `f = 0` or `q = 0` the camera cannot produce the path, so
+//! * Zero-pdf rule (rule 9): where `f = 0` or `q = 0` the camera cannot produce the path, so
 //!   w1 = 0 (strategy M owns it alone); [`denominator`] returns ∞ there and every formula
 //!   gives 0 without a 0/0.
-//! * The box root (item 8): `F(Ĝ)` is concave, non-decreasing, `F(0) ≥ 0` and bounded by
+//! * The box root (rule 8): `F(Ĝ)` is concave, non-decreasing, `F(0) ≥ 0` and bounded by
 //!   `F_max = ν Σ e′ f`, so `F(Ĝ) − Ĝ` has exactly one root on `[0, F_max]` **even when the
 //!   noisy 𝔅̂ ≥ 1**. [`WeightContext::optimal_box`] finds it exactly by walking the sorted
 //!   breakpoints `b_k = D′_k − κ f_k` (caller-lent scratch, `Err` when short);
@@ -30,7 +30,7 @@
 //! * The unconstrained form divides by `1 − 𝔅`, which the exact integrals keep in (0, 1] but
 //!   photon sums can push to ≤ 0; with `𝔅 > 1 − ε` ([`B_GUARD`]) the context uses `1 − 𝔅 := ε`,
 //!   so weights stay finite. The exact unconstrained optimum may exceed 1 towards dim
-//!   directions (w0 < 0 is optimal there under exact inputs, `math.md` §5.1), but with
+//!   directions (w0 < 0 is optimal there under exact inputs, `docs/method.md` §5.1), but with
 //!   estimated inputs a negative w0 turns a photon into negative radiance and fireflies
 //!   (§5.3), so [`Strategy::Optimal`] clips at 1: every strategy keeps `0 ≤ w1 ≤ 1`, hence
 //!   `w0 ≥ 0` and a non-negative image. Clipping is deterministic, so it keeps
@@ -41,7 +41,7 @@
 use crate::error::CapacityError;
 
 /// The numerical floor of `1 − 𝔅` in the unconstrained form: the exact `1 − 𝔅` lies in
-/// (0, 1] but is `O(1/N_S)` for a fully lit lobe (`math.md` §5.2), about 2·10⁻⁸ at
+/// (0, 1] but is `O(1/N_S)` for a fully lit lobe (`docs/method.md` §5.2), about 2·10⁻⁸ at
 /// N_S = 10⁹, and `f64` sums resolve it to ~10⁻¹⁵.
 pub const B_GUARD: f64 = 1e-12;
 
@@ -60,10 +60,10 @@ pub enum Strategy {
     /// A fixed BDD (no mixing; w1 ≡ 0 at the given M).
     Fixed,
     /// The unconstrained optimum `min(1, (κf + Ĝ)/D′)`, `Ĝ = 𝔄′/(1 − 𝔅)` with the
-    /// `1 − 𝔅 ≥ ε` guard, clipped at 1 (`math.md` §5.3: "bound w1 ≤ 1 (clamp or box
+    /// `1 − 𝔅 ≥ ε` guard, clipped at 1 (`docs/method.md` §5.3: "bound w1 ≤ 1 (clamp or box
     /// solution)") so that w0 = 1 − w1 never goes negative.
     Optimal,
-    /// The box-constrained optimum `min(1, (κf + Ĝ_c)/D′)` (`math.md` §5.3).
+    /// The box-constrained optimum `min(1, (κf + Ĝ_c)/D′)` (`docs/method.md` §5.3).
     OptimalBox,
     /// `κf/(κf + hλ)`: the N_S → 0 limit of the optimum.
     Balance,
@@ -128,7 +128,7 @@ pub fn lit_excess(
     if p.is_finite() && p > 0.0 { p } else { 0.0 }
 }
 
-/// The self-normalisation of the ball sums at z_M (`math.md` §5.3, "estimate 1 − 𝔅 with its
+/// The self-normalisation of the ball sums at z_M (`docs/method.md` §5.3, "estimate 1 − 𝔅 with its
 /// positive form"; see `docs/validation.md`, "Conditioning of the weights").
 ///
 /// At high photon density the whole sampling lobe is lit, the exact `1 − 𝔅` is `O(1/N_S)`
@@ -207,7 +207,7 @@ impl LobeNormalisation {
 }
 
 /// `D′ = κ f + h (λ + η)` with `h = f |cos|/q`; `+∞` when `f ≤ 0`, `q ≤ 0` or any input is
-/// not finite (zero-pdf rule, `math_errata.md` item 9).
+/// not finite (zero-pdf rule, `docs/method.md` rule 9).
 #[inline]
 pub fn denominator(kappa: f64, f: f64, cos: f64, q: f64, lambda: f64, eta: f64) -> f64 {
     if !(f > 0.0 && q > 0.0 && f.is_finite() && q.is_finite() && cos.is_finite()) {
@@ -232,7 +232,7 @@ pub fn denominator(kappa: f64, f: f64, cos: f64, q: f64, lambda: f64, eta: f64) 
     }
 }
 
-/// `(η, λ)` from the raw frozen-map sums at (y, u) (`math_errata.md` Appendix B,
+/// `(η, λ)` from the raw frozen-map sums at (y, u) (`docs/method.md` (weight pseudo-code),
 /// `radiance_at`, Option A): `η = ν s1`, `λ = s2/s1`; with no photons (`s1 = 0`) `η = 0` and
 /// `λ = λ_prior`.
 #[inline]
@@ -322,7 +322,7 @@ impl WeightContext {
         }
     }
 
-    /// The box-constrained optimum by the sorted-breakpoint walk of `math_errata.md` item 8
+    /// The box-constrained optimum by the sorted-breakpoint walk of `docs/method.md` rule 8
     /// (exact up to rounding). `scratch` must hold `terms.len()` entries; it is overwritten.
     ///
     /// # Errors
@@ -458,7 +458,7 @@ pub fn box_root_bisection(terms: &[BallTerm], nu: f64, kappa: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// The box root by the sorted breakpoints (`math_errata.md` item 8, step 4).
+/// The box root by the sorted breakpoints (`docs/method.md` rule 8, step 4).
 ///
 /// On `[b_(i), b_(i+1))` with `b_k = D′_k − κ f_k`, the terms with `b_k ≤ g` are saturated
 /// (`min = 1`), so `F(g) = α_i + β_i g` with `α_i = ν[Σ_sat e′f + Σ_unsat e′ f κ f/D′]`,

@@ -9,7 +9,7 @@
 //! The generator is `rand_xoshiro`'s `Xoshiro128PlusPlus` (128-bit state, fast, passes
 //! BigCrush), seeded from a 64-bit SplitMix64 mix of the key (Steele, Lea, Flood 2014), the
 //! seeding `rand_xoshiro` itself recommends. Domains keep unrelated uses apart
-//! (`math_errata.md` item 15: the pilot pass has its own key domain, not "iteration 0").
+//! (`docs/method.md` rule 15: the pilot pass has its own key domain, not "iteration 0").
 
 use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro128PlusPlus;

@@ -8,7 +8,7 @@
 //! reads as "no surface").
 //!
 //! [`TransportFeatures`] is computed here once from the arrays ("leave out what a scene does
-//! not need", ARCHITECTURE.md): kernels skip shadow rays without delta lights, NEE without
+//! not need"): kernels skip shadow rays without delta lights, NEE without
 //! area or environment lights, and caustic photons without specular materials.
 
 use crate::bsdf::Bsdf;
@@ -153,8 +153,8 @@ pub struct SceneView<'a> {
     pub bvh: &'a WideBvhView<'a>,
     /// The lent arrays.
     pub arrays: SceneArrays<'a>,
-    /// Light selection for emission, ∝ luminance power over all lights (`math_errata.md`
-    /// item 10).
+    /// Light selection for emission, ∝ luminance power over all lights (`docs/method.md`
+    /// rule 10).
     pub emission: LightDistribution<'a>,
     /// Light selection for next-event estimation, ∝ luminance power over the lights that are
     /// not delta lights.
@@ -352,7 +352,7 @@ impl SceneView<'_> {
     /// degenerate triangle or a non-finite position.
     ///
     /// This is the one record of a vertex y that both sides of the MIS weight use
-    /// (`math_errata.md` item 12): the camera side for its continuation's hit, the photon side
+    /// (`docs/method.md` rule 12): the camera side for its continuation's hit, the photon side
     /// for a photon's origin.
     pub fn surface_at(&self, prim: u32, position: [f32; 3]) -> Option<SurfacePoint> {
         if !position.iter().all(|c| c.is_finite()) {

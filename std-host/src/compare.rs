@@ -3,8 +3,8 @@
 //! averaged over the image), the wall time per render, and the efficiency 1/(variance ×
 //! time) — the inverse of the variance an equal-time budget would leave, since the variance
 //! of a mean falls as 1/time. This is what `bdpm compare` prints and the README's "Does it
-//! pay?" table holds (issue #6); error against a reference image over time is `bdpm
-//! converge` (issue #7).
+//! pay?" table holds; error against a reference image over time is `bdpm
+//! converge`.
 //!
 //! Every strategy renders the same seeds, so the light and camera samples are the same
 //! random numbers in all of them (common random numbers): the variance ratios are much more

@@ -1,4 +1,4 @@
-//! Built-in meshes: the benchmark meshes of the traversal issue (subdivided icosahedron,
+//! Built-in meshes: the traversal benchmarks' meshes (subdivided icosahedron,
 //! random small-triangle soup), the triangles of the canonical scenes (defined once, in
 //! [`crate::scene::builtin`]), and OBJ loading through `tobj`.
 
@@ -124,7 +124,7 @@ pub fn random_soup(count: usize, half_size: f32, seed: u64) -> Vec<Triangle> {
 }
 
 /// The classic Cornell box (measured data, millimetres, y up): the 32 triangles of the
-/// built-in `cornell` scene, in the order of SCENES.md — floor, ceiling, back, green, red
+/// built-in `cornell` scene, in the order of `docs/scenes.md` — floor, ceiling, back, green, red
 /// walls, short block (5 quads), tall block (5 quads), area light.
 pub fn cornell_box_classic() -> Vec<Triangle> {
     crate::scene::Scene::builtin("cornell")

@@ -13,7 +13,7 @@ use crate::image_io::{write_exr, write_png};
 use crate::rays::{Pinhole, packets};
 use crate::scene::{CameraDesc, MaterialKind, Scene};
 
-/// The host pinhole of a scene camera (SCENES.md: right = forward × up).
+/// The host pinhole of a scene camera (`docs/scenes.md`: right = forward × up).
 pub fn pinhole(c: &CameraDesc) -> Pinhole {
     let target = [0, 1, 2].map(|a| c.position[a] + c.forward[a]);
     Pinhole::look_at(c.position, target, c.up, c.hfov_deg)

@@ -1,7 +1,7 @@
 //! The render driver: iterations of a photon pass and a camera pass over a built scene, on
 //! any number of threads, with bit-identical results for every thread count.
 //!
-//! One iteration t (ARCHITECTURE.md, "How data flows"):
+//! One iteration t (`docs/method.md` §6):
 //! 1. **Photon pass.** N_F light paths in chunks of [`LIGHT_CHUNK`] paths; a worker traces a
 //!    chunk into its own buffer (each path has its own keyed stream), and on a capacity
 //!    error retraces the chunk into a buffer of the exact size the core reported — photons are
@@ -17,7 +17,7 @@
 //!
 //! The radius follows probabilistic progressive photon mapping (Knaus & Zwicker 2011):
 //! `r_t = r_0 · (t+1)^((α−1)/2)`, as in SmallVCM; `α = 1` keeps it fixed (the default, and
-//! what the MIS weights of `math.md` assume within an iteration), SmallVCM uses `α = 0.75`.
+//! what the MIS weights of `docs/method.md` assume within an iteration), SmallVCM uses `α = 0.75`.
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -453,7 +453,7 @@ impl<'s> Prepared<'s> {
         let mut sum = vec![[0.0f64; 3]; npix];
         let mut halves = [vec![[0.0f64; 3]; npix], vec![[0.0f64; 3]; npix]];
         let mut iter_img = vec![[0.0f32; 3]; npix];
-        // The frozen map (math.md §4, math_errata.md item 15): a pilot pass in its own key
+        // The frozen map (`docs/method.md` §4, `docs/method.md` rule 15): a pilot pass in its own key
         // domain, every kind stored, never added to the image.
         let mixed = settings.method == Method::Bdpm && settings.strategy != Strategy::Fixed;
         let fs = Instant::now();
@@ -538,7 +538,7 @@ impl<'s> Prepared<'s> {
                         nu: nu(settings.light_paths, radius, frozen_paths, frozen_radius),
                         origin_cache: None,
                     });
-                    // The exact Lambertian-origin shortcut (math_errata.md item 4) pays when
+                    // The exact Lambertian-origin shortcut (`docs/method.md` rule 4) pays when
                     // more photon lookups are expected (samples × photons per gather, probed
                     // at up to 256 photon positions) than there are photons. The weights are
                     // the same bits either way, so this choice cannot change the image.
@@ -829,7 +829,7 @@ pub struct FrozenStore {
 
 impl FrozenStore {
     /// Traces the pilot pass (`Domain::Pilot`, every photon kind), builds its grid and the
-    /// leave-one-out caches of `math_errata.md` item 15.
+    /// leave-one-out caches of `docs/method.md` rule 15.
     ///
     /// # Errors
     /// A message if a pass or the grid fails.

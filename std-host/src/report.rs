@@ -1,4 +1,4 @@
-//! Error against run time (issue #7): error metrics against a reference image, the split-half
+//! Error against run time: error metrics against a reference image, the split-half
 //! noise estimate when there is none, checkpoints on a schedule, CSV / JSON / SVG output.
 //!
 //! * **Metrics** over the image or a pixel window, on linear RGB (every channel of every

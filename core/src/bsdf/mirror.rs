@@ -1,4 +1,4 @@
-//! The ideal mirror: reflectance 1, no Fresnel (SCENES.md). It reflects on whichever side `wo`
+//! The ideal mirror: reflectance 1, no Fresnel (`docs/scenes.md`). It reflects on whichever side `wo`
 //! is (the spheres are closed, and a shading normal that tilts away from `wo` near a silhouette
 //! must not turn the mirror black).
 //!

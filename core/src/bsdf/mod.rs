@@ -10,22 +10,22 @@
 //! expected to be unit vectors and are not renormalised (only Phong's lobe cosine divides by
 //! `|wo||wi|`, see below); a finite non-unit direction gives finite, meaningless values.
 //!
-//! `math.md` writes the BDF as `f(x, a; b)` with `a` the propagation direction of the light and
-//! `b` the outgoing direction. With this API (`math_errata.md` item 11):
+//! `docs/method.md` writes the BDF as `f(x, a; b)` with `a` the propagation direction of the light and
+//! `b` the outgoing direction. With this API (`docs/method.md` rule 11):
 //!
 //! > `f(x, a; b) = bsdf.f(wo = b, wi = −a)`, and `|a·n| = |wi.z|`.
 //!
 //! So a photon j at z is weighed by `f(wo = v, wi = −u_j)`, the camera continuation samples
 //! `wi` and travels along it (`u_c = −wi`), and the gather at y uses `f(wo = u, wi = −u_m)`.
 //! Lambert and Phong are **one-sided**: zero unless `wo.z > 0` and `wi.z > 0` (back faces are
-//! black, SCENES.md); a sign slip silently returns 0 or mirrors the lobe. The mirror reflects on
+//! black, `docs/scenes.md`); a sign slip silently returns 0 or mirrors the lobe. The mirror reflects on
 //! either side; the dielectric has the IOR inside (`z < 0`) and 1.0 outside.
 //!
 //! ## What the methods return
 //!
 //! * [`Bsdf::f`] — the BSDF value, RGB; 0 for delta BSDFs (their `f` is a distribution).
 //! * [`Bsdf::pdf`] — the solid-angle density with which [`Bsdf::sample_f`] produces `wi`,
-//!   **marginal over lobes** (the `q` of `math_errata.md` item 9: it does not depend on which
+//!   **marginal over lobes** (the `q` of `docs/method.md` rule 9: it does not depend on which
 //!   lobe a particular sample came from); 0 for delta BSDFs. Its integral is the probability
 //!   that `sample_f` returns `Some` (< 1 for Phong near grazing, where lobe samples fall
 //!   below the surface and are rejected). For the reverse pdf of a bidirectional estimator
@@ -36,15 +36,15 @@
 //!   `f` the matching weight, so that [`BsdfSample::weight`] `= f·|cos θi|/pdf` is the
 //!   throughput in every case.
 //! * [`Bsdf::albedo`] — the directional albedo `ρ(wo) = ∫ f(wo, wi)·|cos θi| dωi`, RGB, computed
-//!   **deterministically** (never by Monte Carlo, `math_errata.md` item 9): Lambert `kd`;
+//!   **deterministically** (never by Monte Carlo, `docs/method.md` rule 9): Lambert `kd`;
 //!   mirror 1; dielectric 1 (reflection + refraction, no absorption); Phong `kd` plus the glossy
 //!   part described below.
-//! * [`Bsdf::f_normalized`] — the backward-normalised BDF `f̃ = f/ρ` of `math.md` §1, **in
+//! * [`Bsdf::f_normalized`] — the backward-normalised BDF `f̃ = f/ρ` of `docs/method.md` §1, **in
 //!   luminance**: `f̃ = lum f(wo, wi) / lum ρ(wo)` (one scalar, as the weights use it), 0 where
 //!   `lum ρ = 0`; `∫ f̃ |cos θi| dωi = 1`.
 //! * [`Bsdf::lambda_prior`] — `λ_prior(wo) = ∫ (lum f)² |cos θi| dωi / ∫ lum f |cos θi| dωi`,
-//!   the λ of the weights under isotropic illumination (`math.md` §5.3, `math_errata.md`
-//!   item 12), in closed form / by the same deterministic quadrature.
+//!   the λ of the weights under isotropic illumination (`docs/method.md` §5.3, `docs/method.md`
+//!   rule 12), in closed form / by the same deterministic quadrature.
 //!
 //! ## A NOTE ON THE PHONG ALBEDO
 //!
@@ -372,7 +372,7 @@ impl Bsdf {
     }
 
     /// The backward-normalised BDF in luminance, `f̃(wo, wi) = lum f(wo, wi) / lum ρ(wo)`
-    /// (`math.md` §1), so that `∫ f̃ |cos θi| dωi = 1`; 0 where `lum ρ(wo) = 0` and for delta
+    /// (`docs/method.md` §1), so that `∫ f̃ |cos θi| dωi = 1`; 0 where `lum ρ(wo) = 0` and for delta
     /// BSDFs (whose `f̃` is a distribution, like `f`).
     ///
     /// This computes `ρ(wo)` on every call; when many `wi` share one `wo`, compute
@@ -391,10 +391,10 @@ impl Bsdf {
         if v.is_finite() { v } else { 0.0 }
     }
 
-    /// `λ_prior(wo) = ∫ (lum f)² |cos θi| dωi / ∫ lum f |cos θi| dωi` (`math.md` §5.3, the λ of
+    /// `λ_prior(wo) = ∫ (lum f)² |cos θi| dωi / ∫ lum f |cos θi| dωi` (`docs/method.md` §5.3, the λ of
     /// the weights at a vertex without photons), deterministic: Lambert `lum(kd)/π`; Phong by
     /// the albedo quadrature at exponents `n` and `2n`. 0 for delta and black BSDFs (the
-    /// `0/0` guard of `math_errata.md` item 12).
+    /// `0/0` guard of `docs/method.md` rule 12).
     #[inline]
     pub fn lambda_prior(&self, wo: [f32; 3]) -> f32 {
         match *self {
@@ -619,7 +619,7 @@ mod tests {
         );
     }
 
-    /// math_errata item 11: a synthetic join path seen from the camera side (photon j at z,
+    /// `docs/method.md` rule 11: a synthetic join path seen from the camera side (photon j at z,
     /// weight direction û) and from the light side uses the same f value.
     #[test]
     fn direction_convention_round_trip() {

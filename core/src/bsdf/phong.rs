@@ -1,4 +1,4 @@
-//! SmallVCM's Phong BSDF (`shared/scenes/SCENES.md`), one-sided:
+//! SmallVCM's Phong BSDF (`docs/scenes.md`), one-sided:
 //!
 //! `f = kd/π + ks·(n+2)/(2π)·cⁿ` for `wo.z > 0`, `wi.z > 0`, with `c = ⟨R(wo), wi⟩ = ⟨R(wi), wo⟩`
 //! and the glossy term cut off where `c ≤ 10⁻³` ([`PHONG_LOBE_CUTOFF`]).

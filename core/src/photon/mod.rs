@@ -1,10 +1,10 @@
 //! Photons and the hashed grid that finds them.
 //!
-//! [`Photon`] holds what the estimators and the MIS weights of `math.md` §6 need of a stored
+//! [`Photon`] holds what the estimators and the MIS weights of `docs/method.md` §6 need of a stored
 //! light-path vertex: where it landed, the normal there, the propagation direction and
 //! origin of its last segment (the "third vertex" y of the weights), its power, its kind and
 //! how many scatterings came before it, and the triangle of its origin vertex and its light
-//! path (for the BDF at y and for leave-one-out sums, `math_errata.md` Appendix B). The
+//! path (for the BDF at y and for leave-one-out sums, `docs/method.md` (weight pseudo-code)). The
 //! origin is recorded as its triangle, which gives the material and shading normal at y.
 //! [`HashGrid`] is the radius-query structure over a photon slice (SmallVCM's hash grid,
 //! with exactly-once bucket visits).
@@ -16,7 +16,7 @@ pub use grid::{
     QueryFilter,
 };
 
-/// How a photon reached its position (`math.md` §6).
+/// How a photon reached its position (`docs/method.md` §6).
 ///
 /// # Examples
 /// ```
@@ -103,11 +103,11 @@ pub struct Photon {
 
 const _: () = assert!(core::mem::size_of::<Photon>() == 72);
 
-/// `flags` bit: the photon's origin vertex is specular (Rule S, `math_errata.md` item 5).
+/// `flags` bit: the photon's origin vertex is specular (Rule S, `docs/method.md` rule 5).
 pub const FLAG_SPECULAR_ORIGIN: u16 = 1;
 
 /// `flags` bit: the photon's light path started on a delta light (point or directional), whose
-/// DIRECT photons are never gathered (shadow-ray L0 owns that light, `math_errata.md` item 2).
+/// DIRECT photons are never gathered (shadow-ray L0 owns that light, `docs/method.md` rule 2).
 pub const FLAG_DELTA_LIGHT: u16 = 2;
 
 impl Photon {

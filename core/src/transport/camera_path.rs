@@ -1,17 +1,17 @@
-//! The camera pass of BDPM with a fixed backward diffuse depth M (`math.md` §2.2 with the
-//! ownership table of `math_errata.md` Appendix A, summarised in the module note of
+//! The camera pass of BDPM with a fixed backward diffuse depth M (`docs/method.md` §2.2 with the
+//! ownership table of `docs/method.md` (ownership table), summarised in the module note of
 //! [`crate::transport`]).
 //!
 //! One call traces one camera sample from its primary ray: specular vertices are passed
 //! through (they do not count toward M); at each non-specular vertex z_m, m = 1..M, it adds
 //! the throughput times
 //!
-//! * L0 of the delta lights (shadow rays, specular surfaces opaque) — `math.md` eq. (2),
+//! * L0 of the delta lights (shadow rays, specular surfaces opaque) — `docs/method.md` eq. (2),
 //!   first sum;
 //! * NEE of the area and environment lights with power-heuristic MIS, plus the
 //!   BSDF-sampled half when the continuation from z_m hits the light directly
-//!   (`math_errata.md` item 7) — or, under [`AreaDirect::Photons`], their DIRECT photons;
-//! * CAUSTIC photons, and at z_M only, DIFFUSE photons — `math.md` eq. (2), second sum with
+//!   (`docs/method.md` rule 7) — or, under [`AreaDirect::Photons`], their DIRECT photons;
+//! * CAUSTIC photons, and at z_M only, DIFFUSE photons — `docs/method.md` eq. (2), second sum with
 //!   w0 = 1.
 //!
 //! At z_M the path stops; when NEE owns some light it first traces the continuation from z_M
@@ -85,12 +85,12 @@ enum Tail {
 }
 
 /// Radiance of one camera sample along `ray` (RGB), estimated by BDPM with BDD = M
-/// (`mixing = None`) or by the mixture of BDD = M and M+1 (`math.md` eq. 2 with
-/// `math_errata.md` Appendix A): DIFFUSE photons at z_M scaled by `w0 = 1 − w1(z_M, v, y_j)`
+/// (`mixing = None`) or by the mixture of BDD = M and M+1 (`docs/method.md` eq. 2 with
+/// `docs/method.md` (ownership table)): DIFFUSE photons at z_M scaled by `w0 = 1 − w1(z_M, v, y_j)`
 /// (their origin y_j), and everything gathered at z_{M+1} — L0, NEE by light sampling only
 /// (nothing is traced beyond z_{M+1}), DIRECT/CAUSTIC/DIFFUSE photons — scaled by
 /// `w1(z_M, v, z_{M+1})`. Every DIFFUSE gather at the m-th non-specular vertex keeps the
-/// photons with diffuse depth `d + m − 1 ≤ MAX_LIGHT_BOUNCES` ([`within_depth_cap`], item 6),
+/// photons with diffuse depth `d + m − 1 ≤ MAX_LIGHT_BOUNCES` ([`within_depth_cap`], rule 6),
 /// so all strategies estimate the same truncated sum. Direct light,
 /// DIRECT and CAUSTIC photons at z_1..z_M, and the BSDF half of z_M's NEE keep weight 1.
 ///
@@ -135,7 +135,7 @@ pub fn trace_camera_sample(
             hit = scene.bvh.intersect1(&ray, stack);
         }
         let surface = scene.surface(&ray, &hit);
-        // Emission found by this segment (Appendix A, first and third rows; item 7): weight
+        // Emission found by this segment (the ownership table, first and third rows; rule 7): weight
         // 1, also on the segment leaving z_M.
         if let Some((index, light, distance, le)) = emission_found(scene, &ray, surface.as_ref()) {
             let w = match came {

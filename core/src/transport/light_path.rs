@@ -4,11 +4,11 @@
 //! * Each path `i` draws from its own stream `KeyedRng(seed, domain, iteration, i)`, so a
 //!   chunk of paths can be traced on any thread, in any order, and retraced bit for bit.
 //! * The light is chosen ∝ luminance power and the photon starts with power
-//!   `flux/p_select`, whose luminance is the same `ē′₀` for every path (`math_errata.md`
-//!   item 10).
+//!   `flux/p_select`, whose luminance is the same `ē′₀` for every path (`docs/method.md`
+//!   rule 10).
 //! * At each scattering the survival probability is `P = min(1, lum(e ⊙ w)/lum(e))` with
 //!   `w = f·|cos|/pdf` the BSDF sample's throughput, and `e ← e ⊙ w/P` — so `lum(e)` stays
-//!   constant whenever `P < 1` (item 10). Paths end by roulette only (item 6), up to the
+//!   constant whenever `P < 1` (rule 10). Paths end by roulette only (rule 6), up to the
 //!   byte-sized [`MAX_LIGHT_BOUNCES`] cap on non-specular scatterings (consistent across
 //!   strategies) and the [`MAX_LIGHT_SCATTERINGS`] guard against specular loops.
 //! * A photon is stored at every hit of a non-specular surface from its front side (the side

@@ -1,23 +1,23 @@
 //! Mixing BDD = M and BDD = M+1 with MIS weights read from a frozen photon map
-//! (`math.md` §2.3–§2.4, §4; `math_errata.md` Appendix A and B).
+//! (`docs/method.md` §2.3–§2.4, §4; `docs/method.md` (ownership table) and B).
 //!
 //! * The **frozen map** F is a pilot light pass in its own key domain, never added to the
-//!   image (item 15), with every photon kind stored (Option A of item 3 counts DIRECT photons
+//!   image (rule 15), with every photon kind stored (Option A of rule 3 counts DIRECT photons
 //!   of every light in η). For each weighted F-photon k (DIFFUSE, non-specular origin) the raw,
 //!   ν-free sums `s1, s2` at its origin y_k in its own direction u_k are computed **once**,
 //!   leaving out its own light path ([`FrozenEntry`], [`frozen_entry`]).
 //! * **One function of (z, v, y)**: [`Mixing::weight_at`] gives w1 for the camera side
 //!   (y = the continuation's first hit) and the photon side (y = a current photon's origin)
 //!   from the same record of y ([`SceneView::surface_at`] of its triangle and position), so
-//!   `w0 + w1 = 1` per join path holds exactly (items 4, 12). Rule S (item 5): a specular y
-//!   gives w1 = 0 on both sides. The zero-pdf rule (item 9) is in [`crate::mis`].
+//!   `w0 + w1 = 1` per join path holds exactly (rules 4, 12). Rule S (rule 5): a specular y
+//!   gives w1 = 0 on both sides. The zero-pdf rule (rule 9) is in [`crate::mis`].
 //! * [`Mixing::context_at`] builds the per-(z_M, v) [`WeightContext`] from the F-photons in
 //!   the ball around z_M, with `ν_t = N S_t/(N′ S′)` recomputed by the caller every
-//!   iteration (item 14): only raw sums are cached.
+//!   iteration (rule 14): only raw sums are cached.
 //!
-//! `radiance_at` of Appendix B is [`radiance_sums`]: `s1 = Σ_ball c_m` over every F-photon,
+//! `radiance_at` of the weight pseudo-code is [`radiance_sums`]: `s1 = Σ_ball c_m` over every F-photon,
 //! `s2 = Σ_{ball, gathered} c_m²`, `c_m = lum(e_m ⊙ f(y, u_m; u))/ē′₀` with
-//! `f(y, u_m; u) = eval(y, wo = u, wi = −u_m)` (item 11).
+//! `f(y, u_m; u) = eval(y, wo = u, wi = −u_m)` (rule 11).
 
 use super::{AreaDirect, gathered_direct_or_caustic};
 use crate::bsdf::Bsdf;
@@ -157,7 +157,7 @@ pub struct Mixing<'a> {
 }
 
 /// True when the photon is weighted by w0 at z_M: DIFFUSE, with a non-specular origin on a
-/// known triangle (`math_errata.md` Appendix B, `weighted(m)`).
+/// known triangle (`docs/method.md` (weight pseudo-code), `weighted(m)`).
 #[inline]
 pub fn is_weighted(p: &Photon) -> bool {
     p.kind() == PhotonKind::Diffuse
@@ -225,7 +225,7 @@ pub fn radiance_sums(
     (s1, s2)
 }
 
-/// The exact per-light-vertex shortcut of `math_errata.md` item 4: for a current photon whose
+/// The exact per-light-vertex shortcut of `docs/method.md` rule 4: for a current photon whose
 /// origin y is Lambertian, the frozen sums at y do not depend on the outgoing direction (on
 /// the front side), so they are computed once per photon instead of once per camera vertex
 /// that gathers it. `weighted = 0` for any other photon (Phong origins are evaluated at û on
@@ -294,7 +294,7 @@ pub fn frozen_entry(
 }
 
 impl Mixing<'_> {
-    /// The [`WeightContext`] at z_M (`math_errata.md` Appendix B, `weight_context`): for the
+    /// The [`WeightContext`] at z_M (`docs/method.md` (weight pseudo-code), `weight_context`): for the
     /// optimal strategies, one term per weighted F-photon in the ball of radius r′ around
     /// z_M, written to `scratch`.
     ///
@@ -413,7 +413,7 @@ impl Mixing<'_> {
     }
 
     /// w1(z_M, v, y) for the vertex y on triangle `y_prim` at `y_position` — the one weight
-    /// function both sides call (`math_errata.md` Appendix B, `weight`). 0 for a specular or
+    /// function both sides call (`docs/method.md` (weight pseudo-code), `weight`). 0 for a specular or
     /// unknown y (Rule S) and for directions the camera cannot sample.
     pub fn weight_at(
         &self,

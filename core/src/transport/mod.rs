@@ -2,7 +2,7 @@
 //! bidirectional photon mapping with a fixed backward diffuse depth (BDD) M, and a reference
 //! unidirectional path tracer.
 //!
-//! Who owns which light path follows `math_errata.md` Appendix A, with z_m the m-th
+//! Who owns which light path follows `docs/method.md` (ownership table), with z_m the m-th
 //! *non-specular* camera vertex (specular vertices are passed through and do not count
 //! toward the BDD):
 //!
@@ -15,12 +15,12 @@
 //! | … z_M → D … → L | DIFFUSE photons at z_M | 1 |
 //!
 //! Stored but never gathered: DIRECT photons of delta lights (origin records for the weights,
-//! `math_errata.md` item 2), and DIRECT photons of area lights under [`AreaDirect::Nee`].
+//! `docs/method.md` rule 2), and DIRECT photons of area lights under [`AreaDirect::Nee`].
 //!
 //! The photon kernel is the box kernel `K = 1/(πr²)` over the 3-D ball `|x − z| ≤ r`
-//! (`math.md` §1; a 3-D ball cuts exactly πr² from a sphere, `math_errata.md` item 13), with
-//! the orientation test `n_photon · n_z > 0` on geometric normals (item 12). Photon power is
-//! per light path (W), so a gather is `T · Σ f(z, u_j; v) e_j / (N_F π r²)` (`math.md` eq. 2).
+//! (`docs/method.md` §1; a 3-D ball cuts exactly πr² from a sphere, `docs/method.md` rule 13), with
+//! the orientation test `n_photon · n_z > 0` on geometric normals (rule 12). Photon power is
+//! per light path (W), so a gather is `T · Σ f(z, u_j; v) e_j / (N_F π r²)` (`docs/method.md` eq. 2).
 
 pub mod camera_path;
 pub mod light_path;
@@ -47,7 +47,7 @@ pub use reference::path_trace_sample;
 /// `d + m − 1` non-specular vertices between the light and z_1, whatever the BDD and
 /// whatever the specular vertices on either side. Every gather keeps exactly the paths with
 /// `d + m − 1 ≤ MAX_LIGHT_BOUNCES` ([`within_depth_cap`]), so every strategy (fixed BDD M or
-/// M+1, the mixture) estimates the same truncated sum (`math_errata.md` item 6). Light paths
+/// M+1, the mixture) estimates the same truncated sum (`docs/method.md` rule 6). Light paths
 /// otherwise end by Russian roulette only; with luminance-analog roulette the survival after
 /// 255 diffuse scatterings is below 10⁻¹⁰ in every canonical scene (the best albedo is 0.8).
 pub const MAX_LIGHT_BOUNCES: u8 = 255;
@@ -71,7 +71,7 @@ pub fn within_depth_cap(bounces: u8, m: u32) -> bool {
 /// scenes at any BDD ≤ 16.
 pub const MAX_CAMERA_VERTICES: u32 = 64;
 
-/// Who owns the direct light of area and environment lights (`math_errata.md` item 2).
+/// Who owns the direct light of area and environment lights (`docs/method.md` rule 2).
 ///
 /// # Examples
 /// ```
@@ -125,7 +125,7 @@ impl PhotonMaps<'_> {
 
 /// True when photon `p` of kind DIRECT or CAUSTIC is gathered at a camera vertex: CAUSTIC
 /// always, DIRECT only for a non-delta light under [`AreaDirect::Photons`]
-/// (`math_errata.md` Appendix B, `gathered(m)`).
+/// (`docs/method.md` (weight pseudo-code), `gathered(m)`).
 #[inline]
 pub fn gathered_direct_or_caustic(p: &Photon, area_direct: AreaDirect) -> bool {
     match p.kind() {
@@ -136,7 +136,7 @@ pub fn gathered_direct_or_caustic(p: &Photon, area_direct: AreaDirect) -> bool {
 }
 
 /// `Σ w_j f(z, u_j; v)·e_j` over the photons of `grid` within `radius` of `sp` that pass the
-/// orientation test, with `w_j = weight(index, photon)` (0 skips it) — the photon sum of `math.md`
+/// orientation test, with `w_j = weight(index, photon)` (0 skips it) — the photon sum of `docs/method.md`
 /// eq. (2) before the `1/(N_F π r²)` factor. `wo` is the local direction towards the camera.
 #[inline]
 pub fn gather_sum(
@@ -162,7 +162,7 @@ pub fn gather_sum(
         if w == 0.0 {
             return;
         }
-        // math_errata.md item 11: f(z, u_j; v) = eval(wo = v, wi = −u_j).
+        // `docs/method.md` rule 11: f(z, u_j; v) = eval(wo = v, wi = −u_j).
         let wi = sp
             .frame
             .to_local([-p.direction[0], -p.direction[1], -p.direction[2]]);

@@ -1,4 +1,4 @@
-//! The canonical scenes of `shared/scenes/SCENES.md`, as descriptions. Every number here is
+//! The canonical scenes of `docs/scenes.md`, as descriptions. Every number here is
 //! copied from that file; spheres use [`crate::mesh::SVCM_SPHERE_LEVELS`] subdivisions.
 
 use super::desc::*;
@@ -59,7 +59,7 @@ fn sphere(center: [f32; 3], radius: f32, material: &str) -> SphereDesc {
 
 const SVCM_WHITE: f32 = 0.803922;
 
-/// The light box's radiance in `svcm-area`, digit for digit from SCENES.md.
+/// The light box's radiance in `svcm-area`, digit for digit from `docs/scenes.md`.
 #[allow(clippy::excessive_precision)]
 const LIGHT_BOX_RADIANCE: f32 = 25.03329895614464;
 
@@ -361,7 +361,7 @@ fn cornell(name: &str, glossy_tall: bool, point: bool) -> SceneDesc {
     }
 }
 
-/// Albedo of the furnace sphere (math.md §7.2 uses a = 0.5).
+/// Albedo of the furnace sphere (`docs/method.md` §7.2 uses a = 0.5).
 pub const FURNACE_ALBEDO: f32 = 0.5;
 /// Cap triangles (centroid z above this, in radii) emit in the validation spheres; the
 /// camera at the centre looks down with a 90° field of view and never sees them.
@@ -375,7 +375,7 @@ fn validation_sphere(name: &str, top: f32, bottom: f32) -> SceneDesc {
     } else {
         None
     };
-    // The cap emits a total flux of 1 W (math.md §7.2): L = 1/(π·A_cap) over the cap
+    // The cap emits a total flux of 1 W (`docs/method.md` §7.2): L = 1/(π·A_cap) over the cap
     // triangles of the level-5 tessellation used below.
     let cap_area: f64 = crate::mesh::icosphere(5, 1.0, [0.0; 3])
         .iter()

@@ -97,7 +97,7 @@ pub struct MaterialDesc {
     pub kind: MaterialKind,
 }
 
-/// The BSDFs of SCENES.md.
+/// The BSDFs of `docs/scenes.md`.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MaterialKind {
     /// Lambertian, albedo `kd`.

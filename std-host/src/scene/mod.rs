@@ -1,4 +1,4 @@
-//! Scenes: the built-in canonical scenes of SCENES.md and scene files (TOML through serde,
+//! Scenes: the built-in canonical scenes of `docs/scenes.md` and scene files (TOML through serde,
 //! meshes inline or from Wavefront OBJ/MTL through `tobj`), validated into the flat arrays
 //! the renderer traces — triangles, per-vertex shading normals, a material per triangle, the
 //! emitting triangles — plus [`SceneFeatures`], computed once, which later passes use to
