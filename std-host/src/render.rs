@@ -765,7 +765,7 @@ fn default_frozen_size(sv: &SceneView<'_>, s: &RenderSettings) -> Result<(u64, f
     )
 }
 
-/// The decision of [`default_frozen_size`] from the probe's photons per ball and light path
+/// The decision of the default frozen-map size from the probe's photons per ball and light path
 /// at r′ = 2r (`per_path_wide`) and at r (`per_path_at_r`, asked only when needed). Never
 /// panics: every bound is ordered (`min ≤ max`) whatever `N` is.
 ///

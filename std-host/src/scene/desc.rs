@@ -30,6 +30,9 @@
 //! material = "floor"
 //! subdivisions = 6              # icosahedron subdivided n times, smooth shading normals
 //! inside = false                # true: normals face the centre
+//! lower_material = "floor"      # optional: triangles with centroid z < 0 (radii)
+//! bands = [{ below = -0.3, material = "floor" }]  # optional latitude bands, first match wins
+//! cap = { z = 0.95, material = "floor" }          # optional: centroid z > 0.95, before bands
 //! [[lights]]                    # type = point | directional | environment
 //! type = "point"
 //! position = [0.0, -0.5, 1.0]
@@ -38,6 +41,7 @@
 //! bdd = 1
 //! radius = 0.01
 //! photons = 100000
+//! iterations = 16
 //! ```
 //!
 //! Area lights are meshes whose material is an `emitter` (one-sided, black BSDF).
