@@ -460,16 +460,17 @@ impl Mixing<'_> {
         }
         let fm = &self.frozen;
         let wo_y = y.frame.to_local(u);
+        // y turned away from z: the camera's continuation would meet y's back face and gather
+        // nothing, so strategy M alone can produce this path (the zero-pdf rule, rule 9):
+        // w1 = 0 on both sides. (With η = λ = 0 the formula would give w1 ≥ 1 and lose the
+        // photon's contribution altogether.)
+        if wo_y[2] <= 0.0 {
+            return 0.0;
+        }
         // Sums pass through f32 on both paths (the caches are f32), so the cached and the
         // on-demand evaluation of one y give the same bits.
         let (s1, s2, prior) = match cached {
-            Some(c) if c.weighted != 0 => {
-                if wo_y[2] > 0.0 {
-                    (c.s1, c.s2, c.lambda_prior)
-                } else {
-                    (0.0, 0.0, 0.0)
-                }
-            }
+            Some(c) if c.weighted != 0 => (c.s1, c.s2, c.lambda_prior),
             _ => {
                 let (s1, s2) = radiance_sums(
                     fm.grid,
@@ -482,7 +483,7 @@ impl Mixing<'_> {
                     None,
                 );
                 // λ_prior only matters without photons (it costs a quadrature for Phong).
-                let prior = if s1 as f32 > 0.0 || wo_y[2] <= 0.0 {
+                let prior = if s1 as f32 > 0.0 {
                     0.0
                 } else {
                     bsdf_y.lambda_prior(wo_y)
