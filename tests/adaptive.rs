@@ -177,15 +177,11 @@ fn two_albedo_sphere_weights_from_the_frozen_map_match_the_closed_form() {
         // statistical floor of 400 frozen photons) it is floor-limited by design, so only the
         // box form is compared there.
         //
-        // KNOWN LIMITATION (open): at n̄ = 200 the self-normalised ball sums
-        // (`mis::LobeNormalisation`, used where the raw 1 − 𝔅̂ is within its noise) cannot
-        // resolve the emitting cap, which is 2.5 % of the lobe and dark, against 2σ_L of the
-        // normalisation, so they read it as lit: the box weight of the bright half comes out
-        // 0.117 against 0.098 predicted (N′ = 40 000). The three-zone sphere (no dark part)
-        // meets its bars in `tests/stiff.rs`; this case is left unchecked here until the unlit
-        // fraction is estimated deterministically (see the session note).
+        // At n̄ = 200 the self-normalised sums (`mis::LobeNormalisation`) apply; the emitting
+        // cap (2.5 % of z_M's lobe, dark) is below their own 2σ_L and is known to them only
+        // through the frozen photons' dark counts (`mixed::dark_lobe_count`).
         let strategies: &[Strategy] = if nbar > 100.0 {
-            &[]
+            &[Strategy::OptimalBox]
         } else {
             &[Strategy::Optimal, Strategy::OptimalBox]
         };

@@ -343,6 +343,103 @@ position = [0.5, 0.5, 0.5]
 intensity = [1.0, 1.0, 1.0]
 "#;
 
+/// A closed level-4 icosphere of albedo 0.9 with a mirror sphere inside and a point light:
+/// specular transport between diffuse bounces, and no diffuse surface with an edge (whose
+/// gather-ball boundary loss differs between BDDs, see `docs/validation.md`).
+const SPHERE_WITH_MIRROR: &str = r#"
+name = "sphere-mirror"
+meshes = []
+[camera]
+position = [0.0, 0.0, 0.6]
+forward = [0.0, 0.0, -1.0]
+up = [0.0, 1.0, 0.0]
+hfov_deg = 90.0
+width = 8
+height = 8
+[[materials]]
+name = "wall"
+type = "lambert"
+kd = [0.9, 0.9, 0.9]
+[[materials]]
+name = "mirror"
+type = "mirror"
+[[spheres]]
+center = [0.0, 0.0, 0.0]
+radius = 1.0
+material = "wall"
+subdivisions = 4
+inside = true
+[[spheres]]
+center = [0.0, -0.3, 0.0]
+radius = 0.45
+material = "mirror"
+subdivisions = 3
+[[lights]]
+type = "point"
+position = [0.0, 0.5, 0.0]
+intensity = [1.0, 1.0, 1.0]
+"#;
+
+#[test]
+fn the_diffuse_depth_cap_counts_only_non_specular_scatterings() {
+    // In the closed mirror box over an albedo-1 floor no path ends by roulette; a path that
+    // does not escape stops at the cap, and it must have made exactly MAX_LIGHT_BOUNCES = 255
+    // non-specular scatterings whatever number of mirror bounces came between them: one
+    // DIFFUSE photon (diffuse depth 1..=255) per floor hit after the first. Had specular
+    // bounces been counted (the old guard), paths would stop after about a quarter of that.
+    let mirror = scene_from(MIRROR_BOX, "mirror-box.toml");
+    let out = render(&mirror, |s| {
+        s.light_paths = 2000;
+        s.radius = 0.05;
+    });
+    let l = out.stats.light;
+    let diffuse = out.stats.photons_by_kind[2];
+    let cap = u64::from(bdpm_core::transport::MAX_LIGHT_BOUNCES);
+    eprintln!(
+        "mirror box: {diffuse} DIFFUSE photons, {} paths, {} at the cap",
+        l.paths, l.truncated
+    );
+    assert!(
+        l.truncated >= l.paths - 2,
+        "{} of {} paths at the cap",
+        l.truncated,
+        l.paths
+    );
+    assert!(
+        diffuse >= cap * l.truncated && diffuse <= cap * l.paths,
+        "{diffuse} DIFFUSE photons for {} capped paths: expected {cap} per path",
+        l.truncated
+    );
+}
+
+#[test]
+fn fixed_bdd_1_and_2_agree_with_specular_transport() {
+    // Fixed BDD 1 and 2 estimate the same (truncated) sum, also when mirror bounces come
+    // between the diffuse ones. 32 paired renders (same seeds) at 8×8 pixels, 20 000 light
+    // paths, r = 0.05; bar: the paired mean difference within 4 standard errors plus 0.5 %
+    // for the kernel (on the unit sphere the r²/8 curvature effect is 0.03 %, and the two
+    // BDDs gather at different vertices). Measured: −0.75 % ± 0.40 %.
+    let scene = scene_from(SPHERE_WITH_MIRROR, "sphere-with-mirror.toml");
+    let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
+    let entries = ["fixed:1", "fixed:2"].map(|e| Entry::parse(e, 1).unwrap());
+    let mut base = RenderSettings::from_scene(&scene);
+    base.light_paths = 20_000;
+    base.radius = 0.05;
+    base.iterations = Some(1);
+    base.threads = 2;
+    let ms = compare(&prepared, &base, &entries, 32, 4, |_| {}).unwrap();
+    let (d, se) = bdpm_host::compare::paired_difference(&ms[1], &ms[0]);
+    eprintln!(
+        "sphere with mirror: fixed:1 {:.5}, fixed:2 − fixed:1 {d:+.5} ± {se:.5}",
+        ms[0].mean
+    );
+    assert!(
+        d.abs() <= 4.0 * se + 0.005 * ms[0].mean,
+        "fixed:2 − fixed:1 = {d} ± {se} on a mean of {}",
+        ms[0].mean
+    );
+}
+
 fn scene_from(text: &str, name: &str) -> Scene {
     let desc = bdpm_host::scene::parse_toml(text, name).unwrap();
     Scene::from_desc(desc, name, Some(text), None).unwrap()

@@ -141,7 +141,11 @@ pub fn lit_excess(
 /// `1 − 𝔅̂ = δ̂ + ν_eff Σ p_k` is a sum of positive terms. `δ̂ = max(0, 1 − L̂ − 2σ_L)` is the
 /// unlit (or unsampleable) part of the lobe, believed only where `L̂` falls short of 1 by
 /// more than two standard deviations `σ_L = ν √(Σ (b_k + p_k)²)`: a lobe that is partly
-/// dark keeps `1 − 𝔅 ≥ δ`, which is well-conditioned without the rescaling.
+/// dark keeps `1 − 𝔅 ≥ δ`, which is well-conditioned without the rescaling. A dark part
+/// below `2σ_L` (an emitter's black face seen from z_M: 2.5 % of the lobe on the
+/// two-albedo sphere, against `2σ_L ≈ 10 %` at 400 photons) is invisible to that test, so
+/// the caller may pass a deterministic estimate `δ_geo` of the part no photon can come from
+/// (`transport::mixed::dark_lobe_count`); then `δ̂ = max(δ_geo, 1 − L̂ − 2σ_L)`.
 ///
 /// The rescaling is a ratio estimator, biased by up to `2σ_L` where a lobe is partly dark,
 /// so it is used only where it is needed: where the raw `1 − 𝔅̂` is below four standard
@@ -175,8 +179,9 @@ impl LobeNormalisation {
         (self.lit > 0.0).then_some(self.unlit)
     }
 
-    /// The normalisation of `terms` at raw `nu`.
-    pub fn of(terms: &[BallTerm], nu: f64) -> Self {
+    /// The normalisation of `terms` at raw `nu`, with `known_unlit` (in `[0, 1]`; 0 when
+    /// unknown) the part of the lobe known to be dark by other means.
+    pub fn of(terms: &[BallTerm], nu: f64, known_unlit: f64) -> Self {
         let (mut l, mut l2, mut b, mut b2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         for t in terms {
             if t.d.is_finite() && t.d > 0.0 && t.f > 0.0 && t.e > 0.0 {
@@ -197,7 +202,15 @@ impl LobeNormalisation {
         if !(lit > 0.0 && lit.is_finite() && sigma.is_finite()) || conditioned {
             return Self::raw(nu);
         }
-        let unlit = (1.0 - lit - 2.0 * sigma).clamp(0.0, 1.0);
+        let known = if known_unlit.is_finite() {
+            known_unlit.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let unlit = (1.0 - lit - 2.0 * sigma).clamp(0.0, 1.0).max(known);
+        if unlit >= 1.0 {
+            return Self::raw(nu);
+        }
         Self {
             nu: nu * (1.0 - unlit) / lit,
             unlit,
@@ -283,8 +296,9 @@ impl WeightContext {
     /// The unconstrained optimum over self-normalised ball sums ([`LobeNormalisation`]):
     /// `Ĝ = 𝔄′/(1 − 𝔅̂)` with `𝔄′, 𝔅̂` at `ν_eff` and `1 − 𝔅̂ = δ̂ + ν_eff Σ p_k` (positive form)
     /// where the normalisation applies, the raw form elsewhere; floored at [`B_GUARD`].
-    pub fn optimal_normalised(terms: &[BallTerm], nu: f64, kappa: f64) -> Self {
-        Self::unconstrained(terms, LobeNormalisation::of(terms, nu), kappa)
+    /// `known_unlit` as in [`LobeNormalisation::of`].
+    pub fn optimal_normalised(terms: &[BallTerm], nu: f64, kappa: f64, known_unlit: f64) -> Self {
+        Self::unconstrained(terms, LobeNormalisation::of(terms, nu, known_unlit), kappa)
     }
 
     fn unconstrained(terms: &[BallTerm], norm: LobeNormalisation, kappa: f64) -> Self {
@@ -312,8 +326,14 @@ impl WeightContext {
 
     /// The box-constrained optimum over self-normalised ball sums ([`LobeNormalisation`]),
     /// with the root's slope `1 − β` in positive form; sorts `terms` in place.
-    pub fn optimal_box_normalised_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> Self {
-        let norm = LobeNormalisation::of(terms, nu);
+    /// `known_unlit` as in [`LobeNormalisation::of`].
+    pub fn optimal_box_normalised_in_place(
+        terms: &mut [BallTerm],
+        nu: f64,
+        kappa: f64,
+        known_unlit: f64,
+    ) -> Self {
+        let norm = LobeNormalisation::of(terms, nu, known_unlit);
         Self {
             strategy: Strategy::OptimalBox,
             g: box_root_core(terms, norm.nu, kappa, norm.applied()),

@@ -37,6 +37,8 @@ pub enum Domain {
     Pilot = 3,
     /// The reference path tracer.
     Reference = 4,
+    /// The dark-lobe directions of frozen photons (`transport::mixed::dark_lobe_count`).
+    FrozenLobe = 5,
 }
 
 /// SplitMix64's finaliser.

@@ -855,9 +855,13 @@ impl FrozenStore {
         } else {
             let grid = storage.build(&photons, radius)?;
             let e0 = sv.emission.total();
-            parallel_map(&photons, settings.threads, |p| {
-                frozen_entry(sv, &grid, radius, e0, settings.area_direct, p)
-            })
+            let stack_len = sv.bvh.stack_len();
+            parallel_map_with(
+                &photons,
+                settings.threads,
+                || vec![StackEntry::default(); stack_len],
+                |stack, p| frozen_entry(sv, &grid, radius, e0, settings.area_direct, p, stack),
+            )
         };
         Ok(Self {
             photons,
@@ -1146,14 +1150,25 @@ pub fn parallel_map<T: Sync, R: Send + Default + Clone>(
     threads: usize,
     f: impl Fn(&T) -> R + Sync,
 ) -> Vec<R> {
+    parallel_map_with(items, threads, || (), |_, a| f(a))
+}
+
+/// [`parallel_map`] with per-worker scratch made by `init` (e.g. a traversal stack).
+pub fn parallel_map_with<T: Sync, S, R: Send + Default + Clone>(
+    items: &[T],
+    threads: usize,
+    init: impl Fn() -> S + Sync,
+    f: impl Fn(&mut S, &T) -> R + Sync,
+) -> Vec<R> {
     let mut out = vec![R::default(); items.len()];
     let chunk = items.len().div_ceil(threads.max(1)).max(1);
     std::thread::scope(|s| {
         for (src, dst) in items.chunks(chunk).zip(out.chunks_mut(chunk)) {
-            let f = &f;
+            let (f, init) = (&f, &init);
             s.spawn(move || {
+                let mut scratch = init();
                 for (a, b) in src.iter().zip(dst) {
-                    *b = f(a);
+                    *b = f(&mut scratch, a);
                 }
             });
         }

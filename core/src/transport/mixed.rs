@@ -20,11 +20,16 @@
 //! `f(y, u_m; u) = eval(y, wo = u, wi = −u_m)` (rule 11).
 
 use super::{AreaDirect, gathered_direct_or_caustic};
-use crate::bsdf::Bsdf;
+use crate::bsdf::{Bsdf, ONE_MINUS_EPSILON};
+use crate::bvh::StackEntry;
 use crate::error::CapacityError;
+use crate::geometry::Ray;
+use crate::light::SHADOW_EPSILON;
 use crate::mis::{BallTerm, Strategy, WeightContext, denominator, eta_lambda, lit_excess};
 use crate::photon::{FLAG_SPECULAR_ORIGIN, HashGrid, NO_PRIM, Photon, PhotonKind, QueryFilter};
+use crate::rng::{Domain, KeyedRng};
 use crate::sampling::lum;
+use crate::sampling::{Frame, sample_cosine_hemisphere};
 use crate::scene::{SceneView, SurfacePoint, normalize, sub};
 
 /// The cached raw sums of one frozen photon at its origin (16 bytes, `Pod`).
@@ -45,8 +50,20 @@ pub struct FrozenEntry {
     /// `λ_prior(y_k, u_k)` (used when `s1 = 0`).
     pub lambda_prior: f32,
     /// 1 when the photon is weighted (DIFFUSE with a non-specular origin), else 0.
-    pub weighted: u32,
+    pub weighted: u16,
+    /// How many of the [`DARK_LOBE_DIRECTIONS`] stratified cosine directions at the
+    /// photon's landing point x see no possible origin of a weighted photon (a miss, or a
+    /// delta or black BSDF): the deterministic part of the unlit lobe that
+    /// [`Mixing::context_at`] hands to [`crate::mis::LobeNormalisation`]. 0 for frozen
+    /// records of origins ([`origin_entry`]) and unweighted photons.
+    pub dark: u16,
 }
+
+/// Directions per weighted frozen photon for its dark count ([`FrozenEntry::dark`]): a 2×4
+/// stratified cosine pattern, rotated per photon. Averaged over the K photons of a ball
+/// the unlit fraction is estimated from 8K directions, which resolves a dark part of a few
+/// per cent that the photons' own `L̂` (relative noise `1/√K`) cannot.
+pub const DARK_LOBE_DIRECTIONS: u16 = 8;
 
 /// The frozen map: its grid (over every pilot photon), the per-photon caches (parallel to
 /// `grid.photons()`), and its normalisation.
@@ -257,10 +274,14 @@ pub fn origin_entry(scene: &SceneView<'_>, frozen: &FrozenMap<'_>, p: &Photon) -
         s2: s2 as f32,
         lambda_prior: bsdf.lambda_prior(front),
         weighted: 1,
+        dark: 0,
     }
 }
 
-/// The cache entry of frozen photon `p` (computed once per frozen map).
+/// The cache entry of frozen photon `p` (computed once per frozen map): its leave-one-out
+/// sums at its origin and its dark count at its landing point ([`dark_lobe_count`]).
+/// `stack` is traversal scratch of at least `scene.bvh.stack_len()` entries.
+#[allow(clippy::too_many_arguments)]
 pub fn frozen_entry(
     scene: &SceneView<'_>,
     grid: &HashGrid<'_>,
@@ -268,6 +289,7 @@ pub fn frozen_entry(
     e0: f32,
     area_direct: AreaDirect,
     p: &Photon,
+    stack: &mut [StackEntry],
 ) -> FrozenEntry {
     if !is_weighted(p) {
         return FrozenEntry::default();
@@ -290,7 +312,57 @@ pub fn frozen_entry(
             0.0
         },
         weighted: 1,
+        dark: dark_lobe_count(scene, p, stack),
     }
+}
+
+/// Of [`DARK_LOBE_DIRECTIONS`] stratified cosine directions around the landing point of `p`
+/// (on the side it arrived from), how many see no possible origin of a weighted photon: a
+/// miss, a delta BSDF, or a BSDF whose albedo towards the point is 0 (an emitter's black
+/// face, the back of a one-sided surface). This is the part of a cosine lobe at z_M that no
+/// frozen photon can ever come from; the photons' own estimate of the lit lobe cannot see it
+/// below its noise (`crate::mis::LobeNormalisation`). The pattern is rotated by a stream
+/// keyed on the photon (deterministic). The lobe is the cosine one whatever z_M's BSDF is:
+/// a glossy z_M gets an approximation, which only moves its weights, not the image's mean.
+pub fn dark_lobe_count(scene: &SceneView<'_>, p: &Photon, stack: &mut [StackEntry]) -> u16 {
+    if stack.len() < scene.bvh.stack_len() {
+        return 0;
+    }
+    let n = p.normal;
+    // The side the photon came from.
+    let towards = -(n[0] * p.direction[0] + n[1] * p.direction[1] + n[2] * p.direction[2]);
+    let n = if towards >= 0.0 { n } else { n.map(|c| -c) };
+    let frame = Frame::from_normal(n);
+    let key = u64::from(p.position[0].to_bits())
+        ^ u64::from(p.position[1].to_bits()).rotate_left(21)
+        ^ u64::from(p.position[2].to_bits()).rotate_left(42);
+    let mut rng = KeyedRng::new(key, Domain::FrozenLobe, 0, u64::from(p.path));
+    let [jx, jy] = rng.next_2d();
+    let s = p.position[0]
+        .abs()
+        .max(p.position[1].abs())
+        .max(p.position[2].abs())
+        .max(1.0e-30);
+    let origin = [0, 1, 2].map(|a| p.position[a] + SHADOW_EPSILON * s * n[a]);
+    let mut dark = 0u16;
+    for k in 0..DARK_LOBE_DIRECTIONS {
+        let u = [
+            ((f32::from(k % 2) + jx) * 0.5).min(ONE_MINUS_EPSILON),
+            ((f32::from(k / 2) + jy) * 0.25).min(ONE_MINUS_EPSILON),
+        ];
+        let dir = frame.to_world(sample_cosine_hemisphere(u));
+        let ray = Ray::segment(origin, dir, 0.0, f32::INFINITY);
+        let hit = scene.bvh.intersect1(&ray, stack);
+        let lit = scene.surface(&ray, &hit).is_some_and(|y| {
+            let bsdf = scene.bsdf(y.material);
+            let wo = y.frame.to_local(dir.map(|c| -c));
+            !bsdf.is_delta() && lum(bsdf.albedo(wo)) > 0.0
+        });
+        if !lit {
+            dark += 1;
+        }
+    }
+    dark
 }
 
 impl Mixing<'_> {
@@ -321,6 +393,7 @@ impl Mixing<'_> {
         };
         let inv_e0 = 1.0 / f64::from(fm.e0);
         let mut n = 0usize;
+        let mut dark = 0u64;
         fm.grid.query(z.sp.position, fm.radius, &filter, |i, _| {
             let (Some(p), Some(c)) = (photons.get(i as usize), fm.cache.get(i as usize)) else {
                 return;
@@ -345,6 +418,7 @@ impl Mixing<'_> {
                 return;
             }
             let e = f64::from(lum(p.power)) * inv_e0;
+            dark += u64::from(c.dark);
             if let Some(slot) = scratch.get_mut(n) {
                 *slot = BallTerm {
                     f,
@@ -362,11 +436,19 @@ impl Mixing<'_> {
             });
         }
         let terms = &mut scratch[..n];
+        // The part of the lobe no photon can come from, from the ball photons' dark counts.
+        let known_unlit = if n > 0 {
+            dark as f64 / (n as f64 * f64::from(DARK_LOBE_DIRECTIONS))
+        } else {
+            0.0
+        };
         Ok(match self.strategy {
             // Self-normalised ball sums with 1 − 𝔅 in positive form (`mis::LobeNormalisation`):
             // well-conditioned where the whole lobe is lit and 1 − 𝔅 is O(1/N_S).
-            Strategy::Optimal => WeightContext::optimal_normalised(terms, self.nu, kappa),
-            _ => WeightContext::optimal_box_normalised_in_place(terms, self.nu, kappa),
+            Strategy::Optimal => {
+                WeightContext::optimal_normalised(terms, self.nu, kappa, known_unlit)
+            }
+            _ => WeightContext::optimal_box_normalised_in_place(terms, self.nu, kappa, known_unlit),
         })
     }
 
