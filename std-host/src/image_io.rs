@@ -1,10 +1,12 @@
 //! Image output: linear float RGB EXR (through `exr`) and an 8-bit sRGB PNG preview (through
-//! `png`). Every file is written to a temporary sibling and renamed over the target, so an
-//! interrupted or failed write never leaves a truncated file in place of a good one.
+//! `png`), encoded in memory and written through [`crate::output::OutputSet`] (a fresh
+//! temporary, then a rename), so an interrupted or failed write never leaves a truncated
+//! file in place of a good one. EXR input is bounded: the header is checked before the
+//! pixels are decoded.
 
-use std::fs;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+use crate::output::OutputSet;
 
 /// An image write failed; the message names the file.
 #[derive(Debug)]
@@ -18,35 +20,15 @@ impl std::fmt::Display for ImageError {
 
 impl std::error::Error for ImageError {}
 
-fn temp_sibling(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
-}
-
-/// Writes through `write` into a temporary sibling of `path`, then renames it over `path`.
-fn atomic_write(
-    path: &Path,
-    write: impl FnOnce(&Path) -> Result<(), String>,
-) -> Result<(), ImageError> {
-    let tmp = temp_sibling(path);
-    match write(&tmp).and_then(|()| fs::rename(&tmp, path).map_err(|e| e.to_string())) {
-        Ok(()) => Ok(()),
-        Err(e) => {
-            let _ = fs::remove_file(&tmp);
-            Err(ImageError(format!("writing {}: {e}", path.display())))
-        }
-    }
-}
-
-/// Writes `bytes` to `path` through a temporary sibling and a rename.
+/// Writes `bytes` to `path` alone as a one-file [`OutputSet`] (a fresh temporary opened
+/// with create-new, then a rename).
 ///
 /// # Errors
 /// An [`ImageError`] naming the file.
 pub fn atomic_write_bytes(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
-    atomic_write(path, |tmp| fs::write(tmp, bytes).map_err(|e| e.to_string()))
+    let mut set = OutputSet::new();
+    set.stage(path, bytes).map_err(ImageError)?;
+    set.commit().map_err(ImageError)
 }
 
 /// A linear RGB image read from an EXR file.
@@ -73,8 +55,8 @@ pub fn read_exr(path: &Path) -> Result<RgbImage, ImageError> {
             path.display()
         )));
     }
-    let bytes = fs::read(path)
-        .map_err(|e| ImageError(format!("reading {}: cannot read it ({e})", path.display())))?;
+    let bytes = crate::input::read_bounded(path, crate::input::MAX_EXR_FILE_BYTES, "reading")
+        .map_err(ImageError)?;
     read_exr_bytes(&bytes).map_err(|e| ImageError(format!("reading {}: {e}", path.display())))
 }
 
@@ -156,62 +138,70 @@ pub fn srgb8(x: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-/// Writes `rgb` (row-major, `w*h` linear RGB triples) as an sRGB PNG.
+fn check_len(w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), String> {
+    if rgb.len() == (w as usize) * (h as usize) {
+        Ok(())
+    } else {
+        Err(format!("{} pixels for a {w}x{h} image", rgb.len()))
+    }
+}
+
+/// `rgb` (row-major, `w*h` linear RGB triples) encoded as an 8-bit sRGB PNG.
+///
+/// # Errors
+/// A size mismatch or an encoder error.
+pub fn encode_png(w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<Vec<u8>, String> {
+    check_len(w, h, rgb)?;
+    let bytes: Vec<u8> = rgb.iter().flat_map(|p| p.map(srgb8)).collect();
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut wr = enc.write_header().map_err(|e| e.to_string())?;
+    wr.write_image_data(&bytes).map_err(|e| e.to_string())?;
+    wr.finish().map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
+/// `rgb` encoded as a linear float RGB EXR (written sequentially: `exr`'s parallel
+/// compression emits blocks in completion order, so the same pixels would give different
+/// file bytes run to run).
+///
+/// # Errors
+/// A size mismatch or an encoder error.
+pub fn encode_exr(w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<Vec<u8>, String> {
+    check_len(w, h, rgb)?;
+    use exr::prelude::*;
+    let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
+        let p = rgb[pos.y() * w as usize + pos.x()];
+        (p[0], p[1], p[2])
+    });
+    let image = Image::from_channels((w as usize, h as usize), channels);
+    let mut out = std::io::Cursor::new(Vec::new());
+    image
+        .write()
+        .non_parallel()
+        .to_buffered(&mut out)
+        .map_err(|e| e.to_string())?;
+    Ok(out.into_inner())
+}
+
+/// Writes `rgb` as an sRGB PNG (alone; a render stages its files in one [`OutputSet`]).
 ///
 /// # Errors
 /// An [`ImageError`] naming the file.
 pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), ImageError> {
-    if rgb.len() != (w as usize) * (h as usize) {
-        return Err(ImageError(format!(
-            "writing {}: {} pixels for a {w}x{h} image",
-            path.display(),
-            rgb.len()
-        )));
-    }
-    let bytes: Vec<u8> = rgb.iter().flat_map(|p| p.map(srgb8)).collect();
-    atomic_write(path, |tmp| {
-        let file = fs::File::create(tmp).map_err(|e| e.to_string())?;
-        let mut enc = png::Encoder::new(BufWriter::new(file), w, h);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut wr = enc.write_header().map_err(|e| e.to_string())?;
-        wr.write_image_data(&bytes).map_err(|e| e.to_string())?;
-        wr.finish().map_err(|e| e.to_string())
-    })
+    let bytes = encode_png(w, h, rgb)
+        .map_err(|e| ImageError(format!("writing {}: {e}", path.display())))?;
+    atomic_write_bytes(path, &bytes)
 }
 
-/// Writes `rgb` as a linear float RGB EXR.
+/// Writes `rgb` as a linear float RGB EXR (alone).
 ///
 /// # Errors
 /// An [`ImageError`] naming the file.
 pub fn write_exr(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), ImageError> {
-    if rgb.len() != (w as usize) * (h as usize) {
-        return Err(ImageError(format!(
-            "writing {}: {} pixels for a {w}x{h} image",
-            path.display(),
-            rgb.len()
-        )));
-    }
-    atomic_write(path, |tmp| {
-        // exr picks the format from the extension, so the temporary keeps `.exr`.
-        let tmp_exr = tmp.with_extension("exr");
-        // Written sequentially: `exr`'s parallel compression emits blocks in completion
-        // order, so the same pixels would give different file bytes run to run.
-        use exr::prelude::*;
-        let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
-            let p = rgb[pos.y() * w as usize + pos.x()];
-            (p[0], p[1], p[2])
-        });
-        let image = Image::from_channels((w as usize, h as usize), channels);
-        let r = image
-            .write()
-            .non_parallel()
-            .to_file(&tmp_exr)
-            .map_err(|e| e.to_string())
-            .and_then(|()| fs::rename(&tmp_exr, tmp).map_err(|e| e.to_string()));
-        if r.is_err() {
-            let _ = fs::remove_file(&tmp_exr);
-        }
-        r
-    })
+    let bytes = encode_exr(w, h, rgb)
+        .map_err(|e| ImageError(format!("writing {}: {e}", path.display())))?;
+    atomic_write_bytes(path, &bytes)
 }

@@ -2,6 +2,8 @@
 //! random small-triangle soup), the triangles of the canonical scenes (defined once, in
 //! [`crate::scene::builtin`]), and OBJ loading through `tobj`.
 
+use std::path::Path;
+
 use bdpm_core::geometry::{Aabb, Triangle};
 use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -205,14 +207,25 @@ fn face_normal(t: &Triangle) -> [f32; 3] {
 /// # Errors
 /// A message naming the file and what `tobj` reported, a face index outside the vertex or
 /// normal list, or a file without triangles.
-pub fn load_obj_with_materials(path: &std::path::Path) -> Result<LoadedObj, String> {
+pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, String> {
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: false,
         ..Default::default()
     };
-    let (models, mtl) =
-        tobj::load_obj(path, &opts).map_err(|e| format!("{}: {e}", path.display()))?;
+    use crate::input::{MAX_MESH_FILE_BYTES, read_bounded};
+    let bytes = read_bounded(path, MAX_MESH_FILE_BYTES, "OBJ")?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    // MTL files are read through the same bounded reader; a missing one is not an error
+    // (faces then have no material), an unreadable or oversized one is reported by tobj's
+    // caller as "no materials".
+    let (models, mtl) = tobj::load_obj_buf(&mut bytes.as_slice(), &opts, |mtl_path| {
+        let full = dir.join(mtl_path);
+        let text = read_bounded(&full, MAX_MESH_FILE_BYTES, "MTL")
+            .map_err(|_| tobj::LoadError::OpenFileFailed)?;
+        tobj::load_mtl_buf(&mut text.as_slice())
+    })
+    .map_err(|e| format!("{}: {e}", path.display()))?;
     let prefix = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -251,6 +264,16 @@ pub fn load_obj_with_materials(path: &std::path::Path) -> Result<LoadedObj, Stri
                 v1: vert(idx[1])?,
                 v2: vert(idx[2])?,
             };
+            if let Some(v) = [t.v0, t.v1, t.v2]
+                .iter()
+                .find(|v| !v.iter().all(|c| c.is_finite()))
+            {
+                return Err(format!(
+                    "{}: model '{}': face {f} has a vertex that is not finite ({v:?})",
+                    path.display(),
+                    m.name
+                ));
+            }
             let n = if has_normals {
                 let mut ns = [[0.0f32; 3]; 3];
                 for (c, slot) in ns.iter_mut().enumerate() {
@@ -285,7 +308,7 @@ pub fn load_obj_with_materials(path: &std::path::Path) -> Result<LoadedObj, Stri
 ///
 /// # Errors
 /// As [`load_obj_with_materials`].
-pub fn load_obj(path: &std::path::Path) -> Result<Vec<Triangle>, String> {
+pub fn load_obj(path: &Path) -> Result<Vec<Triangle>, String> {
     load_obj_with_materials(path).map(|o| o.triangles)
 }
 

@@ -4,12 +4,12 @@
 //! `bdpm preview` writes (a quick look at a scene's geometry; `bdpm render` renders); it exercises the whole
 //! path scene → obvhs build → core view → packet traversal → EXR/PNG.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use bdpm_core::bvh::{PacketStackEntry, StackEntry};
 
 use crate::accel::{BuildQuality, Bvh, WideBvh};
-use crate::image_io::{write_exr, write_png};
+use crate::image_io::{encode_exr, encode_png};
 use crate::rays::{Pinhole, packets};
 use crate::scene::{CameraDesc, MaterialKind, Scene};
 
@@ -72,14 +72,37 @@ pub fn render(scene: &Scene) -> Result<(u32, u32, Vec<[f32; 3]>), String> {
     Ok((w, h, img))
 }
 
-/// Renders and writes `<out>.exr` and `<out>.png` (the extension of `out` is replaced).
+/// Renders and writes `<out>.exr` and `<out>.png` as one set (the extension of `out` is
+/// replaced); without `out`, `<scene name>-preview.exr` in the current directory (never a
+/// name of the scene file). Returns the EXR's path.
 ///
 /// # Errors
 /// A scene, build or write failure (message naming the file).
-pub fn run(scene: &str, out: &Path) -> Result<(), String> {
-    let scene = Scene::resolve(scene).map_err(|e| e.to_string())?;
-    let (w, h, img) = render(&scene)?;
-    write_exr(&out.with_extension("exr"), w, h, &img).map_err(|e| e.to_string())?;
-    write_png(&out.with_extension("png"), w, h, &img).map_err(|e| e.to_string())?;
-    Ok(())
+pub fn run(scene: &str, out: Option<&Path>) -> Result<PathBuf, String> {
+    use crate::output::{OutputSet, check_writable, default_output, refuse_collision};
+    let exts = ["exr", "png"];
+    let scene_file = Path::new(scene);
+    let inputs: Vec<&Path> = if scene_file.is_file() {
+        vec![scene_file]
+    } else {
+        Vec::new()
+    };
+    let loaded = Scene::resolve(scene).map_err(|e| e.to_string())?;
+    let out = match out {
+        Some(p) => {
+            let named: Vec<(&str, &Path)> = inputs.iter().map(|p| ("the scene file", *p)).collect();
+            refuse_collision("--out", p, &exts, &named)?;
+            p.to_path_buf()
+        }
+        None => default_output(&loaded.desc.name, "-preview", &exts, &inputs),
+    };
+    for e in exts {
+        check_writable(&out.with_extension(e)).map_err(|e| format!("--out: {e}"))?;
+    }
+    let (w, h, img) = render(&loaded)?;
+    let mut set = OutputSet::new();
+    set.stage(&out.with_extension("exr"), &encode_exr(w, h, &img)?)?;
+    set.stage(&out.with_extension("png"), &encode_png(w, h, &img)?)?;
+    set.commit()?;
+    Ok(out)
 }

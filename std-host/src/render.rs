@@ -279,6 +279,9 @@ pub struct RenderStats {
     pub retraced_samples: u64,
     /// What the scene let the renderer leave out, and why.
     pub left_out: Vec<String>,
+    /// The render stopped early on a signal ([`crate::interrupt`]); the image holds the
+    /// completed iterations.
+    pub interrupted: bool,
 }
 
 /// A finished render.
@@ -623,7 +626,9 @@ impl<'s> Prepared<'s> {
             stats.total = start.elapsed();
             let by_count = settings.iterations.is_some_and(|n| t >= n);
             let by_time = settings.time.is_some_and(|d| start.elapsed() >= d);
-            let last = by_count || by_time;
+            let by_signal = crate::interrupt::requested();
+            stats.interrupted = by_signal && !(by_count || by_time);
+            let last = by_count || by_time || by_signal;
             on_iteration(&IterationReport {
                 iterations: t,
                 elapsed: stats.total,

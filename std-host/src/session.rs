@@ -1,7 +1,8 @@
 //! Render sessions as the CLI runs them: a render with checkpoints, an optional reference
 //! image, a progress bar, and the files beside the image (EXR, PNG, CSV, JSON); `converge`
 //! (several strategies for the same budget, one CSV, an SVG plot); `reference` (a long
-//! render to compare against). Every file is written atomically (temporary sibling + rename).
+//! render to compare against). The files of one run are written as one set
+//! ([`crate::output`]).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -10,9 +11,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
 use crate::compare::Entry;
-use crate::image_io::{RgbImage, read_exr, write_exr, write_png};
+use crate::image_io::{RgbImage, encode_exr, encode_png, read_exr};
+use crate::output::OutputSet;
 use crate::render::{Prepared, RenderOutput, RenderSettings, strategy_name};
-use crate::report::{Checkpoint, Recorder, Schedule, Window, plot_svg, to_csv, write_text};
+use crate::report::{Checkpoint, Recorder, Schedule, Window, plot_svg, to_csv};
 
 /// A reference image and where it came from.
 #[derive(Clone, Debug)]
@@ -171,11 +173,16 @@ pub struct Written {
     pub json: PathBuf,
 }
 
+/// The extensions of a render's outputs, in the order they are written.
+pub const RENDER_OUTPUTS: [&str; 4] = ["exr", "png", "csv", "json"];
+
 /// Writes the image, its preview, the checkpoints as CSV and the summary + checkpoints as
-/// JSON beside `out`.
+/// JSON beside `out`, as one set ([`crate::output::OutputSet`]): all four replace the old
+/// files together, or none does. A render stopped by a signal is marked in both the CSV
+/// (a comment line) and the JSON (`"interrupted": true`).
 ///
 /// # Errors
-/// A message naming the file that could not be written.
+/// A message naming the file that could not be written; the old files are then kept.
 pub fn write_outputs(
     out: &Path,
     output: &RenderOutput,
@@ -189,12 +196,31 @@ pub fn write_outputs(
         csv: out.with_extension("csv"),
         json: out.with_extension("json"),
     };
-    write_exr(&w.exr, output.width, output.height, &output.image).map_err(|e| e.to_string())?;
-    write_png(&w.png, output.width, output.height, &output.image).map_err(|e| e.to_string())?;
-    write_text(&w.csv, &to_csv(rows, comments)).map_err(|e| e.to_string())?;
-    let doc = json!({ "summary": summary, "comments": comments, "checkpoints": rows });
-    let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
-    write_text(&w.json, &text).map_err(|e| e.to_string())?;
+    let mut comments = comments.to_vec();
+    if output.stats.interrupted {
+        comments.push(format!(
+            "interrupted by a signal after {} iterations: the image holds the completed ones",
+            output.stats.iterations
+        ));
+    }
+    let name = |p: &Path, e: String| format!("writing {}: {e}", p.display());
+    let exr =
+        encode_exr(output.width, output.height, &output.image).map_err(|e| name(&w.exr, e))?;
+    let png =
+        encode_png(output.width, output.height, &output.image).map_err(|e| name(&w.png, e))?;
+    let doc = json!({
+        "summary": summary,
+        "interrupted": output.stats.interrupted,
+        "comments": comments,
+        "checkpoints": rows,
+    });
+    let text = serde_json::to_string_pretty(&doc).map_err(|e| name(&w.json, e.to_string()))?;
+    let mut set = OutputSet::new();
+    set.stage(&w.exr, &exr)?;
+    set.stage(&w.png, &png)?;
+    set.stage(&w.csv, to_csv(rows, &comments).as_bytes())?;
+    set.stage(&w.json, text.as_bytes())?;
+    set.commit()?;
     Ok(w)
 }
 
@@ -236,6 +262,9 @@ pub fn converge(
             rows,
             output,
         });
+        if crate::interrupt::requested() {
+            break;
+        }
     }
     Ok(out)
 }

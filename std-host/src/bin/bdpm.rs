@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::bench_rays::{Kernel, MeshChoice, RayKind, Setup, measure};
-use bdpm_host::preview;
+use bdpm_host::{interrupt, preview};
 use clap::{Parser, Subcommand};
 
 /// Writes one line to standard output. A closed pipe (`bdpm check x | head -1`) ends the
@@ -85,25 +85,25 @@ enum Command {
         )]
         strategies: Vec<String>,
         /// BDD M of the mixed entries (they mix M and M+1).
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
         bdd: u32,
         /// Independent renders per entry.
-        #[arg(long, default_value_t = 16)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 16)]
         runs: u64,
         /// Iterations per render.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
         iterations: u32,
         /// Light paths per iteration (default: the scene's).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         photons: Option<u64>,
         /// Gather radius (default: the scene's).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         radius: Option<f32>,
         /// Image side (square; default: the scene's size).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         side: Option<u32>,
         /// Worker threads (default: all cores).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         threads: Option<usize>,
         /// Owner of area/environment direct light.
         #[arg(long, value_enum, default_value = "nee")]
@@ -115,9 +115,10 @@ enum Command {
         /// Built-in scene name (see `bdpm scenes`) or scene file.
         #[arg(long, default_value = "svcm-point")]
         scene: String,
-        /// Output path; `.exr` and `.png` are written beside each other.
-        #[arg(long, default_value = "svcm-point.exr")]
-        out: PathBuf,
+        /// Output path; `.exr` and `.png` are written beside each other (default:
+        /// `<scene name>-preview.exr` in the current directory).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// List the built-in scenes, or print one as a scene file (`--export NAME > scene.toml`).
     Scenes {
@@ -145,13 +146,13 @@ enum Command {
         #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(4..=8192))]
         side: u32,
         /// Number of incoherent rays.
-        #[arg(long, default_value_t = 1 << 20)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 1 << 20)]
         count: usize,
         /// obvhs build preset.
         #[arg(long, value_enum, default_value = "medium")]
         quality: BuildQuality,
         /// Timed passes per kernel (the best is reported).
-        #[arg(long, default_value_t = 3)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 3)]
         passes: usize,
         /// Kernels to measure, comma separated (default: all).
         #[arg(long, value_enum, value_delimiter = ',')]
@@ -171,31 +172,31 @@ struct RenderArgs {
     #[arg(long, value_enum, default_value = "bdpm")]
     method: MethodArg,
     /// Backward diffuse depth M (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     bdd: Option<u32>,
     /// Gather radius r_0 in scene units (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     radius: Option<f32>,
     /// Radius reduction exponent alpha in (0, 1]: r_t = r_0 (t+1)^((alpha-1)/2); 1 = fixed.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     alpha: f32,
     /// Light paths per iteration (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     photons: Option<u64>,
     /// Camera samples per pixel per iteration.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     spp: u32,
     /// Iterations (default: the scene's, unless --time is given).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     iterations: Option<u32>,
     /// Wall-time budget in seconds (stops after the iteration that crosses it).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     time: Option<f64>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     threads: Option<usize>,
     /// Seed of every random stream.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     seed: u64,
     /// Owner of the direct light of area and environment lights.
     #[arg(long, value_enum, default_value = "nee")]
@@ -204,10 +205,10 @@ struct RenderArgs {
     #[arg(long, default_value = "fixed")]
     strategy: String,
     /// Light paths of the frozen map (pilot pass; default: --photons).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     frozen_photons: Option<u64>,
     /// Radius of the frozen map's sums (default: 2 × --radius).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     frozen_radius: Option<f32>,
     /// obvhs build preset.
     #[arg(long, value_enum, default_value = "medium")]
@@ -251,16 +252,18 @@ enum DirectArg {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Preview { scene, out } => preview::run(&scene, &out).map(|()| {
+        Command::Preview { scene, out } => preview::run(&scene, out.as_deref()).map(|out| {
             say!(
                 "wrote {} and {}",
                 out.with_extension("exr").display(),
                 out.with_extension("png").display()
             )
         }),
-        Command::Render(args) => render(&args),
-        Command::Converge { strategies, render } => converge(&strategies, &render),
-        Command::Reference { render } => reference(&render),
+        Command::Render(args) => interrupt::install().and_then(|()| render(&args)),
+        Command::Converge { strategies, render } => {
+            interrupt::install().and_then(|()| converge(&strategies, &render))
+        }
+        Command::Reference { render } => interrupt::install().and_then(|()| reference(&render)),
         Command::Compare {
             scene,
             strategies,
@@ -301,6 +304,10 @@ fn main() -> ExitCode {
         ),
     };
     match result {
+        Ok(()) if interrupt::requested() => {
+            eprintln!("bdpm: interrupted; wrote the completed iterations");
+            ExitCode::from(interrupt::EXIT_INTERRUPTED)
+        }
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("bdpm: {e}");
@@ -502,7 +509,9 @@ fn settings_from(
     s.samples_per_pixel = a.spp;
     if let Some(t) = a.time {
         if !(t.is_finite() && t > 0.0 && t < 1e7) {
-            return Err(format!("--time {t}: expected seconds > 0"));
+            return Err(format!(
+                "--time {t}: expected seconds in (0, 1e7) (1e7 s is about 115 days)"
+            ));
         }
         s.time = Some(std::time::Duration::from_secs_f64(t));
         s.iterations = a.iterations;
@@ -564,12 +573,9 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         Some(p) => Some(ReferenceImage::load(p, w, h)?),
         None => None,
     };
+    let out_path = output_path(a, &scene.desc.name, "")?;
     let prepared = Prepared::new(&scene, s.quality)?;
     let (out, rows) = render_session(&prepared, &s, reference.as_ref(), &opts)?;
-    let out_path = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.desc.name)));
     let st = &out.stats;
     let comments = describe(&prepared, &s, reference.as_ref());
     let (written, doc) = {
@@ -597,6 +603,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
             "retraced_chunks": st.retraced_chunks,
             "camera_samples": st.camera_samples,
             "left_out": st.left_out,
+            "interrupted": st.interrupted,
             "last_checkpoint": rows.last(),
         });
         let written = write_outputs(&out_path, &out, &rows, &comments, doc.clone())?;
@@ -754,7 +761,7 @@ fn compare(
 fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
     use bdpm_host::compare::Entry;
     use bdpm_host::render::Prepared;
-    use bdpm_host::report::{to_csv, write_text};
+    use bdpm_host::report::to_csv;
     use bdpm_host::session::{ReferenceImage, convergence_svg, describe};
     let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
     let s = settings_from(a, &scene)?;
@@ -768,31 +775,37 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
         Some(p) => Some(ReferenceImage::load(p, w, h)?),
         None => None,
     };
+    let out = output_path_with(a, &scene.desc.name, "-converge", &CONVERGE_OUTPUTS)?;
     let prepared = Prepared::new(&scene, s.quality)?;
     let series = bdpm_host::session::converge(&prepared, &s, &entries, reference.as_ref(), &opts)?;
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("{}-converge.csv", scene.desc.name)));
     let rows: Vec<_> = series.iter().flat_map(|x| x.rows.iter().cloned()).collect();
     let comments = describe(&prepared, &s, reference.as_ref());
     let csv = out.with_extension("csv");
     let svg = out.with_extension("svg");
     let json = out.with_extension("json");
-    write_text(&csv, &to_csv(&rows, &comments)).map_err(|e| e.to_string())?;
+    let interrupted = interrupt::requested();
+    let mut comments = comments;
+    if interrupted {
+        comments.push("interrupted by a signal: strategies after the one in flight were not run, its last checkpoint is the iteration it completed".into());
+    }
     let plot = convergence_svg(&scene.source, &series, reference.is_some())?;
-    write_text(&svg, &plot).map_err(|e| e.to_string())?;
     let doc = serde_json::json!({
         "scene": scene.source,
         "reference": reference.as_ref().map(|r| r.path.display().to_string()),
+        "interrupted": interrupted,
         "comments": comments,
         "checkpoints": rows,
     });
-    write_text(
+    let mut set = bdpm_host::output::OutputSet::new();
+    set.stage(&csv, to_csv(&rows, &comments).as_bytes())?;
+    set.stage(&svg, plot.as_bytes())?;
+    set.stage(
         &json,
-        &serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?,
-    )
-    .map_err(|e| e.to_string())?;
+        serde_json::to_string_pretty(&doc)
+            .map_err(|e| e.to_string())?
+            .as_bytes(),
+    )?;
+    set.commit()?;
     for c in &comments {
         say!("{c}");
     }
@@ -842,12 +855,9 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
     s.validate().map_err(|e| format!("--{e}"))?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let opts = session_options(a, w, h, "reference")?;
+    let out_path = output_path(a, &scene.desc.name, "-reference")?;
     let prepared = Prepared::new(&scene, s.quality)?;
     let (out, rows) = render_session(&prepared, &s, None, &opts)?;
-    let out_path = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("{}-reference.exr", scene.desc.name)));
     let comments = describe(&prepared, &s, None);
     let doc = serde_json::json!({
         "reference_of": scene.source,
@@ -855,6 +865,7 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
         "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha, "seed": s.seed,
         "iterations": out.stats.iterations, "seconds": out.stats.total.as_secs_f64(),
         "light_paths_per_iteration": s.light_paths,
+        "interrupted": out.stats.interrupted,
     });
     let written = write_outputs(&out_path, &out, &rows, &comments, doc)?;
     say!(
@@ -874,4 +885,47 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
         written.json.display()
     );
     Ok(())
+}
+
+/// The files `converge` writes.
+const CONVERGE_OUTPUTS: [&str; 3] = ["csv", "svg", "json"];
+
+/// [`output_path_with`] for the four files of a render.
+fn output_path(a: &RenderArgs, scene_name: &str, suffix: &str) -> Result<PathBuf, String> {
+    output_path_with(a, scene_name, suffix, &bdpm_host::session::RENDER_OUTPUTS)
+}
+
+/// Where a run writes, decided and checked before any work: `--out` (refused if one of its
+/// files would overwrite the scene file or the reference), else `<scene name><suffix>` in
+/// the current directory, made unique against those inputs; its directory must exist and
+/// accept a new file.
+fn output_path_with(
+    a: &RenderArgs,
+    scene_name: &str,
+    suffix: &str,
+    extensions: &[&str],
+) -> Result<PathBuf, String> {
+    use bdpm_host::output::{check_writable, default_output, refuse_collision};
+    let scene_file = std::path::Path::new(&a.scene);
+    let mut inputs: Vec<(&str, &std::path::Path)> = Vec::new();
+    if scene_file.is_file() {
+        inputs.push(("the scene file", scene_file));
+    }
+    if let Some(r) = &a.reference {
+        inputs.push(("the --reference", r.as_path()));
+    }
+    let path = match &a.out {
+        Some(p) => {
+            refuse_collision("--out", p, extensions, &inputs)?;
+            p.clone()
+        }
+        None => {
+            let only: Vec<&std::path::Path> = inputs.iter().map(|(_, p)| *p).collect();
+            default_output(scene_name, suffix, extensions, &only)
+        }
+    };
+    for f in bdpm_host::output::siblings(&path, extensions) {
+        check_writable(&f).map_err(|e| format!("--out: {e}"))?;
+    }
+    Ok(path)
 }

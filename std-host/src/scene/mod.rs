@@ -362,12 +362,14 @@ impl Scene {
     /// [`Scene::from_desc`].
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
-            file: file.clone(),
-            line: None,
-            field: "file".into(),
-            message: format!("cannot read: {e}"),
-        })?;
+        let text =
+            crate::input::read_text_bounded(path, crate::input::MAX_SCENE_FILE_BYTES, "scene file")
+                .map_err(|e| SceneError {
+                    file: file.clone(),
+                    line: None,
+                    field: "file".into(),
+                    message: e,
+                })?;
         let desc = parse_toml(&text, &file)?;
         let base = path
             .parent()
@@ -389,6 +391,7 @@ impl Scene {
     ) -> Result<Scene, SceneError> {
         let cx = Ctx { file, text };
         validate_camera(&cx, &desc.camera)?;
+        validate_render(&cx, &desc.render)?;
         for (i, m) in desc.materials.iter().enumerate() {
             validate_material(&cx, i, m)?;
             if desc.materials[..i].iter().any(|o| o.name == m.name) {
@@ -446,6 +449,24 @@ impl Scene {
                     .unwrap_or_else(|| PathBuf::from(obj));
                 let loaded = crate::mesh::load_obj_with_materials(&path)
                     .map_err(|e| cx.err("meshes", Some(i), Some("obj"), e))?;
+                // MTL values get the scene file's rules.
+                let mtl_cx = Ctx { file, text: None };
+                for (k, mm) in loaded.materials.iter().enumerate() {
+                    validate_material(&mtl_cx, k, mm).map_err(|e| {
+                        cx.err(
+                            "meshes",
+                            Some(i),
+                            Some("obj"),
+                            format!(
+                                "{}: MTL material '{}': {} {}",
+                                path.display(),
+                                mm.name,
+                                e.field.rsplit('.').next().unwrap_or(""),
+                                e.message
+                            ),
+                        )
+                    })?;
+                }
                 let fixed = match &m.material {
                     Some(name) => Some(find(&cx, "meshes", i, "material", name, &desc.materials)?),
                     None => None,
@@ -734,6 +755,34 @@ fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
                 format!("expected 1..=16384 pixels, got {v}"),
             ));
         }
+    }
+    Ok(())
+}
+
+/// The `[render]` table gets the rules of the matching command-line flags
+/// (`render::RenderSettings::validate`), reported as fields of the file.
+fn validate_render(cx: &Ctx, r: &RenderDesc) -> Result<(), SceneError> {
+    let bad = |key: &str, msg: String| Err(cx.err("render", None, Some(key), msg));
+    if !(1..=16).contains(&r.bdd) {
+        return bad("bdd", format!("{}: expected 1 to 16", r.bdd));
+    }
+    if !(r.radius.is_finite() && r.radius > 0.0) {
+        return bad(
+            "radius",
+            format!("{}: expected a finite value > 0", r.radius),
+        );
+    }
+    if r.photons == 0 || u64::from(r.photons) > 1 << 30 {
+        return bad(
+            "photons",
+            format!(
+                "{}: expected 1 to 2^30 light paths per iteration",
+                r.photons
+            ),
+        );
+    }
+    if r.iterations == 0 {
+        return bad("iterations", "0: expected at least 1".into());
     }
     Ok(())
 }

@@ -1,0 +1,92 @@
+//! Bounded reads of every input file (scene files, OBJ and MTL meshes, EXR references).
+//!
+//! A path that is not a regular file (`/dev/zero`, a FIFO, a directory) is refused before
+//! anything is read, and a regular file larger than the limit of its kind is refused from
+//! its size; the read itself also stops one byte past the limit, so a file that grows while
+//! it is read cannot exhaust memory either. Errors name the file, its size and the limit.
+
+use std::io::Read;
+use std::path::Path;
+
+/// The largest scene file (TOML) read: 64 MiB.
+pub const MAX_SCENE_FILE_BYTES: u64 = 64 << 20;
+
+/// The largest mesh file (OBJ, MTL) read: 2 GiB (about 40 M triangles of text).
+pub const MAX_MESH_FILE_BYTES: u64 = 2 << 30;
+
+/// The largest EXR file read: 1 GiB (the pixel limit of `image_io::MAX_EXR_PIXELS` in
+/// uncompressed RGBA float is 1 GiB).
+pub const MAX_EXR_FILE_BYTES: u64 = 1 << 30;
+
+/// Reads `path` whole if it is a regular file of at most `limit` bytes.
+///
+/// # Errors
+/// A message naming `what` and the file: missing, not a regular file, larger than `limit`
+/// (with both sizes), or unreadable.
+pub fn read_bounded(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>, String> {
+    let meta = std::fs::metadata(path)
+        .map_err(|e| format!("{what} {}: cannot read it ({e})", path.display()))?;
+    if !meta.is_file() {
+        return Err(format!(
+            "{what} {}: not a regular file (a device, pipe or directory cannot be read)",
+            path.display()
+        ));
+    }
+    if meta.len() > limit {
+        return Err(format!(
+            "{what} {}: {} bytes, more than the limit of {limit} bytes",
+            path.display(),
+            meta.len()
+        ));
+    }
+    let file = std::fs::File::open(path)
+        .map_err(|e| format!("{what} {}: cannot open it ({e})", path.display()))?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("{what} {}: cannot read it ({e})", path.display()))?;
+    if bytes.len() as u64 > limit {
+        return Err(format!(
+            "{what} {}: grew past the limit of {limit} bytes while being read",
+            path.display()
+        ));
+    }
+    Ok(bytes)
+}
+
+/// [`read_bounded`] as UTF-8 text.
+///
+/// # Errors
+/// As [`read_bounded`], or text that is not UTF-8 (with the byte offset).
+pub fn read_text_bounded(path: &Path, limit: u64, what: &str) -> Result<String, String> {
+    let bytes = read_bounded(path, limit, what)?;
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "{what} {}: not UTF-8 text (at byte {})",
+            path.display(),
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_and_large_files_are_refused() {
+        #[cfg(unix)]
+        {
+            let e = read_bounded(Path::new("/dev/zero"), 10, "--scene").unwrap_err();
+            assert!(e.contains("not a regular file"), "{e}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("big.toml");
+        std::fs::write(&p, vec![b'a'; 100]).unwrap();
+        let e = read_bounded(&p, 99, "scene").unwrap_err();
+        assert!(e.contains("100 bytes") && e.contains("99"), "{e}");
+        assert_eq!(read_bounded(&p, 100, "scene").unwrap().len(), 100);
+        let e = read_bounded(dir.path(), 100, "scene").unwrap_err();
+        assert!(e.contains("not a regular file"), "{e}");
+    }
+}
