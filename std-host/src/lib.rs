@@ -11,6 +11,7 @@ pub mod compare;
 pub mod image_io;
 pub mod input;
 pub mod interrupt;
+pub mod memory;
 pub mod mesh;
 pub mod output;
 pub mod preview;

@@ -78,7 +78,8 @@ pub struct ErrorMetrics {
 }
 
 /// Metrics of `image` against `reference` (both `w × h`, row-major) over `window` (or the
-/// whole image).
+/// whole image). Reference pixels with a non-finite channel are left out (the CLI counts them
+/// and says so in the CSV, [`non_finite_pixels`]).
 pub fn errors(
     image: &[[f32; 3]],
     reference: &[[f32; 3]],
@@ -97,6 +98,9 @@ pub fn errors(
         let (Some(p), Some(r)) = (image.get(i), reference.get(i)) else {
             continue;
         };
+        if !r.iter().all(|c| c.is_finite()) {
+            continue;
+        }
         for c in 0..3 {
             let d = f64::from(p[c]) - f64::from(r[c]);
             se += d * d;
@@ -111,6 +115,14 @@ pub fn errors(
         rel_mse: rel / n,
         mae: ae / n,
     }
+}
+
+/// The pixels of `image` with a NaN or infinite channel.
+pub fn non_finite_pixels(image: &[[f32; 3]]) -> usize {
+    image
+        .iter()
+        .filter(|p| !p.iter().all(|c| c.is_finite()))
+        .count()
 }
 
 /// The split-half RMSE estimate of the mean image from the sums of the even and odd

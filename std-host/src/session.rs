@@ -149,11 +149,12 @@ pub fn describe(
         ),
         match reference {
             Some(r) => format!(
-                "reference {} ({}x{}); rel_mse epsilon {}",
+                "reference {} ({}x{}); rel_mse epsilon {}; {} reference pixels not finite, left out of every metric",
                 r.path.display(),
                 r.image.width,
                 r.image.height,
-                crate::report::REL_MSE_EPSILON
+                crate::report::REL_MSE_EPSILON,
+                crate::report::non_finite_pixels(&r.image.pixels)
             ),
             None => "no reference: errors are split-half estimates (noise only, no bias)".into(),
         },

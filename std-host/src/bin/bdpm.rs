@@ -233,6 +233,10 @@ struct RenderArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Refuse a render whose memory estimate exceeds this (512M, 8G, …; default: 75 % of
+    /// physical memory).
+    #[arg(long)]
+    max_memory: Option<String>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -563,7 +567,7 @@ fn session_options(
 }
 
 fn render(a: &RenderArgs) -> Result<(), String> {
-    use bdpm_host::render::{Method, Prepared};
+    use bdpm_host::render::Method;
     use bdpm_host::session::{ReferenceImage, describe, render_session, write_outputs};
     let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
     let s = settings_from(a, &scene)?;
@@ -574,7 +578,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         None => None,
     };
     let out_path = output_path(a, &scene.desc.name, "")?;
-    let prepared = Prepared::new(&scene, s.quality)?;
+    let prepared = prepare(a, &scene, &s)?;
     let (out, rows) = render_session(&prepared, &s, reference.as_ref(), &opts)?;
     let st = &out.stats;
     let comments = describe(&prepared, &s, reference.as_ref());
@@ -738,7 +742,10 @@ fn compare(
         DirectArg::Photons => bdpm_core::transport::AreaDirect::Photons,
     };
     s.validate().map_err(|e| format!("--{e}"))?;
+    let (limit, from) = bdpm_host::memory::default_limit();
+    bdpm_host::memory::scene_estimate(&scene).check(limit, &from)?;
     let prepared = Prepared::new(&scene, s.quality)?;
+    bdpm_host::memory::render_estimate(&prepared, &s)?.check(limit, &from)?;
     let ms = compare(&prepared, &s, &entries, runs, 4, |msg| {
         eprint!("\r{msg:<40}")
     })?;
@@ -760,7 +767,6 @@ fn compare(
 
 fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
     use bdpm_host::compare::Entry;
-    use bdpm_host::render::Prepared;
     use bdpm_host::report::to_csv;
     use bdpm_host::session::{ReferenceImage, convergence_svg, describe};
     let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
@@ -776,7 +782,7 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
         None => None,
     };
     let out = output_path_with(a, &scene.desc.name, "-converge", &CONVERGE_OUTPUTS)?;
-    let prepared = Prepared::new(&scene, s.quality)?;
+    let prepared = prepare(a, &scene, &s)?;
     let series = bdpm_host::session::converge(&prepared, &s, &entries, reference.as_ref(), &opts)?;
     let rows: Vec<_> = series.iter().flat_map(|x| x.rows.iter().cloned()).collect();
     let comments = describe(&prepared, &s, reference.as_ref());
@@ -844,7 +850,7 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
 }
 
 fn reference(a: &RenderArgs) -> Result<(), String> {
-    use bdpm_host::render::{Prepared, strategy_name};
+    use bdpm_host::render::strategy_name;
     use bdpm_host::session::{describe, reference_settings, render_session, write_outputs};
     let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
     let base = settings_from(a, &scene)?;
@@ -856,7 +862,7 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let opts = session_options(a, w, h, "reference")?;
     let out_path = output_path(a, &scene.desc.name, "-reference")?;
-    let prepared = Prepared::new(&scene, s.quality)?;
+    let prepared = prepare(a, &scene, &s)?;
     let (out, rows) = render_session(&prepared, &s, None, &opts)?;
     let comments = describe(&prepared, &s, None);
     let doc = serde_json::json!({
@@ -928,4 +934,26 @@ fn output_path_with(
         check_writable(&f).map_err(|e| format!("--out: {e}"))?;
     }
     Ok(path)
+}
+
+/// The scene prepared for rendering, after its memory estimate passed `--max-memory`: the
+/// scene and accumulators before the BVH is built, the photons after (a probe measures the
+/// photons per path).
+fn prepare<'s>(
+    a: &RenderArgs,
+    scene: &'s bdpm_host::scene::Scene,
+    s: &bdpm_host::render::RenderSettings,
+) -> Result<bdpm_host::render::Prepared<'s>, String> {
+    use bdpm_host::memory::{default_limit, parse_size, render_estimate, scene_estimate};
+    let (limit, from) = match &a.max_memory {
+        Some(t) => (
+            parse_size(t).map_err(|e| format!("--{e}"))?,
+            "--max-memory".to_string(),
+        ),
+        None => default_limit(),
+    };
+    scene_estimate(scene).check(limit, &from)?;
+    let prepared = bdpm_host::render::Prepared::new(scene, s.quality)?;
+    render_estimate(&prepared, s)?.check(limit, &from)?;
+    Ok(prepared)
 }

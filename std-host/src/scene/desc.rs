@@ -57,16 +57,16 @@ pub struct SceneDesc {
     /// The camera.
     pub camera: CameraDesc,
     /// Named materials.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub materials: Vec<MaterialDesc>,
     /// Triangle meshes.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub meshes: Vec<MeshDesc>,
     /// Spheres (tessellated).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub spheres: Vec<SphereDesc>,
     /// Point, directional and environment lights.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub lights: Vec<LightDesc>,
     /// Render settings (defaults of `bdpm render`).
     #[serde(default)]

@@ -310,6 +310,26 @@ fn finite3(v: [f32; 3]) -> bool {
     v.iter().all(|c| c.is_finite())
 }
 
+/// The largest coordinate magnitude a scene may use. `f32` keeps 24 bits: ray offsets and
+/// the gather radius are relative to the coordinates, but products such as squared
+/// distances and areas leave `f32` range beyond this (measured: the Cornell box scaled to
+/// coordinates 5.6e8 renders exactly as at 560, at 5.6e9 it is 42 % dark, at 5.6e10 black).
+pub const MAX_COORDINATE: f32 = 1.0e8;
+
+/// The most triangles a scene may have (spheres tessellated, OBJ meshes loaded): about
+/// 10 GiB of triangles, normals and BVH.
+pub const MAX_SCENE_TRIANGLES: u64 = 1 << 26;
+
+fn in_range3(v: [f32; 3]) -> bool {
+    v.iter().all(|c| c.is_finite() && c.abs() <= MAX_COORDINATE)
+}
+
+fn range_message(v: [f32; 3]) -> String {
+    format!(
+        "expected finite coordinates within ±{MAX_COORDINATE:e} (f32 precision; scale the scene down), got {v:?}"
+    )
+}
+
 fn nonneg3(v: [f32; 3]) -> bool {
     v.iter().all(|c| c.is_finite() && *c >= 0.0)
 }
@@ -485,6 +505,19 @@ impl Scene {
                         desc.materials.push(mm.clone());
                     }
                 }
+                if let Some((k, v)) = loaded.triangles.iter().enumerate().find_map(|(k, t)| {
+                    [t.v0, t.v1, t.v2]
+                        .into_iter()
+                        .find(|v| !in_range3(*v))
+                        .map(|v| (k, v))
+                }) {
+                    return Err(cx.err(
+                        "meshes",
+                        Some(i),
+                        Some("obj"),
+                        format!("{}: triangle {k}: {}", path.display(), range_message(v)),
+                    ));
+                }
                 for (k, t) in loaded.triangles.iter().enumerate() {
                     let mat = match fixed {
                         Some(f) => f,
@@ -515,12 +548,12 @@ impl Scene {
                 ));
             };
             let mat = find(&cx, "meshes", i, "material", name, &desc.materials)?;
-            if let Some(k) = m.vertices.iter().position(|v| !finite3(*v)) {
+            if let Some(k) = m.vertices.iter().position(|v| !in_range3(*v)) {
                 return Err(cx.err(
                     "meshes",
                     Some(i),
                     Some("vertices"),
-                    format!("vertex {k} is not finite: {:?}", m.vertices[k]),
+                    format!("vertex {k}: {}", range_message(m.vertices[k])),
                 ));
             }
             let n = m.vertices.len() as u32;
@@ -554,13 +587,37 @@ impl Scene {
                 add([q[0], q[2], q[3]], "quads", k)?;
             }
         }
+        let sphere_triangles: u64 = desc
+            .spheres
+            .iter()
+            .map(|s| 20u64 << (2 * s.subdivisions.min(16)))
+            .sum();
+        let total = sphere_triangles + triangles.len() as u64;
+        if total > MAX_SCENE_TRIANGLES {
+            return Err(cx.err(
+                "spheres",
+                None,
+                Some("subdivisions"),
+                format!(
+                    "the scene would have {total} triangles ({} from its meshes, {sphere_triangles} from {} spheres), more than {MAX_SCENE_TRIANGLES}",
+                    triangles.len(),
+                    desc.spheres.len()
+                ),
+            ));
+        }
         for (i, s) in desc.spheres.iter().enumerate() {
-            if !finite3(s.center) {
+            if !in_range3(s.center) {
+                return Err(cx.err("spheres", Some(i), Some("center"), range_message(s.center)));
+            }
+            if !(s.radius.is_finite() && s.radius <= MAX_COORDINATE) {
                 return Err(cx.err(
                     "spheres",
                     Some(i),
-                    Some("center"),
-                    format!("expected finite coordinates, got {:?}", s.center),
+                    Some("radius"),
+                    format!(
+                        "expected a radius > 0 and at most {MAX_COORDINATE:e}, got {}",
+                        s.radius
+                    ),
                 ));
             }
             if !(s.radius.is_finite() && s.radius > 0.0) {
@@ -712,25 +769,34 @@ fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
             ));
         }
     }
-    let f = c.forward;
-    if f.iter().all(|&x| x == 0.0) {
+    if !in_range3(c.position) {
+        return Err(cx.err("camera", None, Some("position"), range_message(c.position)));
+    }
+    // Directions are normalised in f64 first, so a long but valid `forward` (or `up`) is
+    // not mistaken for a degenerate pair by an overflowing cross product.
+    let unit = |v: [f32; 3]| {
+        let d = v.map(f64::from);
+        let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        (l > 0.0 && l.is_finite()).then(|| d.map(|x| x / l))
+    };
+    let Some(f) = unit(c.forward) else {
         return Err(cx.err(
             "camera",
             None,
             Some("forward"),
             "expected a non-zero direction",
         ));
-    }
-    let u = c.up;
+    };
+    let Some(u) = unit(c.up) else {
+        return Err(cx.err("camera", None, Some("up"), "expected a non-zero direction"));
+    };
     let cr = [
         f[1] * u[2] - f[2] * u[1],
         f[2] * u[0] - f[0] * u[2],
         f[0] * u[1] - f[1] * u[0],
     ];
-    let lf = (f.iter().map(|x| x * x).sum::<f32>()).sqrt();
-    let lu = (u.iter().map(|x| x * x).sum::<f32>()).sqrt();
-    let lc = (cr.iter().map(|x| x * x).sum::<f32>()).sqrt();
-    if lc.is_nan() || lc <= 1e-6 * lf * lu {
+    let lc = (cr.iter().map(|x| x * x).sum::<f64>()).sqrt();
+    if lc <= 1e-6 {
         return Err(cx.err(
             "camera",
             None,
@@ -831,11 +897,8 @@ fn validate_light(cx: &Ctx, i: usize, l: &LightDesc) -> Result<(), SceneError> {
             position,
             intensity,
         } => {
-            if !finite3(*position) {
-                return bad(
-                    "position",
-                    format!("expected finite coordinates, got {position:?}"),
-                );
+            if !in_range3(*position) {
+                return bad("position", range_message(*position));
             }
             if !nonneg3(*intensity) {
                 return bad(
@@ -882,11 +945,20 @@ pub fn parse_toml(text: &str, file: &str) -> Result<SceneDesc, SceneError> {
         let line = e
             .span()
             .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        let mut message = e.message().trim().to_string();
+        // toml names the position, not the key, of a duplicate: name the key too.
+        if message.contains("duplicate key")
+            && let Some(key) = e.span().and_then(|s| text.get(s)).map(str::trim)
+            && !key.is_empty()
+            && !message.contains(key)
+        {
+            message = format!("{message} `{}`", key.trim_matches(['[', ']']));
+        }
         SceneError {
             file: file.to_string(),
             line,
             field: "toml".into(),
-            message: e.message().trim().to_string(),
+            message,
         }
     })
 }
