@@ -156,6 +156,14 @@ impl OutputSet {
     /// A message naming the target whose rename failed (temporaries not yet renamed are
     /// removed; renames in one directory fail only if the directory changes under us).
     pub fn commit(self) -> Result<(), String> {
+        // A target that became a directory would fail its rename half-way through the set.
+        if let Some((_, t)) = self
+            .staged
+            .iter()
+            .find(|(_, t)| fs::metadata(t).is_ok_and(|m| m.is_dir()))
+        {
+            return Err(format!("writing {}: is a directory", t.display()));
+        }
         let mut dirs: Vec<PathBuf> = self.staged.iter().map(|(_, t)| parent_of(t)).collect();
         dirs.sort();
         dirs.dedup();

@@ -316,9 +316,11 @@ fn finite3(v: [f32; 3]) -> bool {
 /// coordinates 5.6e8 renders exactly as at 560, at 5.6e9 it is 42 % dark, at 5.6e10 black).
 pub const MAX_COORDINATE: f32 = 1.0e8;
 
-/// The most triangles a scene may have (spheres tessellated, OBJ meshes loaded): about
-/// 10 GiB of triangles, normals and BVH.
-pub const MAX_SCENE_TRIANGLES: u64 = 1 << 26;
+/// The most triangles a scene may have (spheres tessellated, OBJ meshes loaded), checked
+/// before any sphere is tessellated: 2^25 ≈ 33.5 M, about 2.5 GiB of scene arrays and
+/// 10 GiB with the BVH and its build (40 spheres at subdivision 8, 52 M triangles from a
+/// 7 KB file, are refused).
+pub const MAX_SCENE_TRIANGLES: u64 = 1 << 25;
 
 fn in_range3(v: [f32; 3]) -> bool {
     v.iter().all(|c| c.is_finite() && c.abs() <= MAX_COORDINATE)
