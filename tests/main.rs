@@ -33,6 +33,7 @@ mod bvh_vs_bruteforce;
 mod direct_light;
 mod dirty_buffers;
 mod fuzz_replay;
+mod golden;
 mod hand_built;
 mod harness_self_test;
 mod hashgrid_vs_bruteforce;

@@ -249,45 +249,47 @@ fn a_bad_output_path_fails_before_the_render() {
 
 #[cfg(unix)]
 #[test]
-fn sigint_writes_the_completed_iterations_and_exits_130() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let scene = small_scene(d, "s.toml", "s");
-    let child = Command::new(env!("CARGO_BIN_EXE_bdpm"))
-        .args([
-            "render",
-            "--scene",
-            &scene,
-            "--time",
-            "600",
-            "--photons",
-            "2000",
-        ])
-        .args(["--out", "a.exr", "--quiet", "--checkpoints", "every:1"])
-        .current_dir(d)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Let it complete some iterations, then a real SIGINT.
-    std::thread::sleep(Duration::from_secs(3));
-    let k = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(k.success());
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
-    let json = fs::read_to_string(d.join("a.json")).unwrap();
-    assert!(json.contains("\"interrupted\": true"), "{json}");
-    let csv = fs::read_to_string(d.join("a.csv")).unwrap();
-    assert!(csv.contains("# interrupted by a signal"), "{csv}");
-    assert!(d.join("a.exr").exists() && d.join("a.png").exists());
-    assert!(
-        hidden_files(d).is_empty(),
-        "temporaries left: {:?}",
-        hidden_files(d)
-    );
+fn sigint_and_sigterm_write_the_completed_iterations_and_exit_130() {
+    for signal in ["-INT", "-TERM"] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let scene = small_scene(d, "s.toml", "s");
+        let child = Command::new(env!("CARGO_BIN_EXE_bdpm"))
+            .args([
+                "render",
+                "--scene",
+                &scene,
+                "--time",
+                "600",
+                "--photons",
+                "2000",
+            ])
+            .args(["--out", "a.exr", "--quiet", "--checkpoints", "every:1"])
+            .current_dir(d)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Let it complete some iterations, then a real signal.
+        std::thread::sleep(Duration::from_secs(3));
+        let k = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(k.success());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(130), "{signal}: {}", stderr(&o));
+        let json = fs::read_to_string(d.join("a.json")).unwrap();
+        assert!(json.contains("\"interrupted\": true"), "{signal}: {json}");
+        let csv = fs::read_to_string(d.join("a.csv")).unwrap();
+        assert!(csv.contains("# interrupted by a signal"), "{signal}: {csv}");
+        assert!(d.join("a.exr").exists() && d.join("a.png").exists());
+        assert!(
+            hidden_files(d).is_empty(),
+            "temporaries left: {:?}",
+            hidden_files(d)
+        );
+    }
 }
 
 #[test]

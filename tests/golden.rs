@@ -1,0 +1,94 @@
+//! Golden images: the exact bits of a small render of every canonical scene, for a fixed
+//! BDD and for the mixture, pinned by a hash. A refactoring that must not change behaviour
+//! (the house tidy-ups) keeps every hash; a change that is meant to alter images updates the
+//! table in the same commit and says why. The hashes hold for one compiler and target (the
+//! float operations are fixed there; `-C target-cpu=native` may fuse them differently).
+//!
+//! To print the table of the current code: `BDPM_GOLDEN_PRINT=1 cargo test --release -p
+//! bdpm-tests --test integration golden -- --nocapture`.
+
+use bdpm_core::mis::Strategy;
+use bdpm_host::accel::BuildQuality;
+use bdpm_host::render::{Prepared, RenderSettings};
+
+use crate::support::small_builtin;
+
+/// FNV-1a over the image's f32 bits.
+fn image_hash(img: &[[f32; 3]]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for p in img {
+        for c in p {
+            for b in c.to_bits().to_le_bytes() {
+                h ^= u64::from(b);
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
+/// (scene, strategy label, hash) of the current code.
+const GOLDEN: &[(&str, &str, u64)] = &[
+    ("svcm-point", "fixed", 0x74414fbd86094646),
+    ("svcm-point", "optimal-box", 0xe9e2544ddcfce439),
+    ("svcm-sun", "fixed", 0x0ace66dd88f84c93),
+    ("svcm-sun", "optimal-box", 0x0bed9ab92669e736),
+    ("svcm-area", "fixed", 0xd044c3369e53a8d4),
+    ("svcm-area", "optimal-box", 0xb97237349506ce14),
+    ("svcm-env", "fixed", 0x0562e4f6d6e01c91),
+    ("svcm-env", "optimal-box", 0x023bdf0064033448),
+    ("cornell", "fixed", 0xdbea4fee30fc79c6),
+    ("cornell", "optimal-box", 0xee209cff0ff97c42),
+    ("cornell-glossy", "fixed", 0xfadffdaed42e3e57),
+    ("cornell-glossy", "optimal-box", 0x33385b0f7ff55c9a),
+    ("cornell-point", "fixed", 0x1dd14910a8d353f1),
+    ("cornell-point", "optimal-box", 0x3b190f8336d4e912),
+    ("furnace-sphere", "fixed", 0xf70391b70b64f46c),
+    ("furnace-sphere", "optimal-box", 0x6b1c6ba882a85be7),
+    ("two-albedo-sphere", "fixed", 0x5b715a151e75d508),
+    ("two-albedo-sphere", "optimal-box", 0x2d1a20eac8f7988d),
+    ("three-zone-sphere", "fixed", 0x037bf79d5759193b),
+    ("three-zone-sphere", "optimal-box", 0x31424d819680aebe),
+];
+
+fn render_hash(name: &str, strategy: Strategy) -> u64 {
+    let scene = small_builtin(name, 12);
+    let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
+    let mut s = RenderSettings::from_scene(&scene);
+    s.iterations = Some(1);
+    s.light_paths = 4000;
+    s.threads = 2;
+    s.strategy = strategy;
+    image_hash(&prepared.render(&s, |_| {}).unwrap().image)
+}
+
+#[test]
+fn canonical_images_keep_their_bits() {
+    let print = std::env::var_os("BDPM_GOLDEN_PRINT").is_some();
+    let mut table = String::new();
+    let mut wrong = Vec::new();
+    for name in bdpm_host::scene::builtin::NAMES {
+        for (label, strategy) in [
+            ("fixed", Strategy::Fixed),
+            ("optimal-box", Strategy::OptimalBox),
+        ] {
+            let h = render_hash(name, strategy);
+            table.push_str(&format!("    (\"{name}\", \"{label}\", 0x{h:016x}),\n"));
+            match GOLDEN.iter().find(|(n, l, _)| *n == name && *l == label) {
+                Some(&(_, _, g)) if g == h => {}
+                Some(&(_, _, g)) => {
+                    wrong.push(format!("{name} {label}: 0x{h:016x}, pinned 0x{g:016x}"))
+                }
+                None => wrong.push(format!("{name} {label}: not pinned")),
+            }
+        }
+    }
+    if print {
+        eprintln!("const GOLDEN: &[(&str, &str, u64)] = &[\n{table}];");
+    }
+    assert!(
+        wrong.is_empty(),
+        "images changed:\n{}\ncurrent table:\n{table}",
+        wrong.join("\n")
+    );
+}
