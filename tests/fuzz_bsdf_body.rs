@@ -46,9 +46,9 @@ impl Bytes<'_> {
 /// Unit length where that is possible; otherwise the raw value (degenerate inputs stay in the
 /// test: the promises about finiteness hold for them too).
 fn normalize(v: [f32; 3]) -> [f32; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let l = bdpm_core::vector::length(v);
     if l.is_finite() && l > 1e-3 {
-        v.map(|c| c / l)
+        bdpm_core::vector::normalize_or(v, v)
     } else {
         v
     }

@@ -20,6 +20,7 @@
 //! equal single rays bit for bit.
 
 use crate::geometry::{Ray, RayPacket8};
+use crate::vector::{cross, dot, finite3, length, normalize_div as normalize};
 
 /// A pinhole camera (see the module documentation for the conventions).
 ///
@@ -213,47 +214,6 @@ impl Camera {
         let cos = 1.0 / crate::simd::sqrt(1.0 + x * x + y * y);
         self.pitch * self.pitch * cos * cos * cos
     }
-}
-
-#[inline]
-fn finite3(v: [f32; 3]) -> bool {
-    v[0].is_finite() && v[1].is_finite() && v[2].is_finite()
-}
-
-#[inline]
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-#[inline]
-fn length(a: [f32; 3]) -> f32 {
-    crate::simd::sqrt(dot(a, a))
-}
-
-/// `a/|a|`, or `None` for a zero, tiny or non-finite `a` (scaled first, so large and small
-/// finite vectors normalise too).
-#[inline]
-fn normalize(a: [f32; 3]) -> Option<[f32; 3]> {
-    if !finite3(a) {
-        return None;
-    }
-    let m = a[0].abs().max(a[1].abs()).max(a[2].abs());
-    if m.partial_cmp(&0.0) != Some(core::cmp::Ordering::Greater) {
-        return None;
-    }
-    let b = [a[0] / m, a[1] / m, a[2] / m];
-    let len = length(b);
-    let n = [b[0] / len, b[1] / len, b[2] / len];
-    (len > 0.0 && finite3(n)).then_some(n)
 }
 
 #[cfg(test)]

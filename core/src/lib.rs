@@ -78,6 +78,7 @@ pub mod rng;
 pub mod sampling;
 pub mod scene;
 pub(crate) mod simd;
+pub mod vector;
 
 pub mod transport;
 

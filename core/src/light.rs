@@ -57,6 +57,9 @@ use crate::geometry::{Ray, Triangle, WatertightRay, intersect_triangle1};
 use crate::sampling::{
     Frame, lum, sample_cosine_hemisphere, sample_uniform_disk_concentric, sample_uniform_sphere,
 };
+use crate::vector::{
+    ONE_MINUS_EPSILON, add, cross, dot, finite3, length, max_abs, normalize, scale, sub,
+};
 
 /// Relative epsilon of [`Light::shadow_ray`] and [`Light::emission_ray`]: segments start and
 /// stop `SHADOW_EPSILON · s` away from their ends, `s` being the larger coordinate magnitude
@@ -785,9 +788,6 @@ impl<'a> LightDistribution<'a> {
     }
 }
 
-/// The largest `f32` below 1.
-const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
-
 /// `lum(power)` when finite and positive, else 0.
 fn selection_weight(l: &Light) -> f32 {
     let w = lum(l.power());
@@ -826,65 +826,6 @@ fn sphere_ok(c: [f32; 3], r: f32) -> bool {
 #[inline]
 fn finite2(u: [f32; 2]) -> bool {
     u[0].is_finite() && u[1].is_finite()
-}
-
-#[inline]
-fn finite3(v: [f32; 3]) -> bool {
-    v[0].is_finite() && v[1].is_finite() && v[2].is_finite()
-}
-
-#[inline]
-fn max_abs(v: [f32; 3]) -> f32 {
-    let m = v[0].abs().max(v[1].abs()).max(v[2].abs());
-    if m.is_finite() { m } else { 0.0 }
-}
-
-#[inline]
-fn add(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-#[inline]
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-#[inline]
-fn scale(a: [f32; 3], s: f32) -> [f32; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-#[inline]
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-#[inline]
-fn length(a: [f32; 3]) -> f32 {
-    crate::simd::sqrt(dot(a, a))
-}
-
-/// `a/|a|`, or `None` for a zero, tiny or non-finite `a`. Scaled first so that very small
-/// and very large finite vectors normalise too.
-#[inline]
-fn normalize(a: [f32; 3]) -> Option<[f32; 3]> {
-    let m = max_abs(a);
-    if !(m > 0.0 && finite3(a)) {
-        return None;
-    }
-    let b = scale(a, 1.0 / m);
-    let len = length(b);
-    let n = scale(b, 1.0 / len);
-    (len > 0.0 && finite3(n)).then_some(n)
 }
 
 #[cfg(test)]

@@ -27,22 +27,8 @@
 
 use core::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
-/// Rec. 709 luminance weights of linear RGB (the `Y` row of the sRGB → XYZ matrix):
-/// `0.212671, 0.715160, 0.072169`.
-pub const LUM_WEIGHTS: [f32; 3] = [0.212671, 0.715160, 0.072169];
-
-/// Rec. 709 luminance of a linear RGB triple: `0.212671 r + 0.715160 g + 0.072169 b`.
-///
-/// # Examples
-/// ```
-/// use bdpm_core::sampling::lum;
-/// assert!((lum([1.0, 1.0, 1.0]) - 1.0).abs() < 1e-6);
-/// assert_eq!(lum([0.0, 0.0, 0.0]), 0.0);
-/// ```
-#[inline]
-pub fn lum(rgb: [f32; 3]) -> f32 {
-    LUM_WEIGHTS[0] * rgb[0] + LUM_WEIGHTS[1] * rgb[1] + LUM_WEIGHTS[2] * rgb[2]
-}
+/// Luminance lives in [`crate::vector`]; re-exported here for existing callers.
+pub use crate::vector::{LUM_WEIGHTS, lum};
 
 /// Maps `u ∈ [0,1)²` to the unit disk with Shirley and Chiu's concentric map (area
 /// preserving, density 1/π; low distortion, so stratification survives).
@@ -270,11 +256,7 @@ impl Frame {
     }
 }
 
-/// `a·b`.
-#[inline]
-pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
+pub(crate) use crate::vector::dot;
 
 /// `max(x, 0)`, with NaN → 0.
 #[inline]

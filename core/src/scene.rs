@@ -18,6 +18,7 @@ use crate::error::CapacityError;
 use crate::geometry::{Hit, Ray, Triangle};
 use crate::light::{Light, LightDistribution, SHADOW_EPSILON};
 use crate::sampling::Frame;
+use crate::vector::{cross, dot, normalize_fast as normalize, sub};
 
 /// No light (an entry of `light_of_triangle` for triangles that do not emit).
 pub const NO_LIGHT: u32 = u32::MAX;
@@ -448,34 +449,4 @@ impl SurfacePoint {
         let origin = [0, 1, 2].map(|a| p[a] + off * ng[a]);
         Ray::segment(origin, dir, 0.0, f32::INFINITY)
     }
-}
-
-#[inline]
-pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-#[inline]
-pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
-pub(crate) fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-/// Unit vector, `None` for zero or non-finite input.
-#[inline]
-pub(crate) fn normalize(v: [f32; 3]) -> Option<[f32; 3]> {
-    let l2 = dot(v, v);
-    if !(l2 > 0.0 && l2.is_finite()) {
-        return None;
-    }
-    let inv = 1.0 / crate::simd::sqrt(l2);
-    Some([v[0] * inv, v[1] * inv, v[2] * inv])
 }

@@ -5,12 +5,13 @@
 use std::path::Path;
 
 use bdpm_core::geometry::{Aabb, Triangle};
+use bdpm_core::vector::normalize_or;
 use rand_core::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+/// `v/|v|` (the core's [`normalize_or`]; `+z` for a zero vector).
 fn normalize(v: [f32; 3]) -> [f32; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / l, v[1] / l, v[2] / l]
+    normalize_or(v, [0.0, 0.0, 1.0])
 }
 
 fn mid(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {

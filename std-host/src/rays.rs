@@ -23,19 +23,11 @@ pub struct Pinhole {
     pub hfov_deg: f32,
 }
 
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
+use bdpm_core::vector::{cross, sub};
+
+/// `v/|v|` (`+z` for a zero vector).
 fn norm(v: [f32; 3]) -> [f32; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / l, v[1] / l, v[2] / l]
+    bdpm_core::vector::normalize_or(v, [0.0, 0.0, 1.0])
 }
 
 impl Pinhole {

@@ -52,6 +52,11 @@ fn hidden_files(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+fn assert_no_temporaries(d: &Path) {
+    let left = hidden_files(d);
+    assert!(left.is_empty(), "temporaries left: {left:?}");
+}
+
 #[test]
 fn concurrent_renders_to_one_name_leave_one_whole_set() {
     let dir = tempfile::tempdir().unwrap();
@@ -109,11 +114,7 @@ fn concurrent_renders_to_one_name_leave_one_whole_set() {
             fs::read(d.join(format!("ref{seed}.png"))).unwrap(),
             "a.png is not seed {seed}'s"
         );
-        assert!(
-            hidden_files(d).is_empty(),
-            "temporaries left: {:?}",
-            hidden_files(d)
-        );
+        assert_no_temporaries(d);
     }
 }
 
@@ -227,11 +228,7 @@ fn a_failing_output_keeps_every_old_file() {
     for (f, bytes) in ["a.exr", "a.csv", "a.json"].iter().zip(&old) {
         assert_eq!(&fs::read(d.join(f)).unwrap(), bytes, "{f} changed");
     }
-    assert!(
-        hidden_files(d).is_empty(),
-        "temporaries left: {:?}",
-        hidden_files(d)
-    );
+    assert_no_temporaries(d);
 }
 
 #[test]
@@ -284,11 +281,7 @@ fn sigint_and_sigterm_write_the_completed_iterations_and_exit_130() {
         let csv = fs::read_to_string(d.join("a.csv")).unwrap();
         assert!(csv.contains("# interrupted by a signal"), "{signal}: {csv}");
         assert!(d.join("a.exr").exists() && d.join("a.png").exists());
-        assert!(
-            hidden_files(d).is_empty(),
-            "temporaries left: {:?}",
-            hidden_files(d)
-        );
+        assert_no_temporaries(d);
     }
 }
 

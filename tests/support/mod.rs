@@ -56,33 +56,11 @@ pub fn chance(r: &mut Rng, p: f32) -> bool {
     uf(r) < p
 }
 
-pub fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
+pub use bdpm_core::vector::{add, cross, dot, scale, sub};
 
-pub fn add(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-pub fn scale(a: [f32; 3], s: f32) -> [f32; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-pub fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-pub fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
+/// `v/|v|` (the core's `normalize_fast` arithmetic, `+z` for a zero vector).
 pub fn normalize(v: [f32; 3]) -> [f32; 3] {
-    let l = dot(v, v).sqrt();
-    scale(v, 1.0 / l)
+    bdpm_core::vector::normalize_fast(v).unwrap_or([0.0, 0.0, 1.0])
 }
 
 /// Uniform on the unit sphere.

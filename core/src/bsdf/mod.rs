@@ -109,8 +109,9 @@ use crate::sampling::lum;
 /// term and `pdf`'s lobe term are 0 there, and lobe samples there are rejected.
 pub const PHONG_LOBE_CUTOFF: f32 = 1e-3;
 
-/// The largest `f32` below 1: `u` is clamped to `[0, ONE_MINUS_EPSILON]`.
-pub const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
+/// The largest `f32` below 1: `u` is clamped to `[0, ONE_MINUS_EPSILON]` (defined in
+/// [`crate::vector`]).
+pub use crate::vector::ONE_MINUS_EPSILON;
 
 /// Lobe kinds, as a bit set: reflection / transmission × diffuse / glossy / specular.
 ///
@@ -405,11 +406,7 @@ impl Bsdf {
     }
 }
 
-/// All three components finite.
-#[inline]
-pub(crate) fn is_finite3(v: [f32; 3]) -> bool {
-    v[0].is_finite() && v[1].is_finite() && v[2].is_finite()
-}
+pub(crate) use crate::vector::finite3 as is_finite3;
 
 /// Each channel finite and `≥ f32::MIN_POSITIVE`, or 0.
 #[inline]

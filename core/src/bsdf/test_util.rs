@@ -62,8 +62,7 @@ impl SplitMix64 {
 }
 
 pub(crate) fn normalize(v: [f32; 3]) -> [f32; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / l, v[1] / l, v[2] / l]
+    crate::vector::normalize_or(v, [0.0, 0.0, 1.0])
 }
 
 fn normalize64(v: [f64; 3]) -> [f64; 3] {

@@ -30,7 +30,8 @@ use crate::photon::{FLAG_SPECULAR_ORIGIN, HashGrid, NO_PRIM, Photon, PhotonKind,
 use crate::rng::{Domain, KeyedRng};
 use crate::sampling::lum;
 use crate::sampling::{Frame, sample_cosine_hemisphere};
-use crate::scene::{SceneView, SurfacePoint, normalize, sub};
+use crate::scene::{SceneView, SurfacePoint};
+use crate::vector::{normalize_fast as normalize, sub};
 
 /// The cached raw sums of one frozen photon at its origin (16 bytes, `Pod`).
 ///

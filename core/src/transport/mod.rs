@@ -283,17 +283,4 @@ pub fn emission_mis_weight(
     power_heuristic(bsdf_pdf, p_light)
 }
 
-#[inline]
-pub(crate) fn mul3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] * b[0], a[1] * b[1], a[2] * b[2]]
-}
-
-#[inline]
-pub(crate) fn add_scaled(acc: &mut [f32; 3], t: [f32; 3], v: [f32; 3]) {
-    for c in 0..3 {
-        let x = t[c] * v[c];
-        if x.is_finite() {
-            acc[c] += x;
-        }
-    }
-}
+pub(crate) use crate::vector::{add_scaled, mul as mul3};

@@ -227,13 +227,9 @@ fn geometric_normal_unnormalized(t: &Triangle) -> [f32; 3] {
     ]
 }
 
+/// `v/|v|`, `+z` for a zero or non-finite `v` (the core's [`normalize_or`]).
 fn normalize(v: [f32; 3]) -> [f32; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if l > 0.0 && l.is_finite() {
-        v.map(|c| c / l)
-    } else {
-        [0.0, 0.0, 1.0]
-    }
+    bdpm_core::vector::normalize_or(v, [0.0, 0.0, 1.0])
 }
 
 /// The 1-based line of the `index`-th `[[table]]` header (or of `[table]`), and of `key`
