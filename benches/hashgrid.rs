@@ -16,7 +16,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind, QueryFilter};
-use bdpm_host::mesh::cornell_box_classic;
+use bdpm_host::scene::builtin::cornell_box_classic;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use kiddo::SquaredEuclidean;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;

@@ -16,7 +16,11 @@ fn scenes() -> Vec<Scene> {
             mesh::icosphere(3, 1.0, [0.0; 3]),
             &PACKET_PRESETS,
         ),
-        Scene::new("cornell", mesh::cornell_box_classic(), &PACKET_PRESETS),
+        Scene::new(
+            "cornell",
+            bdpm_host::scene::builtin::cornell_box_classic(),
+            &PACKET_PRESETS,
+        ),
         Scene::new(
             "soup(500, 0.05)",
             mesh::random_soup(500, 0.05, 5),
@@ -132,7 +136,11 @@ fn invalid_rays_never_hit_the_triangle_function() {
 /// Huge but finite inputs are valid rays: no panic, and traversal still equals brute force.
 #[test]
 fn extreme_finite_rays_match_brute_force() {
-    let s = Scene::new("cornell", mesh::cornell_box_classic(), &PACKET_PRESETS);
+    let s = Scene::new(
+        "cornell",
+        bdpm_host::scene::builtin::cornell_box_classic(),
+        &PACKET_PRESETS,
+    );
     let mut rays = Vec::new();
     for o in [
         [f32::MAX, 0.0, 0.0],

@@ -98,14 +98,22 @@ fn icosphere_level4() {
 
 #[test]
 fn cornell_box_generic() {
-    let scene = Scene::new("cornell", mesh::cornell_box_classic(), &ALL_PRESETS);
+    let scene = Scene::new(
+        "cornell",
+        bdpm_host::scene::builtin::cornell_box_classic(),
+        &ALL_PRESETS,
+    );
     generic_sets(&scene, 600.0, 3000, 400);
 }
 
 /// Cornell-box rays that start exactly on a surface or box face plane.
 #[test]
 fn cornell_box_surface_origins() {
-    let scene = Scene::new("cornell", mesh::cornell_box_classic(), &ALL_PRESETS);
+    let scene = Scene::new(
+        "cornell",
+        bdpm_host::scene::builtin::cornell_box_classic(),
+        &ALL_PRESETS,
+    );
     let mut r = rng(500);
     let mut rays: Vec<Ray> = Vec::new();
     let horiz = [

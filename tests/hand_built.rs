@@ -79,7 +79,7 @@ fn check_view(view: &BvhView<'_>, orig: &[Triangle], rays: &[Ray], what: &str) -
 
 #[test]
 fn balanced_cornell_by_hand() {
-    let tris = mesh::cornell_box_classic();
+    let tris = bdpm_host::scene::builtin::cornell_box_classic();
     // Slot order reversed, prim_ids map back (so a slot/prim mix-up cannot pass).
     let slots: Vec<Triangle> = tris.iter().rev().copied().collect();
     let ids: Vec<u32> = (0..tris.len() as u32).rev().collect();

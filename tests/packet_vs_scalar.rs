@@ -215,7 +215,7 @@ fn sphere_packets() {
 
 #[test]
 fn cornell_packets() {
-    let s = scene("cornell", mesh::cornell_box_classic());
+    let s = scene("cornell", bdpm_host::scene::builtin::cornell_box_classic());
     let cam = Pinhole::look_at(
         [278.0, 273.0, -800.0],
         [278.0, 273.0, 0.0],

@@ -115,7 +115,7 @@ fn near_side_box_cull_shared_vertex() {
 /// of ~ε·|v − o|/|d| (coordinates ~556 around an origin 0.006 from the surface).
 #[test]
 fn near_side_box_cull_cornell_ceiling() {
-    let tris = mesh::cornell_box_classic();
+    let tris = bdpm_host::scene::builtin::cornell_box_classic();
     let (ceiling, red_wall) = (tris[2], tris[9]);
     let ray = Ray::new([556.0, 548.8059, 480.90024], [0.0, -0.5609748, 0.6242765]);
     let tc = tri_hit(&ceiling, &ray).expect("ceiling hits").0;
@@ -193,7 +193,11 @@ fn negative_far_distance_is_shrunk() {
 #[test]
 fn negative_tmin_rays_match_brute_force() {
     for scene in [
-        Scene::new("cornell", mesh::cornell_box_classic(), &PACKET_PRESETS),
+        Scene::new(
+            "cornell",
+            bdpm_host::scene::builtin::cornell_box_classic(),
+            &PACKET_PRESETS,
+        ),
         Scene::new(
             "icosphere(3)",
             mesh::icosphere(3, 1.0, [0.0; 3]),

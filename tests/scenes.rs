@@ -2,7 +2,7 @@
 //! features `docs/scenes.md` implies; `export → parse → build` gives the same scene bit for bit;
 //! bad files give errors that name the file, line and field; OBJ quads, missing normals, MTL
 //! materials and bad indices; the validation spheres' cap emits exactly 1 W; the sphere
-//! tessellation error is what `mesh::SVCM_SPHERE_LEVELS` documents.
+//! tessellation error is what `scene::builtin::SVCM_SPHERE_LEVELS` documents.
 
 use bdpm_host::scene::{MaterialKind, Scene, SceneError, builtin, export_toml, parse_toml};
 use std::io::Write;
@@ -37,8 +37,8 @@ fn every_builtin_builds_with_expected_features() {
                 f.specular,
                 f.glossy,
                 f.delta_lights,
-                f.area_lights,
-                f.environment
+                f.triangle_lights,
+                f.has_environment()
             ),
             (spec, glossy, delta, area, env),
             "{name}"
@@ -60,11 +60,8 @@ fn every_builtin_builds_with_expected_features() {
     );
     assert_eq!(Scene::builtin("cornell").unwrap().triangles.len(), 32);
     assert_eq!(Scene::builtin("cornell-point").unwrap().triangles.len(), 30);
-    let summary = Scene::builtin("cornell")
-        .unwrap()
-        .features
-        .summary()
-        .join("\n");
+    let summary =
+        bdpm_host::scene::features_summary(&Scene::builtin("cornell").unwrap().features).join("\n");
     assert!(summary.contains("no caustic-photon storage"), "{summary}");
 }
 
@@ -121,7 +118,8 @@ fn validation_cap_emits_one_watt() {
 #[test]
 fn sphere_tessellation_error_is_as_documented() {
     // Largest distance from the unit sphere to the faceted surface is at face centroids.
-    let tris = bdpm_host::mesh::icosphere(bdpm_host::mesh::SVCM_SPHERE_LEVELS, 1.0, [0.0; 3]);
+    let tris =
+        bdpm_host::mesh::icosphere(bdpm_host::scene::builtin::SVCM_SPHERE_LEVELS, 1.0, [0.0; 3]);
     let worst = tris
         .iter()
         .map(|t| {
@@ -291,7 +289,7 @@ fn obj_with_quads_missing_normals_mtl_and_bad_indices() {
         "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nusemtl gray\nf 1 2 3 4\no second\nusemtl shiny\nf 1//1 2//1 3//1\no lamp\nusemtl lamp\nf 4 3 2 1"
     )
     .unwrap();
-    let o = bdpm_host::mesh::load_obj_with_materials(&dir.join("quad.obj")).unwrap();
+    let o = bdpm_host::scene::obj::load_obj_with_materials(&dir.join("quad.obj")).unwrap();
     assert_eq!(
         o.triangles.len(),
         5,
@@ -322,7 +320,7 @@ fn obj_with_quads_missing_normals_mtl_and_bad_indices() {
     assert!(s.features.glossy && s.features.area_lights);
     // Bad indices are an error that names the file.
     std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 9\n").unwrap();
-    let e = bdpm_host::mesh::load_obj_with_materials(&dir.join("bad.obj")).unwrap_err();
+    let e = bdpm_host::scene::obj::load_obj_with_materials(&dir.join("bad.obj")).unwrap_err();
     assert!(e.contains("bad.obj"), "{e}");
 }
 

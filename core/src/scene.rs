@@ -71,8 +71,52 @@ pub struct TransportFeatures {
     pub delta_lights: bool,
     /// Some light is a triangle or environment light (NEE or DIRECT photons).
     pub area_lights: bool,
+    /// Some light is an emitting triangle.
+    pub triangle_lights: bool,
     /// Index of the first environment light, or [`NO_LIGHT`].
     pub environment: u32,
+}
+
+impl TransportFeatures {
+    /// What the triangles' materials (`material`, indices into `bsdfs`; only the first
+    /// `triangles` entries) and the `lights` contain — the one place this is decided, for the
+    /// core's passes ([`SceneView::new`]) and for the host's summaries alike.
+    pub fn of(bsdfs: &[Bsdf], material: &[u32], triangles: usize, lights: &[Light]) -> Self {
+        let used = |m: usize| material.iter().take(triangles).any(|&x| x as usize == m);
+        let mut features = TransportFeatures {
+            environment: NO_LIGHT,
+            ..TransportFeatures::default()
+        };
+        for (m, b) in bsdfs.iter().enumerate() {
+            let flags = b.flags();
+            if (flags.is_specular() || flags.contains(crate::bsdf::BsdfFlags::GLOSSY)) && used(m) {
+                features.specular |= flags.is_specular();
+                features.glossy |= flags.contains(crate::bsdf::BsdfFlags::GLOSSY);
+            }
+        }
+        for (i, l) in lights.iter().enumerate() {
+            if !l.is_valid() {
+                continue;
+            }
+            if l.is_delta() {
+                features.delta_lights = true;
+            } else {
+                features.area_lights = true;
+            }
+            if matches!(l, Light::Triangle { .. }) {
+                features.triangle_lights = true;
+            }
+            if l.is_infinite() && !l.is_delta() && features.environment == NO_LIGHT {
+                features.environment = i as u32;
+            }
+        }
+        features
+    }
+
+    /// An environment light exists.
+    pub fn has_environment(&self) -> bool {
+        self.environment != NO_LIGHT
+    }
 }
 
 /// Why a [`SceneView`] could not be made.
@@ -248,31 +292,7 @@ impl<'a> SceneView<'a> {
             .map_err(SceneViewError::Capacity)?;
         let nee = LightDistribution::new_filtered(arrays.lights, nee_cdf, |l| !l.is_delta())
             .map_err(SceneViewError::Capacity)?;
-        let used = |m: usize| arrays.material.iter().take(n).any(|&x| x as usize == m);
-        let mut features = TransportFeatures {
-            environment: NO_LIGHT,
-            ..TransportFeatures::default()
-        };
-        for (m, b) in arrays.bsdfs.iter().enumerate() {
-            let flags = b.flags();
-            if (flags.is_specular() || flags.contains(crate::bsdf::BsdfFlags::GLOSSY)) && used(m) {
-                features.specular |= flags.is_specular();
-                features.glossy |= flags.contains(crate::bsdf::BsdfFlags::GLOSSY);
-            }
-        }
-        for (i, l) in arrays.lights.iter().enumerate() {
-            if !l.is_valid() {
-                continue;
-            }
-            if l.is_delta() {
-                features.delta_lights = true;
-            } else {
-                features.area_lights = true;
-            }
-            if l.is_infinite() && !l.is_delta() && features.environment == NO_LIGHT {
-                features.environment = i as u32;
-            }
-        }
+        let features = TransportFeatures::of(arrays.bsdfs, arrays.material, n, arrays.lights);
         Ok(Self {
             bvh,
             arrays,

@@ -76,7 +76,7 @@ pub fn mesh_and_camera(choice: &MeshChoice) -> Result<(Vec<Triangle>, Pinhole), 
             Pinhole::look_at([0.5, 0.5, -1.5], [0.5; 3], [0.0, 1.0, 0.0], 45.0),
         ),
         MeshChoice::Cornell => (
-            mesh::cornell_box_classic(),
+            crate::scene::builtin::cornell_box_classic(),
             Pinhole::look_at(
                 [278.0, 273.0, -800.0],
                 [278.0, 273.0, -799.0],
@@ -85,7 +85,7 @@ pub fn mesh_and_camera(choice: &MeshChoice) -> Result<(Vec<Triangle>, Pinhole), 
             ),
         ),
         MeshChoice::Obj(path) => {
-            let tris = mesh::load_obj(path)?;
+            let tris = crate::scene::obj::load_obj(path)?;
             let b = mesh::bounds(&tris);
             let c = [0, 1, 2].map(|a| 0.5 * (b.min[a] + b.max[a]));
             let d = b.diagonal().max(1e-3);

@@ -450,8 +450,8 @@ fn scenes(export: Option<&str>) -> Result<(), String> {
                 let mut tags = Vec::new();
                 for (on, t) in [
                     (f.delta_lights, "delta light"),
-                    (f.area_lights, "area light"),
-                    (f.environment, "environment"),
+                    (f.triangle_lights, "area light"),
+                    (f.has_environment(), "environment"),
                     (f.specular, "specular"),
                     (f.glossy, "glossy"),
                 ] {
@@ -483,7 +483,7 @@ fn check(scene: &str) -> Result<(), String> {
         s.emitters.len(),
         s.desc.lights.len()
     );
-    for line in s.features.summary() {
+    for line in bdpm_host::scene::features_summary(&s.features) {
         say!("  {line}");
     }
     Ok(())

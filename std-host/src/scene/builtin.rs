@@ -1,5 +1,5 @@
 //! The canonical scenes of `docs/scenes.md`, as descriptions. Every number here is
-//! copied from that file; spheres use [`crate::mesh::SVCM_SPHERE_LEVELS`] subdivisions.
+//! copied from that file; spheres use [`SVCM_SPHERE_LEVELS`] subdivisions.
 
 use super::desc::*;
 
@@ -49,7 +49,7 @@ fn sphere(center: [f32; 3], radius: f32, material: &str) -> SphereDesc {
         center,
         radius,
         material: material.into(),
-        subdivisions: crate::mesh::SVCM_SPHERE_LEVELS,
+        subdivisions: SVCM_SPHERE_LEVELS,
         inside: false,
         cap: None,
         lower_material: None,
@@ -504,4 +504,26 @@ pub fn builtin(name: &str) -> Option<SceneDesc> {
         "three-zone-sphere" => three_zone_sphere(name),
         _ => return None,
     })
+}
+
+/// The classic Cornell box (measured data, millimetres, y up): the 32 triangles of the
+/// built-in `cornell` scene, in the order of `docs/scenes.md` — floor, ceiling, back, green, red
+/// walls, short block (5 quads), tall block (5 quads), area light.
+pub fn cornell_box_classic() -> Vec<bdpm_core::geometry::Triangle> {
+    super::Scene::builtin("cornell")
+        .map(|s| s.triangles)
+        .unwrap_or_default()
+}
+
+/// Subdivision level of the SmallVCM spheres: an icosahedron subdivided 6 times (81,920
+/// triangles per sphere). The chord error (max distance from the true sphere, at face centres)
+/// is below 1.2·10⁻⁴ of the radius (`tests/scenes.rs` measures it).
+pub const SVCM_SPHERE_LEVELS: u32 = 6;
+
+/// The geometry of the built-in `svcm-point` scene: the SmallVCM box (open front, z up), then
+/// the small mirror and small glass spheres.
+pub fn svcm_point_geometry() -> Vec<bdpm_core::geometry::Triangle> {
+    super::Scene::builtin("svcm-point")
+        .map(|s| s.triangles)
+        .unwrap_or_default()
 }

@@ -336,7 +336,7 @@ pub struct SphereCap {
 }
 
 fn default_subdivisions() -> u32 {
-    crate::mesh::SVCM_SPHERE_LEVELS
+    super::builtin::SVCM_SPHERE_LEVELS
 }
 
 /// A light that is not an emitting mesh.

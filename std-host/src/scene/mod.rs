@@ -9,6 +9,7 @@
 
 pub mod builtin;
 pub mod desc;
+pub mod obj;
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +17,7 @@ use bdpm_core::bsdf::Bsdf;
 use bdpm_core::camera::Camera;
 use bdpm_core::geometry::{Aabb, Triangle};
 use bdpm_core::light::Light;
+use bdpm_core::scene::TransportFeatures;
 
 pub use desc::{
     CameraDesc, LightDesc, MaterialDesc, MaterialKind, MeshDesc, RenderDesc, SceneDesc, SphereCap,
@@ -46,61 +48,36 @@ impl std::fmt::Display for SceneError {
 
 impl std::error::Error for SceneError {}
 
-/// What a scene contains, computed once; passes skip the work and buffers a scene does not
-/// need, and the run summary says what was left out.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct SceneFeatures {
-    /// Any mirror or glass: caustic photons and specular continuations exist.
-    pub specular: bool,
-    /// Any Phong material.
-    pub glossy: bool,
-    /// Any point or directional light: exact direct light L0 by shadow rays.
-    pub delta_lights: bool,
-    /// Any emitting triangle.
-    pub area_lights: bool,
-    /// An environment light.
-    pub environment: bool,
-}
+/// What a scene contains: the core's [`TransportFeatures`] of its BSDFs and lights (one
+/// source for the passes and the summaries), computed once when the scene is built.
+pub type SceneFeatures = TransportFeatures;
 
-impl SceneFeatures {
-    /// One line per thing present or left out, for the run summary.
-    pub fn summary(&self) -> Vec<String> {
-        let mut v = Vec::new();
-        let say = |v: &mut Vec<String>, on: bool, yes: &str, no: &str| {
-            v.push(if on { yes.to_string() } else { no.to_string() })
-        };
-        say(
-            &mut v,
-            self.specular,
+/// One line per thing present or left out, for `bdpm check` and the run summary.
+pub fn features_summary(f: &SceneFeatures) -> Vec<String> {
+    let line = |on: bool, yes: &str, no: &str| if on { yes } else { no }.to_string();
+    vec![
+        line(
+            f.specular,
             "specular materials: caustic photons stored",
             "no specular materials: no caustic-photon storage, no specular continuations",
-        );
-        say(
-            &mut v,
-            self.glossy,
-            "glossy (Phong) materials",
-            "no glossy materials",
-        );
-        say(
-            &mut v,
-            self.delta_lights,
+        ),
+        line(f.glossy, "glossy (Phong) materials", "no glossy materials"),
+        line(
+            f.delta_lights,
             "delta lights: exact direct light by shadow rays",
             "no delta lights: no L0 shadow rays",
-        );
-        say(
-            &mut v,
-            self.area_lights,
+        ),
+        line(
+            f.triangle_lights,
             "area lights: emission sampling and NEE",
             "no area lights: no area-light NEE",
-        );
-        say(
-            &mut v,
-            self.environment,
+        ),
+        line(
+            f.has_environment(),
             "environment light",
             "no environment light: escaped rays add nothing",
-        );
-        v
-    }
+        ),
+    ]
 }
 
 /// A built scene: flat arrays in triangle order (not BVH order).
@@ -465,7 +442,7 @@ impl Scene {
                 let path = base
                     .map(|b| b.join(obj))
                     .unwrap_or_else(|| PathBuf::from(obj));
-                let loaded = crate::mesh::load_obj_with_materials(&path)
+                let loaded = obj::load_obj_with_materials(&path)
                     .map_err(|e| cx.err("meshes", Some(i), Some("obj"), e))?;
                 // MTL values get the scene file's rules.
                 let mtl_cx = Ctx { file, text: None };
@@ -719,36 +696,25 @@ impl Scene {
                 "the scene has no geometry: expected at least one mesh or sphere",
             ));
         }
-        let used = |f: &dyn Fn(&MaterialKind) -> bool| {
-            material
-                .iter()
-                .any(|&m| f(&desc.materials[m as usize].kind))
-        };
-        let features = SceneFeatures {
-            specular: used(&|k| k.is_specular()),
-            glossy: used(&|k| matches!(k, MaterialKind::Phong { .. })),
-            delta_lights: desc
-                .lights
-                .iter()
-                .any(|l| matches!(l, LightDesc::Point { .. } | LightDesc::Directional { .. })),
-            area_lights: !emitters.is_empty(),
-            environment: desc
-                .lights
-                .iter()
-                .any(|l| matches!(l, LightDesc::Environment { .. })),
-        };
-        if !features.delta_lights && !features.area_lights && !features.environment {
-            return Err(cx.err("lights", None, None, "the scene has no light: expected a point/directional/environment light or an emitter material"));
-        }
-        Ok(Scene {
+        let mut scene = Scene {
             desc,
             source: file.to_string(),
             triangles,
             normals,
             material,
             emitters,
-            features,
-        })
+            features: SceneFeatures::default(),
+        };
+        scene.features = TransportFeatures::of(
+            &scene.core_bsdfs(),
+            &scene.material,
+            scene.material.len(),
+            &scene.core_lights(),
+        );
+        if !scene.features.delta_lights && !scene.features.area_lights {
+            return Err(cx.err("lights", None, None, "the scene has no light: expected a point/directional/environment light or an emitter material"));
+        }
+        Ok(scene)
     }
 }
 
