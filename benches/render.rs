@@ -16,7 +16,7 @@ use std::time::Duration;
 use bdpm_core::mis::Strategy;
 use bdpm_core::photon::PhotonKind;
 use bdpm_core::rng::Domain;
-use bdpm_core::transport::mixed::nu;
+use bdpm_core::transport::mixed::density_ratio;
 use bdpm_core::transport::{
     AreaDirect, CameraConfig, FrozenMap, LightPathConfig, Mixing, PhotonMaps, path_trace_sample,
     trace_camera_sample,
@@ -136,7 +136,7 @@ fn bench(c: &mut Criterion) {
                     e0: sv.emission.total(),
                     area_direct: AreaDirect::Nee,
                 },
-                nu: nu(pixels, RADIUS, fpaths, fr),
+                nu: density_ratio(pixels, RADIUS, fpaths, fr),
                 origin_cache: None,
             };
             g.bench_function("camera_pass_optimal_box", |b| {

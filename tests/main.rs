@@ -22,7 +22,15 @@
 //! * `direct_light` — exact L0 of delta lights through the BVH against analytic irradiance;
 //! * `render` — the fixed-BDD renderer and the reference path tracer against known answers
 //!   (furnace, plane under a point light, BDD M vs M+1, BDPM vs PT, caustics), determinism
-//!   across thread counts, and what a scene leaves out.
+//!   across thread counts, and what a scene leaves out;
+//! * `adaptive` — the mixed strategies' weights from the frozen map against closed forms
+//!   (furnace, two-albedo sphere), w0 + w1 = 1 on join paths;
+//! * `mis` — the weight solver against brute force and its limits;
+//! * `stiff` — stiff and extreme cases: the three-zone sphere's variance bars, inputs that
+//!   used to panic, leaks, the diffuse-depth cap, no negative pixel on any scene;
+//! * `report` — error metrics, checkpoints, split-half estimates and output files;
+//! * `dirty_buffers` — lent buffers full of garbage give the same results as clean ones;
+//! * `golden` — the exact bits of every canonical scene's image, pinned by hash.
 
 mod rays_gen;
 mod support;

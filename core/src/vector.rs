@@ -1,5 +1,5 @@
 //! Small vector and colour arithmetic on `[f32; 3]`, the bottom layer of the core beside
-//! [`crate::simd`]: it knows nothing of rays, surfaces or scenes, and every other module (and
+//! `simd` (the SIMD wrappers): it knows nothing of rays, surfaces or scenes, and every other module (and
 //! the host) takes its `dot`, `cross`, `normalize`, … from here instead of keeping a copy.
 //!
 //! Why plain arrays and free functions rather than a vector type: the core's public data

@@ -19,7 +19,8 @@ const _: () = assert!(std::mem::size_of::<Bvh2Node>() == std::mem::size_of::<Bvh
 const _: () = assert!(std::mem::align_of::<Bvh2Node>() == std::mem::align_of::<BvhNode>());
 
 /// obvhs's build-quality presets, fastest build to fastest traversal.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum BuildQuality {
     /// `BvhBuildParams::fastest_build`: one primitive per leaf, no reinsertion.
     Fastest,

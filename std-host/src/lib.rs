@@ -1,22 +1,46 @@
 //! # bdpm-host
 //!
-//! The `std` side of bdpm: BVH construction with `obvhs` ([`accel`]), built-in meshes and the
-//! canonical scene geometry ([`mesh`]), ray generators for benchmarks and tests ([`rays`]),
-//! image output ([`image_io`]) and the ray-throughput harness behind `bdpm bench-rays`
-//! ([`bench_rays`]).
+//! The `std` side of bdpm.
+//!
+//! Always built (the lean library an engine embeds, `default-features = false`):
+//! * [`accel`] — BVH construction with `obvhs` and the collapse into the core's 8-wide BVH;
+//! * [`mesh`] — meshes from parameters (icosphere, random soup);
+//! * [`rays`] — ray generators for benchmarks and tests.
+//!
+//! With the default `cli` feature:
+//! * [`scene`] — built-in scenes, the TOML scene format, OBJ/MTL loading and validation;
+//! * [`render`] — the render driver (light pass, maps, frozen map, camera pass, threads);
+//! * [`session`], [`report`], [`compare`], [`preview`] — what the `bdpm` commands run:
+//!   checkpoints and error against time, strategy comparisons, geometry previews;
+//! * [`image_io`], [`output`], [`input`], [`memory`], [`interrupt`] — EXR/PNG I/O, outputs
+//!   written as one set, bounded reads, the memory estimate, SIGINT/SIGTERM;
+//! * [`bench_rays`] — the ray-throughput harness behind `bdpm bench-rays`.
 
 pub mod accel;
-pub mod bench_rays;
-pub mod compare;
-pub mod image_io;
-pub mod input;
-pub mod interrupt;
-pub mod memory;
 pub mod mesh;
-pub mod output;
-pub mod preview;
 pub mod rays;
+
+#[cfg(feature = "cli")]
+pub mod bench_rays;
+#[cfg(feature = "cli")]
+pub mod compare;
+#[cfg(feature = "cli")]
+pub mod image_io;
+#[cfg(feature = "cli")]
+pub mod input;
+#[cfg(feature = "cli")]
+pub mod interrupt;
+#[cfg(feature = "cli")]
+pub mod memory;
+#[cfg(feature = "cli")]
+pub mod output;
+#[cfg(feature = "cli")]
+pub mod preview;
+#[cfg(feature = "cli")]
 pub mod render;
+#[cfg(feature = "cli")]
 pub mod report;
+#[cfg(feature = "cli")]
 pub mod scene;
+#[cfg(feature = "cli")]
 pub mod session;

@@ -30,7 +30,7 @@ use bdpm_core::mis::{BallTerm, Strategy};
 use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind};
 use bdpm_core::rng::{Domain, KeyedRng};
 use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
-use bdpm_core::transport::mixed::{frozen_entry, nu, origin_entry};
+use bdpm_core::transport::mixed::{density_ratio, frozen_entry, origin_entry};
 use bdpm_core::transport::{
     AreaDirect, CameraConfig, FrozenEntry, FrozenMap, LightPassStats, LightPathConfig, Mixing,
     PhotonMaps, gathered_direct_or_caustic, path_trace_sample, trace_camera_sample,
@@ -538,7 +538,12 @@ impl<'s> Prepared<'s> {
                             e0,
                             area_direct: settings.area_direct,
                         },
-                        nu: nu(settings.light_paths, radius, frozen_paths, frozen_radius),
+                        nu: density_ratio(
+                            settings.light_paths,
+                            radius,
+                            frozen_paths,
+                            frozen_radius,
+                        ),
                         origin_cache: None,
                     });
                     // The exact Lambertian-origin shortcut (`docs/method.md` rule 4) pays when

@@ -454,7 +454,7 @@ pub fn with_mixing<R>(
                     e0: sv.emission.total(),
                     area_direct: settings.area_direct,
                 },
-                nu: bdpm_core::transport::mixed::nu(
+                nu: bdpm_core::transport::mixed::density_ratio(
                     settings.light_paths,
                     settings.radius,
                     paths,

@@ -20,13 +20,13 @@
 //!   descends while many lanes agree and drops to single-ray traversal of the current subtree
 //!   once [`SWITCH_THRESHOLD`] or fewer lanes remain active.
 
+mod eight;
 mod node;
 mod packet;
 mod single;
-mod wide;
 
+pub use eight::{TrianglePack8, WideBvhView, WideNode};
 pub use node::{BvhNode, PacketStackEntry, StackEntry};
-pub use wide::{TrianglePack8, WideBvhView, WideNode};
 
 use crate::error::{BvhError, CapacityError};
 use crate::geometry::{Hit, HitPacket8, Ray, RayPacket8, Triangle};

@@ -141,10 +141,10 @@ pub struct ZVertex {
 #[doc = include_str!("../doc/frozen_map.txt")]
 /// use bdpm_core::mis::{BallTerm, Strategy};
 /// use bdpm_core::transport::{Mixing, ZVertex};
-/// use bdpm_core::transport::mixed::nu;
+/// use bdpm_core::transport::mixed::density_ratio;
 /// let frozen = FrozenMap { grid: &grid, cache: &cache, radius: pilot_radius, light_paths: pilot_paths, e0, area_direct: AreaDirect::Nee };
 /// // This iteration: N = 1000 light paths at r = 0.05, so ν = N S / (N′ S′).
-/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: nu(1000, 0.05, pilot_paths, pilot_radius), origin_cache: None };
+/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: density_ratio(1000, 0.05, pilot_paths, pilot_radius), origin_cache: None };
 /// let sp = scene.surface_at(0, [0.1, 0.1, 0.0]).unwrap();
 /// let v = [-0.1f32 / 0.911, -0.1 / 0.911, 0.9 / 0.911];
 /// let z = ZVertex { sp, bsdf: scene.bsdf(sp.material), wo: sp.frame.to_local(v) };
@@ -183,9 +183,11 @@ pub fn is_weighted(p: &Photon) -> bool {
         && p.origin_prim != NO_PRIM
 }
 
-/// `ν = N S/(N′ S′)` for render paths `n`, radius `r` and the frozen map; 0 when undefined.
+/// The photon-density ratio `ν = N S/(N′ S′)` of the render's `n` paths at radius `r` to the
+/// frozen map's; 0 when undefined. It converts the frozen map's raw sums to the render's
+/// density, every iteration (`docs/method.md` rule 14).
 #[inline]
-pub fn nu(n: u64, r: f32, frozen_paths: u64, frozen_radius: f32) -> f64 {
+pub fn density_ratio(n: u64, r: f32, frozen_paths: u64, frozen_radius: f32) -> f64 {
     let v = (n as f64 * f64::from(r) * f64::from(r))
         / (frozen_paths as f64 * f64::from(frozen_radius) * f64::from(frozen_radius));
     if v.is_finite() && v > 0.0 { v } else { 0.0 }

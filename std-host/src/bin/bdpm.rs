@@ -587,7 +587,10 @@ fn render(a: &RenderArgs) -> Result<(), String> {
             "scene": scene.source,
             "reference": reference.as_ref().map(|r| r.path.display().to_string()),
             "width": out.width, "height": out.height,
-            "method": format!("{:?}", s.method),
+            "schema": SUMMARY_SCHEMA,
+            "bdpm_version": env!("CARGO_PKG_VERSION"),
+            "isa": isa(),
+            "method": method_name(s.method),
             "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha,
             "strategy": bdpm_host::render::strategy_name(s.strategy),
             "frozen_photons": st.frozen_photons, "frozen_paths": st.frozen_paths,
@@ -867,7 +870,8 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
     let comments = describe(&prepared, &s, None);
     let doc = serde_json::json!({
         "reference_of": scene.source,
-        "method": format!("{:?}", s.method), "strategy": strategy_name(s.strategy),
+        "schema": SUMMARY_SCHEMA, "bdpm_version": env!("CARGO_PKG_VERSION"), "isa": isa(),
+        "method": method_name(s.method), "strategy": strategy_name(s.strategy),
         "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha, "seed": s.seed,
         "iterations": out.stats.iterations, "seconds": out.stats.total.as_secs_f64(),
         "light_paths_per_iteration": s.light_paths,
@@ -956,4 +960,33 @@ fn prepare<'s>(
     let prepared = bdpm_host::render::Prepared::new(scene, s.quality)?;
     render_estimate(&prepared, s)?.check(limit, &from)?;
     Ok(prepared)
+}
+
+/// Version of the JSON summary's layout (raised when a field changes meaning or goes).
+const SUMMARY_SCHEMA: u32 = 1;
+
+/// The estimator as the CLI names it (`--method`).
+fn method_name(m: bdpm_host::render::Method) -> &'static str {
+    match m {
+        bdpm_host::render::Method::Bdpm => "bdpm",
+        bdpm_host::render::Method::PathTracer => "pt",
+    }
+}
+
+/// The target and the SIMD features this binary was compiled for (images are bit-identical
+/// only between builds of the same ISA).
+fn isa() -> String {
+    let mut f = vec![std::env::consts::ARCH.to_string()];
+    for (on, name) in [
+        (cfg!(target_feature = "sse4.1"), "sse4.1"),
+        (cfg!(target_feature = "avx"), "avx"),
+        (cfg!(target_feature = "avx2"), "avx2"),
+        (cfg!(target_feature = "fma"), "fma"),
+        (cfg!(target_feature = "neon"), "neon"),
+    ] {
+        if on {
+            f.push(name.to_string());
+        }
+    }
+    f.join("+")
 }
