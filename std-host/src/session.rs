@@ -161,6 +161,160 @@ pub fn describe(
     ]
 }
 
+/// Version of the JSON summary's layout (raised when a field changes meaning or goes).
+pub const SUMMARY_SCHEMA: u32 = 1;
+
+/// Seconds per pass, in the JSON summary.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PassSeconds {
+    /// The whole render.
+    pub total: f64,
+    /// The BVH build.
+    pub bvh_build: f64,
+    /// Light passes.
+    pub light_pass: f64,
+    /// Grid builds.
+    pub grid_build: f64,
+    /// Camera passes.
+    pub camera_pass: f64,
+}
+
+/// Photons stored per kind, in the JSON summary.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PhotonCounts {
+    /// DIRECT photons.
+    pub direct: u64,
+    /// CAUSTIC photons.
+    pub caustic: u64,
+    /// DIFFUSE photons.
+    pub diffuse: u64,
+}
+
+/// The `summary` of a render's JSON file (and of `bdpm render --json`): what was rendered,
+/// how, what it cost and the last checkpoint. One type, serialised by serde.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RenderSummary {
+    /// [`SUMMARY_SCHEMA`].
+    pub schema: u32,
+    /// The crate version of the binary.
+    pub bdpm_version: &'static str,
+    /// Target and SIMD features of the binary.
+    pub isa: String,
+    /// `builtin:NAME` or the scene file.
+    pub scene: String,
+    /// The reference image, if any.
+    pub reference: Option<String>,
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// `bdpm` or `pt`.
+    pub method: &'static str,
+    /// BDD M.
+    pub bdd: u32,
+    /// Gather radius r_0.
+    pub radius: f32,
+    /// Radius reduction exponent.
+    pub alpha: f32,
+    /// The strategy as `--strategy` names it.
+    pub strategy: String,
+    /// Frozen-map photons.
+    pub frozen_photons: u64,
+    /// Frozen-map light paths N′.
+    pub frozen_paths: u64,
+    /// Frozen-map radius r′.
+    pub frozen_radius: f32,
+    /// Frozen-map build time.
+    pub frozen_build_seconds: f64,
+    /// Camera samples retraced with a larger weight scratch.
+    pub retraced_samples: u64,
+    /// N per iteration.
+    pub light_paths_per_iteration: u64,
+    /// Samples per pixel per iteration.
+    pub spp: u32,
+    /// Worker threads.
+    pub threads: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Iterations done.
+    pub iterations: u32,
+    /// Time per pass.
+    pub seconds: PassSeconds,
+    /// Photons per kind.
+    pub photons: PhotonCounts,
+    /// Light rays traced.
+    pub light_rays: u64,
+    /// Light paths ended by a guard.
+    pub truncated_light_paths: u64,
+    /// Light chunks retraced at the exact size.
+    pub retraced_chunks: u64,
+    /// Camera samples.
+    pub camera_samples: u64,
+    /// What the scene let the renderer leave out.
+    pub left_out: Vec<String>,
+    /// Stopped by a signal.
+    pub interrupted: bool,
+    /// The last checkpoint.
+    pub last_checkpoint: Option<Checkpoint>,
+}
+
+impl RenderSummary {
+    /// The summary of `output`, rendered from `source` with `s`.
+    pub fn new(
+        source: &str,
+        reference: Option<&ReferenceImage>,
+        s: &RenderSettings,
+        output: &RenderOutput,
+        last_checkpoint: Option<&Checkpoint>,
+        isa: String,
+    ) -> Self {
+        let st = &output.stats;
+        Self {
+            schema: SUMMARY_SCHEMA,
+            bdpm_version: env!("CARGO_PKG_VERSION"),
+            isa,
+            scene: source.to_string(),
+            reference: reference.map(|r| r.path.display().to_string()),
+            width: output.width,
+            height: output.height,
+            method: crate::render::method_name(s.method),
+            bdd: s.bdd,
+            radius: s.radius,
+            alpha: s.alpha,
+            strategy: strategy_name(s.strategy),
+            frozen_photons: st.frozen_photons,
+            frozen_paths: st.frozen_paths,
+            frozen_radius: st.frozen_radius,
+            frozen_build_seconds: st.frozen_build.as_secs_f64(),
+            retraced_samples: st.retraced_samples,
+            light_paths_per_iteration: s.light_paths,
+            spp: s.samples_per_pixel,
+            threads: s.threads,
+            seed: s.seed,
+            iterations: st.iterations,
+            seconds: PassSeconds {
+                total: st.total.as_secs_f64(),
+                bvh_build: st.bvh_build.as_secs_f64(),
+                light_pass: st.light_pass.as_secs_f64(),
+                grid_build: st.grid_build.as_secs_f64(),
+                camera_pass: st.camera_pass.as_secs_f64(),
+            },
+            photons: PhotonCounts {
+                direct: st.photons_by_kind[0],
+                caustic: st.photons_by_kind[1],
+                diffuse: st.photons_by_kind[2],
+            },
+            light_rays: st.light.rays,
+            truncated_light_paths: st.light.truncated,
+            retraced_chunks: st.retraced_chunks,
+            camera_samples: st.camera_samples,
+            left_out: st.left_out.clone(),
+            interrupted: st.interrupted,
+            last_checkpoint: last_checkpoint.cloned(),
+        }
+    }
+}
+
 /// The files a render writes beside `out` (`.exr`, `.png`, `.csv`, `.json`).
 #[derive(Clone, Debug)]
 pub struct Written {

@@ -583,36 +583,15 @@ fn render(a: &RenderArgs) -> Result<(), String> {
     let st = &out.stats;
     let comments = describe(&prepared, &s, reference.as_ref());
     let (written, doc) = {
-        let doc = serde_json::json!({
-            "scene": scene.source,
-            "reference": reference.as_ref().map(|r| r.path.display().to_string()),
-            "width": out.width, "height": out.height,
-            "schema": SUMMARY_SCHEMA,
-            "bdpm_version": env!("CARGO_PKG_VERSION"),
-            "isa": isa(),
-            "method": method_name(s.method),
-            "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha,
-            "strategy": bdpm_host::render::strategy_name(s.strategy),
-            "frozen_photons": st.frozen_photons, "frozen_paths": st.frozen_paths,
-            "frozen_radius": st.frozen_radius,
-            "frozen_build_seconds": st.frozen_build.as_secs_f64(),
-            "retraced_samples": st.retraced_samples,
-            "light_paths_per_iteration": s.light_paths,
-            "spp": s.samples_per_pixel, "threads": s.threads, "seed": s.seed,
-            "iterations": st.iterations,
-            "seconds": {
-                "total": st.total.as_secs_f64(), "bvh_build": st.bvh_build.as_secs_f64(),
-                "light_pass": st.light_pass.as_secs_f64(), "grid_build": st.grid_build.as_secs_f64(),
-                "camera_pass": st.camera_pass.as_secs_f64(),
-            },
-            "photons": {"direct": st.photons_by_kind[0], "caustic": st.photons_by_kind[1], "diffuse": st.photons_by_kind[2]},
-            "light_rays": st.light.rays, "truncated_light_paths": st.light.truncated,
-            "retraced_chunks": st.retraced_chunks,
-            "camera_samples": st.camera_samples,
-            "left_out": st.left_out,
-            "interrupted": st.interrupted,
-            "last_checkpoint": rows.last(),
-        });
+        let summary = bdpm_host::session::RenderSummary::new(
+            &scene.source,
+            reference.as_ref(),
+            &s,
+            &out,
+            rows.last(),
+            isa(),
+        );
+        let doc = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
         let written = write_outputs(&out_path, &out, &rows, &comments, doc.clone())?;
         (written, doc)
     };
@@ -870,8 +849,8 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
     let comments = describe(&prepared, &s, None);
     let doc = serde_json::json!({
         "reference_of": scene.source,
-        "schema": SUMMARY_SCHEMA, "bdpm_version": env!("CARGO_PKG_VERSION"), "isa": isa(),
-        "method": method_name(s.method), "strategy": strategy_name(s.strategy),
+        "schema": bdpm_host::session::SUMMARY_SCHEMA, "bdpm_version": env!("CARGO_PKG_VERSION"), "isa": isa(),
+        "method": bdpm_host::render::method_name(s.method), "strategy": strategy_name(s.strategy),
         "bdd": s.bdd, "radius": s.radius, "alpha": s.alpha, "seed": s.seed,
         "iterations": out.stats.iterations, "seconds": out.stats.total.as_secs_f64(),
         "light_paths_per_iteration": s.light_paths,
@@ -960,17 +939,6 @@ fn prepare<'s>(
     let prepared = bdpm_host::render::Prepared::new(scene, s.quality)?;
     render_estimate(&prepared, s)?.check(limit, &from)?;
     Ok(prepared)
-}
-
-/// Version of the JSON summary's layout (raised when a field changes meaning or goes).
-const SUMMARY_SCHEMA: u32 = 1;
-
-/// The estimator as the CLI names it (`--method`).
-fn method_name(m: bdpm_host::render::Method) -> &'static str {
-    match m {
-        bdpm_host::render::Method::Bdpm => "bdpm",
-        bdpm_host::render::Method::PathTracer => "pt",
-    }
 }
 
 /// The target and the SIMD features this binary was compiled for (images are bit-identical

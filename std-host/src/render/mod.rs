@@ -1,0 +1,420 @@
+//! The render driver: iterations of a photon pass and a camera pass over a built scene, on
+//! any number of threads, with bit-identical results for every thread count.
+//!
+//! One iteration t (`docs/method.md` §6):
+//! 1. **Photon pass.** N_F light paths in chunks of [`LIGHT_CHUNK`] paths; a worker traces a
+//!    chunk into its own buffer (each path has its own keyed stream), and on a capacity
+//!    error retraces the chunk into a buffer of the exact size the core reported — photons are
+//!    never dropped. Chunks are concatenated in path order, then split into the caustic map
+//!    (CAUSTIC, and DIRECT photons of photon-owned lights) and the diffuse map (DIFFUSE); each
+//!    gets a [`HashGrid`]. A map the scene cannot have (no specular material ⇒ no caustic
+//!    photons) is never allocated.
+//! 2. **Camera pass.** 4×2 pixel tiles; primary rays go through the BVH as 8-ray packets,
+//!    then each lane continues alone. N_B samples per pixel, each from its own keyed stream.
+//! 3. **Accumulate.** Each pixel's per-iteration mean is added to an `f64` running sum in
+//!    iteration order; which thread computed it does not matter, so the image bits depend
+//!    only on the seed and the settings.
+//!
+//! The radius follows probabilistic progressive photon mapping (Knaus & Zwicker 2011):
+//! `r_t = r_0 · (t+1)^((α−1)/2)`, as in SmallVCM; `α = 1` keeps it fixed (the default, and
+//! what the MIS weights of `docs/method.md` assume within an iteration), SmallVCM uses `α = 0.75`.
+
+use std::time::{Duration, Instant};
+
+use bdpm_core::bsdf::Bsdf;
+use bdpm_core::light::Light;
+use bdpm_core::mis::{BallTerm, Strategy};
+use bdpm_core::photon::Photon;
+use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
+use bdpm_core::transport::mixed::{density_ratio, origin_entry};
+use bdpm_core::transport::{
+    AreaDirect, CameraConfig, FrozenEntry, FrozenMap, LightPathConfig, Mixing, PhotonMaps,
+    path_trace_sample, trace_camera_sample,
+};
+
+use crate::accel::{BuildQuality, Bvh, WideBvh};
+use crate::scene::{MaterialKind, Scene};
+
+mod camera_pass;
+mod frozen;
+mod light_pass;
+mod maps;
+mod parallel;
+mod settings;
+mod stats;
+
+pub use camera_pass::*;
+pub use frozen::*;
+pub use light_pass::*;
+pub use maps::*;
+pub use parallel::*;
+pub use settings::*;
+pub use stats::*;
+
+/// A scene with its acceleration structure and core arrays, ready to render many times.
+#[derive(Debug)]
+pub struct Prepared<'s> {
+    /// The scene.
+    pub scene: &'s Scene,
+    /// The 8-wide BVH.
+    pub wide: WideBvh,
+    /// Core BSDFs per material.
+    pub bsdfs: Vec<Bsdf>,
+    /// Core lights.
+    pub lights: Vec<Light>,
+    /// Triangle → light index.
+    pub light_of_triangle: Vec<u32>,
+    /// BVH build time.
+    pub build_time: Duration,
+}
+
+impl<'s> Prepared<'s> {
+    /// Builds the BVH and the core arrays.
+    ///
+    /// # Errors
+    /// A message if the BVH cannot be built.
+    pub fn new(scene: &'s Scene, quality: BuildQuality) -> Result<Self, String> {
+        let start = Instant::now();
+        let bvh = Bvh::build(&scene.triangles, quality).map_err(|e| e.to_string())?;
+        let wide = WideBvh::from_bvh2(&bvh).map_err(|e| e.to_string())?;
+        let build_time = start.elapsed();
+        let lights = scene.core_lights();
+        let mut light_of_triangle = vec![NO_LIGHT; scene.triangles.len()];
+        let mut next = scene.desc.lights.len() as u32;
+        for &t in &scene.emitters {
+            let m = scene.material[t as usize] as usize;
+            if matches!(scene.desc.materials[m].kind, MaterialKind::Emitter { .. }) {
+                light_of_triangle[t as usize] = next;
+                next += 1;
+            }
+        }
+        Ok(Self {
+            scene,
+            wide,
+            bsdfs: scene.core_bsdfs(),
+            lights,
+            light_of_triangle,
+            build_time,
+        })
+    }
+
+    /// Calls `f` with the core's view of the scene (for benchmarks and embedders that drive
+    /// the passes themselves).
+    ///
+    /// # Errors
+    /// A message if the core rejects the scene.
+    pub fn with_view<R>(&self, f: impl FnOnce(&SceneView<'_>) -> R) -> Result<R, String> {
+        let view = self.wide.view().map_err(|e| e.to_string())?;
+        let camera = self
+            .scene
+            .core_camera()
+            .ok_or_else(|| format!("{}: the camera is invalid", self.scene.source))?;
+        let arrays = SceneArrays {
+            triangles: &self.scene.triangles,
+            shading_normals: &self.scene.normals,
+            material: &self.scene.material,
+            bsdfs: &self.bsdfs,
+            lights: &self.lights,
+            light_of_triangle: &self.light_of_triangle,
+        };
+        let mut cdf_emission = vec![0.0f32; self.lights.len()];
+        let mut cdf_nee = vec![0.0f32; self.lights.len()];
+        let sv = SceneView::new(&view, arrays, camera, &mut cdf_emission, &mut cdf_nee)
+            .map_err(|e| format!("{}: {e}", self.scene.source))?;
+        Ok(f(&sv))
+    }
+
+    /// Renders with `settings`, calling `on_iteration` after every iteration.
+    ///
+    /// # Errors
+    /// A message for invalid settings or a scene the core rejects.
+    pub fn render(
+        &self,
+        settings: &RenderSettings,
+        mut on_iteration: impl FnMut(&IterationReport<'_>),
+    ) -> Result<RenderOutput, String> {
+        settings.validate()?;
+        self.with_view(|sv| self.render_view(sv, settings, None, &mut on_iteration))?
+    }
+
+    /// [`Self::render`] reusing a frozen map built by [`Self::build_frozen`] (for many renders
+    /// that share one; the settings' strategy must not be fixed for it to be read).
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    pub fn render_with_frozen(
+        &self,
+        settings: &RenderSettings,
+        frozen: &mut FrozenStore,
+        mut on_iteration: impl FnMut(&IterationReport<'_>),
+    ) -> Result<RenderOutput, String> {
+        settings.validate()?;
+        self.with_view(|sv| self.render_view(sv, settings, Some(frozen), &mut on_iteration))?
+    }
+
+    /// The frozen map of `settings` (pilot pass keyed by `frozen_seed` or the seed).
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    pub fn build_frozen(&self, settings: &RenderSettings) -> Result<FrozenStore, String> {
+        settings.validate()?;
+        self.with_view(|sv| FrozenStore::build(sv, settings))?
+    }
+
+    fn render_view(
+        &self,
+        sv: &SceneView<'_>,
+        settings: &RenderSettings,
+        frozen: Option<&mut FrozenStore>,
+        on_iteration: &mut impl FnMut(&IterationReport<'_>),
+    ) -> Result<RenderOutput, String> {
+        let start = Instant::now();
+        let camera = sv.camera;
+        let (w, h) = (camera.width(), camera.height());
+        let mut stats = RenderStats {
+            bvh_build: self.build_time,
+            left_out: left_out(sv, settings),
+            ..RenderStats::default()
+        };
+        let light_cfg = LightPathConfig {
+            // DIRECT photons of delta lights are never gathered; the weights read them from
+            // the frozen map only (origins are recorded by triangle, not by photon).
+            direct_delta: false,
+            direct_area: settings.area_direct == AreaDirect::Photons,
+            caustic: sv.features.specular,
+            diffuse: true,
+        };
+        let cam_cfg = CameraConfig {
+            bdd: settings.bdd,
+            area_direct: settings.area_direct,
+        };
+        let npix = (w as usize) * (h as usize);
+        let mut sum = vec![[0.0f64; 3]; npix];
+        let mut halves = [vec![[0.0f64; 3]; npix], vec![[0.0f64; 3]; npix]];
+        let mut iter_img = vec![[0.0f32; 3]; npix];
+        // The frozen map (`docs/method.md` §4, `docs/method.md` rule 15): a pilot pass in its own key
+        // domain, every kind stored, never added to the image.
+        let mixed = settings.method == Method::Bdpm && settings.strategy != Strategy::Fixed;
+        let fs = Instant::now();
+        let mut own_store = if mixed && frozen.is_none() {
+            Some(FrozenStore::build(sv, settings)?)
+        } else {
+            None
+        };
+        let store: Option<&mut FrozenStore> = match (mixed, frozen) {
+            (false, _) => None,
+            (true, Some(f)) => Some(f),
+            (true, None) => own_store.as_mut(),
+        };
+        let frozen_radius = store
+            .as_ref()
+            .map_or(settings.frozen_radius_used(), |f| f.radius);
+        stats.frozen_radius = if mixed { frozen_radius } else { 0.0 };
+        let e0 = sv.emission.total();
+        stats.frozen_photons = store.as_ref().map_or(0, |f| f.photons.len() as u64);
+        let frozen_paths = store.as_ref().map_or(0, |f| f.paths);
+        stats.frozen_paths = frozen_paths;
+        let frozen_map = match store {
+            Some(f) if !f.photons.is_empty() => Some(f.map()?),
+            _ => None,
+        };
+        stats.frozen_build = fs.elapsed();
+        let mut t = 0u32;
+        loop {
+            let radius = settings.radius_at(t);
+            match settings.method {
+                Method::Bdpm => {
+                    let ls = Instant::now();
+                    let (photons, lstats, retraced) =
+                        light_pass(sv, &light_cfg, settings, t, settings.threads)?;
+                    stats.light.add(&lstats);
+                    stats.retraced_chunks += retraced;
+                    let (caustic, diffuse): (Vec<Photon>, Vec<Photon>) =
+                        split_maps(&photons, settings.area_direct);
+                    let caustic = bucket_order(caustic, radius)?;
+                    let diffuse = bucket_order(diffuse, radius)?;
+                    for p in &photons {
+                        stats.photons_by_kind[(p.kind as usize).min(2)] += 1;
+                    }
+                    drop(photons);
+                    stats.light_pass += ls.elapsed();
+                    stats.caustic_map_bytes = stats
+                        .caustic_map_bytes
+                        .max(caustic.capacity() * std::mem::size_of::<Photon>());
+                    stats.diffuse_map_bytes = stats
+                        .diffuse_map_bytes
+                        .max(diffuse.capacity() * std::mem::size_of::<Photon>());
+                    let gs = Instant::now();
+                    let mut cbuf = GridStorage::new(caustic.len());
+                    let mut dbuf = GridStorage::new(diffuse.len());
+                    let cgrid = if caustic.is_empty() {
+                        None
+                    } else {
+                        Some(cbuf.build(&caustic, radius)?)
+                    };
+                    let dgrid = if diffuse.is_empty() {
+                        None
+                    } else {
+                        Some(dbuf.build(&diffuse, radius)?)
+                    };
+                    stats.grid_build += gs.elapsed();
+                    let maps = PhotonMaps {
+                        caustic: cgrid.as_ref(),
+                        diffuse: dgrid.as_ref(),
+                        radius,
+                        light_paths: settings.light_paths,
+                    };
+                    let mut mixing = frozen_map.as_ref().map(|(g, cache)| Mixing {
+                        strategy: settings.strategy,
+                        frozen: FrozenMap {
+                            grid: g,
+                            cache,
+                            radius: frozen_radius,
+                            light_paths: frozen_paths,
+                            e0,
+                            area_direct: settings.area_direct,
+                        },
+                        nu: density_ratio(
+                            settings.light_paths,
+                            radius,
+                            frozen_paths,
+                            frozen_radius,
+                        ),
+                        origin_cache: None,
+                    });
+                    // The exact Lambertian-origin shortcut (`docs/method.md` rule 4) pays when
+                    // more photon lookups are expected (samples × photons per gather, probed
+                    // at up to 256 photon positions) than there are photons. The weights are
+                    // the same bits either way, so this choice cannot change the image.
+                    let samples = npix as u64 * u64::from(settings.samples_per_pixel);
+                    let per_gather = dgrid.as_ref().map_or(0.0, |g| {
+                        let stride = (diffuse.len() / 256).max(1);
+                        let (mut found, mut probes) = (0u64, 0u64);
+                        for p in diffuse.iter().step_by(stride) {
+                            g.query(
+                                p.position,
+                                radius,
+                                &bdpm_core::photon::QueryFilter::ALL,
+                                |_, _| found += 1,
+                            );
+                            probes += 1;
+                        }
+                        found as f64 / probes.max(1) as f64
+                    });
+                    let origin_cache: Vec<FrozenEntry> = match &mixing {
+                        Some(mx) if samples as f64 * per_gather >= diffuse.len() as f64 => {
+                            parallel_map(&diffuse, settings.threads, |p| {
+                                origin_entry(sv, &mx.frozen, p)
+                            })
+                        }
+                        _ => Vec::new(),
+                    };
+                    if let Some(mx) = mixing.as_mut()
+                        && !origin_cache.is_empty()
+                    {
+                        mx.origin_cache = Some(&origin_cache);
+                    }
+                    // Without a single pilot photon `mixing` is None: every weight would be 0,
+                    // and the pass runs as fixed BDD = M.
+                    let cs = Instant::now();
+                    stats.retraced_samples +=
+                        camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, wk| {
+                            let saved = rng.clone();
+                            loop {
+                                match trace_camera_sample(
+                                    sv,
+                                    &maps,
+                                    &cam_cfg,
+                                    mixing.as_ref(),
+                                    rng,
+                                    ray,
+                                    Some(hit),
+                                    &mut wk.stack,
+                                    &mut wk.terms,
+                                ) {
+                                    Ok(v) => break v,
+                                    // Deterministic retry: same stream, room for every term
+                                    // (`needed` grows, so this ends).
+                                    Err(e) if e.needed > wk.terms.len() => {
+                                        wk.retraced += 1;
+                                        wk.terms.resize(e.needed, BallTerm::default());
+                                        *rng = saved.clone();
+                                    }
+                                    Err(_) => break [0.0; 3],
+                                }
+                            }
+                        });
+                    stats.camera_pass += cs.elapsed();
+                }
+                Method::PathTracer => {
+                    let cs = Instant::now();
+                    camera_pass(sv, settings, t, &mut iter_img, |rng, ray, hit, wk| {
+                        path_trace_sample(sv, rng, ray, Some(hit), &mut wk.stack)
+                    });
+                    stats.camera_pass += cs.elapsed();
+                }
+            }
+            stats.camera_samples += npix as u64 * u64::from(settings.samples_per_pixel);
+            let half = &mut halves[(t % 2) as usize];
+            for ((s, h), p) in sum.iter_mut().zip(half.iter_mut()).zip(&iter_img) {
+                for c in 0..3 {
+                    s[c] += f64::from(p[c]);
+                    h[c] += f64::from(p[c]);
+                }
+            }
+            t += 1;
+            stats.iterations = t;
+            stats.total = start.elapsed();
+            let by_count = settings.iterations.is_some_and(|n| t >= n);
+            let by_time = settings.time.is_some_and(|d| start.elapsed() >= d);
+            let by_signal = crate::interrupt::requested();
+            stats.interrupted = by_signal && !(by_count || by_time);
+            let last = by_count || by_time || by_signal;
+            on_iteration(&IterationReport {
+                iterations: t,
+                elapsed: stats.total,
+                sum: &sum,
+                halves: [&halves[0], &halves[1]],
+                stats: &stats,
+                last,
+            });
+            if last {
+                break;
+            }
+        }
+        let inv = 1.0 / f64::from(t);
+        let image = sum.iter().map(|s| s.map(|c| (c * inv) as f32)).collect();
+        stats.total = start.elapsed();
+        Ok(RenderOutput {
+            width: w,
+            height: h,
+            image,
+            stats,
+        })
+    }
+}
+
+/// What this scene and these settings leave out, with the reason.
+pub(crate) fn left_out(sv: &SceneView<'_>, s: &RenderSettings) -> Vec<String> {
+    let mut v = Vec::new();
+    if s.method == Method::PathTracer {
+        v.push("photon pass and photon maps (reference path tracer)".into());
+    } else {
+        if !sv.features.specular {
+            v.push("caustic photons and the caustic map (no mirror or glass)".into());
+        }
+        v.push(
+            "DIRECT photons of point/directional lights (only the MIS weights read them)".into(),
+        );
+        if s.strategy == Strategy::Fixed {
+            v.push("frozen map and weight solver (fixed BDD)".into());
+        }
+    }
+    if !sv.features.delta_lights {
+        v.push("L0 shadow rays (no point or directional light)".into());
+    }
+    if !sv.features.area_lights {
+        v.push("next-event estimation (no area or environment light)".into());
+    }
+    v
+}
