@@ -440,6 +440,55 @@ fn fixed_bdd_1_and_2_agree_with_specular_transport() {
     );
 }
 
+#[test]
+fn mirror_box_bdd_difference_is_the_gather_kernel_and_vanishes_with_r() {
+    // The closed mirror box over an albedo-0.5 floor (no path near the cap), seen through a
+    // narrow view (hfov 20°) so every z_1 lies in the floor's centre, far from the walls:
+    // fixed BDD 1 gathers there without any boundary loss (its mean must not depend on r),
+    // while fixed BDD 2 gathers at z_2 all over the floor, and the gather ball near a mirror
+    // wall loses the part of its disc beyond the floor (up to 8r/3π of the light). So
+    // BDD 2 − BDD 1 must be negative and shrink in proportion to r: the difference at
+    // r = 0.02 must be 0.2× the one at r = 0.1 within 4 combined standard errors. (With a
+    // wide view z_1 also lies near the walls, seen in the mirrors, and the sign flips.)
+    // Measured: −3.4 % ± 0.2 % at r = 0.1, −0.9 % ± 0.3 % at r = 0.02.
+    let text = MIRROR_BOX
+        .replace("kd = [1.0, 1.0, 1.0]", "kd = [0.5, 0.5, 0.5]")
+        .replace("hfov_deg = 60.0", "hfov_deg = 20.0");
+    let scene = scene_from(&text, "mirror-box-narrow.toml");
+    let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
+    let entries = ["fixed:1", "fixed:2"].map(|e| Entry::parse(e, 1).unwrap());
+    let measure = |r: f32| {
+        let mut base = RenderSettings::from_scene(&scene);
+        base.light_paths = 20_000;
+        base.radius = r;
+        base.iterations = Some(1);
+        base.threads = 2;
+        let ms = compare(&prepared, &base, &entries, 32, 4, |_| {}).unwrap();
+        let (d, se) = bdpm_host::compare::paired_difference(&ms[1], &ms[0]);
+        eprintln!(
+            "mirror box, narrow view, r {r}: fixed:1 {:.5}, fixed:2 − fixed:1 {d:+.5} ± {se:.5}",
+            ms[0].mean
+        );
+        (ms[0].mean, d, se)
+    };
+    let (m_big, d_big, se_big) = measure(0.1);
+    let (m_small, d_small, se_small) = measure(0.02);
+    assert!(
+        (m_big - m_small).abs() <= 0.005 * m_small,
+        "BDD 1 depends on r: {m_big} vs {m_small}"
+    );
+    assert!(
+        d_big < -4.0 * se_big,
+        "no boundary loss at r = 0.1: {d_big} ± {se_big}"
+    );
+    let expected = 0.2 * d_big;
+    let se = (se_small.powi(2) + (0.2 * se_big).powi(2)).sqrt();
+    assert!(
+        (d_small - expected).abs() <= 4.0 * se,
+        "r = 0.02: {d_small} ± {se_small}, expected {expected} (0.2 × r = 0.1's)"
+    );
+}
+
 fn scene_from(text: &str, name: &str) -> Scene {
     let desc = bdpm_host::scene::parse_toml(text, name).unwrap();
     Scene::from_desc(desc, name, Some(text), None).unwrap()
