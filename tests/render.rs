@@ -528,7 +528,14 @@ fn bad_settings_and_arrays_are_refused() {
         lights: &lights,
         light_of_triangle: &no_light,
     };
-    match SceneView::new(&view, arrays, cam, &mut c1, &mut c2) {
+    match SceneView::new(
+        &view,
+        arrays,
+        cam,
+        &mut c1,
+        &mut c2,
+        &mut vec![bdpm_core::light::ResolvedLight::default(); 8],
+    ) {
         Err(SceneViewError::Capacity(e)) => assert_eq!((e.needed, e.available), (n, n - 1)),
         other => panic!("{other:?}"),
     }
@@ -539,7 +546,14 @@ fn bad_settings_and_arrays_are_refused() {
         material: &bad_material,
         ..arrays
     };
-    match SceneView::new(&view, arrays, cam, &mut c1, &mut c2) {
+    match SceneView::new(
+        &view,
+        arrays,
+        cam,
+        &mut c1,
+        &mut c2,
+        &mut vec![bdpm_core::light::ResolvedLight::default(); 8],
+    ) {
         Err(SceneViewError::Material { triangle: 3, .. }) => {}
         other => panic!("{other:?}"),
     }
@@ -550,7 +564,14 @@ fn bad_settings_and_arrays_are_refused() {
         light_of_triangle: &bad_light,
         ..arrays
     };
-    match SceneView::new(&view, arrays, cam, &mut c1, &mut c2) {
+    match SceneView::new(
+        &view,
+        arrays,
+        cam,
+        &mut c1,
+        &mut c2,
+        &mut vec![bdpm_core::light::ResolvedLight::default(); 8],
+    ) {
         Err(SceneViewError::Light { triangle: 5, .. }) => {}
         other => panic!("{other:?}"),
     }
@@ -560,7 +581,14 @@ fn bad_settings_and_arrays_are_refused() {
         ..arrays
     };
     assert!(matches!(
-        SceneView::new(&view, arrays, cam, &mut short, &mut c2),
+        SceneView::new(
+            &view,
+            arrays,
+            cam,
+            &mut short,
+            &mut c2,
+            &mut vec![bdpm_core::light::ResolvedLight::default(); 8]
+        ),
         Err(SceneViewError::Capacity(_))
     ));
 }

@@ -182,7 +182,9 @@ fn render(w: u32, h: u32) -> Vec<[f32; 3]> {
         lights: &lights,
         light_of_triangle: &light_of_triangle,
     };
-    let scene = SceneView::new(&bvh, arrays, camera, &mut cdf_a, &mut cdf_b).expect("valid arrays");
+    let mut resolved = [bdpm_core::light::ResolvedLight::default(); 1];
+    let scene = SceneView::new(&bvh, arrays, camera, &mut cdf_a, &mut cdf_b, &mut resolved)
+        .expect("valid arrays");
     let mut stack = vec![StackEntry::default(); bvh.stack_len()];
 
     // Photon pass into a caller buffer; on a capacity error retrace at the exact size.

@@ -11,7 +11,7 @@
 use crate::bsdf::Bsdf;
 use crate::bvh::{BvhView, StackEntry, WideBvhView};
 use crate::geometry::Ray;
-use crate::light::Light;
+use crate::light::IncidentLight;
 use crate::sampling::Frame;
 
 /// Anything that answers shadow rays: both BVH views.
@@ -84,8 +84,8 @@ impl Occluder for WideBvhView<'_> {
 /// let l0 = direct_delta(&lights, &bvh, &mut stack, [0.0; 3], &Frame::from_normal([0.0, 0.0, 1.0]), &bsdf, [0.0, 0.0, 1.0]);
 /// assert!((l0[0] - 0.5 / core::f32::consts::PI).abs() < 1e-6);
 /// ```
-pub fn direct_delta(
-    lights: &[Light],
+pub fn direct_delta<L: IncidentLight>(
+    lights: &[L],
     occluder: &impl Occluder,
     stack: &mut [StackEntry],
     p: [f32; 3],

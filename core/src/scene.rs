@@ -16,7 +16,7 @@ use crate::bvh::WideBvhView;
 use crate::camera::Camera;
 use crate::error::CapacityError;
 use crate::geometry::{Hit, Ray, Triangle};
-use crate::light::{Light, LightDistribution, SHADOW_EPSILON};
+use crate::light::{Light, LightDistribution, ResolvedLight, SHADOW_EPSILON};
 use crate::sampling::Frame;
 use crate::vector::{cross, dot, normalize_fast as normalize, sub};
 
@@ -31,7 +31,8 @@ pub const NO_LIGHT: u32 = u32::MAX;
 #[doc = include_str!("doc/two_planes.txt")]
 /// assert_eq!(arrays.triangles.len(), 4);
 /// let (mut emission_cdf, mut nee_cdf) = ([0.0f32; 1], [0.0f32; 1]);
-/// let scene = SceneView::new(&bvh, arrays, camera, &mut emission_cdf, &mut nee_cdf).unwrap();
+/// let mut resolved = [bdpm_core::light::ResolvedLight::default(); 1];
+/// let scene = SceneView::new(&bvh, arrays, camera, &mut emission_cdf, &mut nee_cdf, &mut resolved).unwrap();
 /// // What the arrays contain decides what the kernels do: a point light → shadow rays;
 /// // no mirror or glass → no caustic photons; no area light → no NEE.
 /// assert!(scene.features.delta_lights);
@@ -128,12 +129,13 @@ impl TransportFeatures {
 /// let bad_material = [0u32, 0, 1, 7]; // there are two BSDFs
 /// let bad = SceneArrays { material: &bad_material, ..arrays };
 /// let (mut e, mut n) = ([0.0f32; 1], [0.0f32; 1]);
-/// let err = SceneView::new(&bvh, bad, camera, &mut e, &mut n).unwrap_err();
+/// let mut r = [bdpm_core::light::ResolvedLight::default(); 1];
+/// let err = SceneView::new(&bvh, bad, camera, &mut e, &mut n, &mut r).unwrap_err();
 /// assert_eq!(err, SceneViewError::Material { triangle: 3, material: 7 });
 /// // CDF buffers shorter than the light list are a capacity error, not a panic.
 /// let (mut e, mut n) = ([0.0f32; 0], [0.0f32; 1]);
 /// assert!(matches!(
-///     SceneView::new(&bvh, arrays, camera, &mut e, &mut n),
+///     SceneView::new(&bvh, arrays, camera, &mut e, &mut n, &mut r),
 ///     Err(SceneViewError::Capacity(_))
 /// ));
 /// ```
@@ -183,7 +185,8 @@ impl core::fmt::Display for SceneViewError {
 #[doc = include_str!("doc/two_planes.txt")]
 /// use bdpm_core::geometry::Ray;
 /// let (mut emission_cdf, mut nee_cdf) = ([0.0f32; 1], [0.0f32; 1]);
-/// let scene = SceneView::new(&bvh, arrays, camera, &mut emission_cdf, &mut nee_cdf).unwrap();
+/// let mut resolved = [bdpm_core::light::ResolvedLight::default(); 1];
+/// let scene = SceneView::new(&bvh, arrays, camera, &mut emission_cdf, &mut nee_cdf, &mut resolved).unwrap();
 /// let mut stack = vec![StackEntry::default(); scene.bvh.stack_len()];
 /// let ray = Ray::new([0.25, 0.25, 0.9], [0.0, 0.0, -1.0]);
 /// let hit = scene.bvh.intersect1(&ray, &mut stack);
@@ -208,6 +211,9 @@ pub struct SceneView<'a> {
     pub camera: Camera,
     /// What the scene contains.
     pub features: TransportFeatures,
+    /// `arrays.lights` resolved once ([`ResolvedLight`]), in the caller-lent buffer: what
+    /// the passes sample, so no light is re-validated per sample.
+    pub lights: &'a [ResolvedLight],
 }
 
 /// A ray's hit surface, ready for shading.
@@ -217,7 +223,8 @@ pub struct SceneView<'a> {
 /// ```
 #[doc = include_str!("doc/two_planes.txt")]
 /// let (mut e, mut n) = ([0.0f32; 1], [0.0f32; 1]);
-/// let scene = SceneView::new(&bvh, arrays, camera, &mut e, &mut n).unwrap();
+/// let mut r = [bdpm_core::light::ResolvedLight::default(); 1];
+/// let scene = SceneView::new(&bvh, arrays, camera, &mut e, &mut n, &mut r).unwrap();
 /// let ceiling = scene.surface_at(2, [0.5, -0.5, 1.0]).unwrap();
 /// assert_eq!(ceiling.geometric_normal, [0.0, 0.0, -1.0]);
 /// assert_eq!((ceiling.prim, ceiling.material), (2, 1));
@@ -252,8 +259,20 @@ impl<'a> SceneView<'a> {
         camera: Camera,
         emission_cdf: &'a mut [f32],
         nee_cdf: &'a mut [f32],
+        resolved: &'a mut [ResolvedLight],
     ) -> Result<Self, SceneViewError> {
         let n = arrays.triangles.len();
+        let available = resolved.len();
+        let Some(resolved) = resolved.get_mut(..arrays.lights.len()) else {
+            return Err(SceneViewError::Capacity(CapacityError {
+                needed: arrays.lights.len(),
+                available,
+            }));
+        };
+        for (r, l) in resolved.iter_mut().zip(arrays.lights) {
+            *r = l.resolved();
+        }
+        let resolved: &'a [ResolvedLight] = resolved;
         for len in [
             arrays.shading_normals.len(),
             arrays.material.len(),
@@ -300,6 +319,7 @@ impl<'a> SceneView<'a> {
             nee,
             camera,
             features,
+            lights: resolved,
         })
     }
 
@@ -314,9 +334,9 @@ impl<'a> SceneView<'a> {
 
     /// The triangle light a triangle is, if any.
     #[inline]
-    pub fn light_of(&self, prim: u32) -> Option<(u32, &'a Light)> {
+    pub fn light_of(&self, prim: u32) -> Option<(u32, &'a ResolvedLight)> {
         let l = *self.arrays.light_of_triangle.get(prim as usize)?;
-        Some((l, self.arrays.lights.get(l as usize)?))
+        Some((l, self.lights.get(l as usize)?))
     }
 
     /// The surface at `hit` of `ray`; `None` on a miss or an unknown primitive.

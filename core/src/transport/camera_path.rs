@@ -309,7 +309,7 @@ fn add_direct(
     if scene.features.delta_lights {
         let wo_world = sp.frame.to_world(wo);
         let l0 = direct_delta(
-            scene.arrays.lights,
+            scene.lights,
             scene.bvh,
             stack,
             sp.position,

@@ -175,7 +175,7 @@ fn trace_one(
     let Some((li, p_sel)) = scene.emission.sample(u_light) else {
         return;
     };
-    let Some(light) = scene.arrays.lights.get(li) else {
+    let Some(light) = scene.lights.get(li) else {
         return;
     };
     let Some(em) = light.sample_emission(u_pos, u_dir) else {

@@ -112,7 +112,8 @@ pub struct FrozenMap<'a> {
 #[doc = include_str!("../doc/two_planes.txt")]
 /// use bdpm_core::transport::ZVertex;
 /// let (mut e, mut n) = ([0.0f32; 1], [0.0f32; 1]);
-/// let scene = SceneView::new(&bvh, arrays, camera, &mut e, &mut n).unwrap();
+/// let mut r = [bdpm_core::light::ResolvedLight::default(); 1];
+/// let scene = SceneView::new(&bvh, arrays, camera, &mut e, &mut n, &mut r).unwrap();
 /// // z_M on the floor, seen from the camera at (0, 0, 0.9).
 /// let sp = scene.surface_at(0, [0.1, 0.1, 0.0]).unwrap();
 /// let to_camera = [-0.1f32, -0.1, 0.9];

@@ -29,7 +29,7 @@ pub mod reference;
 
 use crate::bsdf::Bsdf;
 use crate::bvh::StackEntry;
-use crate::light::Light;
+use crate::light::ResolvedLight;
 use crate::photon::{FLAG_DELTA_LIGHT, HashGrid, KindMask, Photon, PhotonKind, QueryFilter};
 use crate::rng::KeyedRng;
 use crate::scene::{SceneView, SurfacePoint};
@@ -207,7 +207,7 @@ pub fn nee_area(
     let Some((i, p_sel)) = scene.nee.sample(u_light) else {
         return [0.0; 3];
     };
-    let Some(light) = scene.arrays.lights.get(i) else {
+    let Some(light) = scene.lights.get(i) else {
         return [0.0; 3];
     };
     let Some(s) = light.sample_incident(sp.position, u) else {
@@ -248,14 +248,14 @@ pub fn emission_found<'a>(
     scene: &SceneView<'a>,
     ray: &crate::geometry::Ray,
     surface: Option<&SurfacePoint>,
-) -> Option<(u32, &'a Light, f32, [f32; 3])> {
+) -> Option<(u32, &'a ResolvedLight, f32, [f32; 3])> {
     let (index, light, distance) = match surface {
         None => {
             let env = scene.features.environment;
             if env == crate::scene::NO_LIGHT {
                 return None;
             }
-            (env, scene.arrays.lights.get(env as usize)?, f32::INFINITY)
+            (env, scene.lights.get(env as usize)?, f32::INFINITY)
         }
         Some(sp) => {
             let (i, l) = scene.light_of(sp.prim)?;
@@ -274,7 +274,7 @@ pub fn emission_found<'a>(
 pub fn emission_mis_weight(
     scene: &SceneView<'_>,
     index: u32,
-    light: &Light,
+    light: &ResolvedLight,
     dir: [f32; 3],
     distance: f32,
     bsdf_pdf: f32,

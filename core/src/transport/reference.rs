@@ -74,7 +74,7 @@ pub fn path_trace_sample(
         non_specular += 1;
         if scene.features.delta_lights {
             let l0 = direct_delta(
-                scene.arrays.lights,
+                scene.lights,
                 scene.bvh,
                 stack,
                 sp.position,

@@ -7,7 +7,7 @@
 //!    error retraces the chunk into a buffer of the exact size the core reported — photons are
 //!    never dropped. Chunks are concatenated in path order, then split into the caustic map
 //!    (CAUSTIC, and DIRECT photons of photon-owned lights) and the diffuse map (DIFFUSE); each
-//!    gets a [`HashGrid`]. A map the scene cannot have (no specular material ⇒ no caustic
+//!    gets a [`HashGrid`](bdpm_core::photon::HashGrid). A map the scene cannot have (no specular material ⇒ no caustic
 //!    photons) is never allocated.
 //! 2. **Camera pass.** 4×2 pixel tiles; primary rays go through the BVH as 8-ray packets,
 //!    then each lane continues alone. N_B samples per pixel, each from its own keyed stream.
@@ -119,8 +119,16 @@ impl<'s> Prepared<'s> {
         };
         let mut cdf_emission = vec![0.0f32; self.lights.len()];
         let mut cdf_nee = vec![0.0f32; self.lights.len()];
-        let sv = SceneView::new(&view, arrays, camera, &mut cdf_emission, &mut cdf_nee)
-            .map_err(|e| format!("{}: {e}", self.scene.source))?;
+        let mut resolved = vec![bdpm_core::light::ResolvedLight::default(); self.lights.len()];
+        let sv = SceneView::new(
+            &view,
+            arrays,
+            camera,
+            &mut cdf_emission,
+            &mut cdf_nee,
+            &mut resolved,
+        )
+        .map_err(|e| format!("{}: {e}", self.scene.source))?;
         Ok(f(&sv))
     }
 

@@ -50,6 +50,13 @@
 //! radiance, zero pdfs, and `None` from every sampler. No input panics. Uniform numbers outside
 //! `[0, 1)` give some sample or `None`; NaN ones give `None`.
 
+mod distribution;
+mod resolved;
+
+pub use distribution::LightDistribution;
+use resolved::Resolved;
+pub use resolved::{IncidentLight, ResolvedLight};
+
 use core::f32::consts::PI;
 
 use crate::error::CapacityError;
@@ -198,34 +205,6 @@ pub struct IncidentSample {
     pub is_delta: bool,
 }
 
-/// A validated light with its derived quantities.
-#[derive(Clone, Copy)]
-enum Resolved {
-    Point {
-        p: [f32; 3],
-        i: [f32; 3],
-    },
-    Directional {
-        d: [f32; 3],
-        e: [f32; 3],
-        c: [f32; 3],
-        r: f32,
-    },
-    Triangle {
-        v0: [f32; 3],
-        e1: [f32; 3],
-        e2: [f32; 3],
-        n: [f32; 3],
-        area: f32,
-        l: [f32; 3],
-    },
-    Environment {
-        l: [f32; 3],
-        c: [f32; 3],
-        r: f32,
-    },
-}
-
 impl Light {
     /// Validates the light and derives unit directions, normal and area.
     fn resolve(&self) -> Option<Resolved> {
@@ -294,38 +273,42 @@ impl Light {
         }
     }
 
+    /// The light validated once, with its derived quantities (what the scene view keeps,
+    /// so per-sample calls skip the validation, cross product, area and normal).
+    #[inline]
+    pub fn resolved(&self) -> ResolvedLight {
+        ResolvedLight {
+            light: *self,
+            resolved: self.resolve(),
+        }
+    }
+
     /// True when the light is usable (see the module documentation); an invalid light emits
     /// nothing.
     #[inline]
     pub fn is_valid(&self) -> bool {
-        self.resolve().is_some()
+        self.resolved().is_valid()
     }
 
     /// True for the delta lights (point and directional): they cannot be hit by a ray, their
     /// [`Light::pdf_incident`] is 0, and their direct light is an exact shadow-ray term.
     #[inline]
     pub fn is_delta(&self) -> bool {
-        matches!(self, Light::Point { .. } | Light::Directional { .. })
+        self.resolved().is_delta()
     }
 
     /// True for the lights at infinity (directional and environment): incident samples have
     /// `distance = +∞`.
     #[inline]
     pub fn is_infinite(&self) -> bool {
-        matches!(self, Light::Directional { .. } | Light::Environment { .. })
+        self.resolved().is_infinite()
     }
 
     /// Total emitted flux in W, per channel (the table of the module documentation; for the
     /// lights at infinity the flux into the scene's bounding sphere). `[0; 3]` for an invalid
     /// light; may be `+∞` if the inputs are huge.
     pub fn power(&self) -> [f32; 3] {
-        match self.resolve() {
-            None => [0.0; 3],
-            Some(Resolved::Point { i, .. }) => scale(i, 4.0 * PI),
-            Some(Resolved::Directional { e, r, .. }) => scale(e, PI * r * r),
-            Some(Resolved::Triangle { l, area, .. }) => scale(l, PI * area),
-            Some(Resolved::Environment { l, r, .. }) => scale(l, 4.0 * PI * PI * r * r),
-        }
+        self.resolved().power()
     }
 
     /// Samples a photon: its origin from `u_pos`, its direction from `u_dir` (both in
@@ -346,72 +329,7 @@ impl Light {
     /// the cosine warp, measure zero) or a non-finite flux. Trace the photon with
     /// [`Light::emission_ray`].
     pub fn sample_emission(&self, u_pos: [f32; 2], u_dir: [f32; 2]) -> Option<EmissionSample> {
-        if !(finite2(u_pos) && finite2(u_dir)) {
-            return None;
-        }
-        let s = match self.resolve()? {
-            Resolved::Point { p, i } => EmissionSample {
-                origin: p,
-                dir: sample_uniform_sphere(u_dir),
-                flux: scale(i, 4.0 * PI),
-                pdf_pos: 1.0,
-                pdf_dir: 1.0 / (4.0 * PI),
-                is_delta_pos: true,
-                is_delta_dir: false,
-            },
-            Resolved::Directional { d, e, c, r } => EmissionSample {
-                origin: disc_origin(c, r, d, u_pos),
-                dir: d,
-                flux: scale(e, PI * r * r),
-                pdf_pos: 1.0 / (PI * r * r),
-                pdf_dir: 1.0,
-                is_delta_pos: false,
-                is_delta_dir: true,
-            },
-            Resolved::Triangle {
-                v0,
-                e1,
-                e2,
-                n,
-                area,
-                l,
-            } => {
-                let local = sample_cosine_hemisphere(u_dir);
-                let cos = local[2];
-                if cos <= 0.0 {
-                    return None;
-                }
-                EmissionSample {
-                    origin: triangle_point(v0, e1, e2, u_pos),
-                    dir: Frame::from_normal(n).to_world(local),
-                    flux: scale(l, PI * area),
-                    pdf_pos: 1.0 / area,
-                    pdf_dir: cos * (1.0 / PI),
-                    is_delta_pos: false,
-                    is_delta_dir: false,
-                }
-            }
-            Resolved::Environment { l, c, r } => {
-                let d = sample_uniform_sphere(u_dir);
-                EmissionSample {
-                    origin: disc_origin(c, r, d, u_pos),
-                    dir: d,
-                    flux: scale(l, 4.0 * PI * PI * r * r),
-                    pdf_pos: 1.0 / (PI * r * r),
-                    pdf_dir: 1.0 / (4.0 * PI),
-                    is_delta_pos: false,
-                    is_delta_dir: false,
-                }
-            }
-        };
-        let ok = finite3(s.origin)
-            && finite3(s.dir)
-            && finite3(s.flux)
-            && s.pdf_pos > 0.0
-            && s.pdf_pos.is_finite()
-            && s.pdf_dir > 0.0
-            && s.pdf_dir.is_finite();
-        ok.then_some(s)
+        self.resolved().sample_emission(u_pos, u_dir)
     }
 
     /// The ray of a photon from [`Light::sample_emission`]: `origin + t·dir` for
@@ -419,17 +337,7 @@ impl Light {
     /// vertices `v` for triangle lights (the origin lies on a surface that may be in the BVH)
     /// and 0 for the others (no surface at a point light; disc origins lie outside the scene).
     pub fn emission_ray(&self, s: &EmissionSample) -> Ray {
-        let tmin = match *self {
-            Light::Triangle { v0, v1, v2, .. } => {
-                SHADOW_EPSILON
-                    * max_abs(s.origin)
-                        .max(max_abs(v0))
-                        .max(max_abs(v1))
-                        .max(max_abs(v2))
-            }
-            _ => 0.0,
-        };
-        Ray::segment(s.origin, s.dir, tmin, f32::INFINITY)
+        self.resolved().emission_ray(s)
     }
 
     /// Samples the light arriving at `p` from `u ∈ [0, 1)²` (next-event estimation, or the
@@ -444,70 +352,7 @@ impl Light {
     /// `None` for an invalid light, non-finite `p` or `u`, `p` at the point light, and for
     /// `p` behind or in the plane of a triangle light (it receives nothing there).
     pub fn sample_incident(&self, p: [f32; 3], u: [f32; 2]) -> Option<IncidentSample> {
-        if !(finite3(p) && finite2(u)) {
-            return None;
-        }
-        let s = match self.resolve()? {
-            Resolved::Point { p: q, i } => {
-                let d = sub(q, p);
-                let dist2 = dot(d, d);
-                let dist = crate::simd::sqrt(dist2);
-                if !(dist2 > 0.0 && dist2.is_finite()) {
-                    return None;
-                }
-                IncidentSample {
-                    wi: scale(d, 1.0 / dist),
-                    distance: dist,
-                    value: scale(i, 1.0 / dist2),
-                    pdf: 1.0,
-                    is_delta: true,
-                }
-            }
-            Resolved::Directional { d, e, .. } => IncidentSample {
-                wi: scale(d, -1.0),
-                distance: f32::INFINITY,
-                value: e,
-                pdf: 1.0,
-                is_delta: true,
-            },
-            Resolved::Triangle {
-                v0,
-                e1,
-                e2,
-                n,
-                area,
-                l,
-            } => {
-                let q = triangle_point(v0, e1, e2, u);
-                let d = sub(q, p);
-                let dist2 = dot(d, d);
-                let dist = crate::simd::sqrt(dist2);
-                if !(dist2 > 0.0 && dist2.is_finite()) {
-                    return None;
-                }
-                let wi = scale(d, 1.0 / dist);
-                let cos = -dot(n, wi);
-                if cos <= 0.0 {
-                    return None;
-                }
-                IncidentSample {
-                    wi,
-                    distance: dist,
-                    value: l,
-                    pdf: dist2 / (area * cos),
-                    is_delta: false,
-                }
-            }
-            Resolved::Environment { l, .. } => IncidentSample {
-                wi: sample_uniform_sphere(u),
-                distance: f32::INFINITY,
-                value: l,
-                pdf: 1.0 / (4.0 * PI),
-                is_delta: false,
-            },
-        };
-        let ok = finite3(s.wi) && finite3(s.value) && s.pdf > 0.0 && s.pdf.is_finite();
-        ok.then_some(s)
+        self.resolved().sample_incident(p, u)
     }
 
     /// The solid-angle density with which [`Light::sample_incident`] at `p` produces the
@@ -522,42 +367,7 @@ impl Light {
     ///
     /// 0 for an invalid light or non-finite / zero input.
     pub fn pdf_incident(&self, p: [f32; 3], wi: [f32; 3]) -> f32 {
-        if !finite3(p) {
-            return 0.0;
-        }
-        let Some(w) = normalize(wi) else {
-            return 0.0;
-        };
-        match self.resolve() {
-            Some(Resolved::Triangle {
-                v0,
-                e1,
-                e2,
-                n,
-                area,
-                ..
-            }) => {
-                let cos = -dot(n, w);
-                if cos <= 0.0 {
-                    return 0.0;
-                }
-                let ray = Ray::new(p, w);
-                let tri = Triangle {
-                    v0,
-                    v1: add(v0, e1),
-                    v2: add(v0, e2),
-                };
-                match intersect_triangle1(&WatertightRay::new(&ray), &tri, 0.0, f32::INFINITY) {
-                    Some((t, _, _)) => {
-                        let pdf = t * t / (area * cos);
-                        if pdf.is_finite() { pdf } else { 0.0 }
-                    }
-                    None => 0.0,
-                }
-            }
-            Some(Resolved::Environment { .. }) => 1.0 / (4.0 * PI),
-            _ => 0.0,
-        }
+        self.resolved().pdf_incident(p, wi)
     }
 
     /// [`Light::pdf_incident`] for a ray already known to reach the light: `wi` the ray's
@@ -566,21 +376,7 @@ impl Light {
     /// arrives on the emitting side, else 0; environment: `1/(4π)`; delta or invalid lights,
     /// bad input: 0. Skips the ray–triangle test of [`Light::pdf_incident`].
     pub fn pdf_incident_hit(&self, wi: [f32; 3], distance: f32) -> f32 {
-        let Some(w) = normalize(wi) else {
-            return 0.0;
-        };
-        match self.resolve() {
-            Some(Resolved::Triangle { n, area, .. }) => {
-                let cos = -dot(n, w);
-                if !(cos > 0.0 && distance >= 0.0) {
-                    return 0.0;
-                }
-                let pdf = distance * distance / (area * cos);
-                if pdf.is_finite() { pdf } else { 0.0 }
-            }
-            Some(Resolved::Environment { .. }) => 1.0 / (4.0 * PI),
-            _ => 0.0,
-        }
+        self.resolved().pdf_incident_hit(wi, distance)
     }
 
     /// The shadow ray from `p` for the sample `s` (from [`Light::sample_incident`] at `p`):
@@ -597,27 +393,7 @@ impl Light {
     /// closer than `2ε·s_p` gets an empty interval (never occluded, i.e. visible). Treat mirror
     /// and glass as opaque (`docs/method.md` rule 7).
     pub fn shadow_ray(&self, p: [f32; 3], s: &IncidentSample) -> Ray {
-        let light_scale = match *self {
-            Light::Point { position, .. } => max_abs(position),
-            Light::Triangle { v0, v1, v2, .. } => max_abs(v0).max(max_abs(v1)).max(max_abs(v2)),
-            Light::Directional {
-                scene_center,
-                scene_radius,
-                ..
-            }
-            | Light::Environment {
-                scene_center,
-                scene_radius,
-                ..
-            } => max_abs(scene_center) + scene_radius.abs(),
-        };
-        let eps = SHADOW_EPSILON * max_abs(p).max(light_scale);
-        let tmax = if s.distance.is_finite() {
-            (s.distance - eps).max(eps)
-        } else {
-            f32::INFINITY
-        };
-        Ray::segment(p, s.wi, eps, tmax)
+        self.resolved().shadow_ray(p, s)
     }
 
     /// Radiance leaving the light towards `wo` — the direction from the light towards the
@@ -627,171 +403,8 @@ impl Light {
     /// Triangle: `L` when `wo` is on the emitting side of the geometric normal, else 0.
     /// Environment: `L`. Delta lights, invalid lights and zero / non-finite `wo`: 0.
     pub fn emitted_radiance(&self, wo: [f32; 3]) -> [f32; 3] {
-        if normalize(wo).is_none() {
-            return [0.0; 3];
-        }
-        match self.resolve() {
-            Some(Resolved::Triangle { n, l, .. }) if dot(n, wo) > 0.0 => l,
-            Some(Resolved::Environment { l, .. }) => l,
-            _ => [0.0; 3],
-        }
+        self.resolved().emitted_radiance(wo)
     }
-}
-
-/// Light selection ∝ luminance power over a caller-lent CDF (`docs/method.md` rule 10).
-///
-/// Light `i` has weight `w_i = lum(power_i)` (Rec. 709: 0.212671, 0.715160, 0.072169), or 0
-/// when that is not finite and positive (invalid lights, lights that emit nothing, overflow).
-/// The CDF holds the normalised prefix sums (accumulated in `f64`, last non-zero entry exactly
-/// 1); the probability of light `i` is `cdf[i] − cdf[i−1]`, which is exactly what
-/// [`Self::sample`] draws it with, so [`Self::pdf`] and `sample` always agree and
-/// zero-weight lights are never chosen.
-///
-/// # Examples
-/// ```
-/// use bdpm_core::light::{Light, LightDistribution};
-/// let lights = [
-///     Light::Point { position: [0.0; 3], intensity: [1.0; 3] },
-///     Light::Point { position: [0.0; 3], intensity: [3.0; 3] },
-///     Light::Point { position: [0.0; 3], intensity: [f32::NAN; 3] },
-/// ];
-/// let mut cdf = [0.0f32; 3];
-/// let dist = LightDistribution::new(&lights, &mut cdf).unwrap();
-/// assert!((dist.pdf(1) - 0.75).abs() < 1e-6);
-/// assert_eq!(dist.pdf(2), 0.0);
-/// assert_eq!(dist.sample(0.1).map(|s| s.0), Some(0));
-/// assert_eq!(dist.sample(0.9).map(|s| s.0), Some(1));
-/// ```
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LightDistribution<'a> {
-    cdf: &'a [f32],
-    total: f32,
-}
-
-impl<'a> LightDistribution<'a> {
-    /// Builds the distribution over `lights` into the first `lights.len()` entries of `cdf`.
-    ///
-    /// # Errors
-    /// [`CapacityError`] when `cdf.len() < lights.len()`.
-    pub fn new(lights: &[Light], cdf: &'a mut [f32]) -> Result<Self, CapacityError> {
-        Self::new_filtered(lights, cdf, |_| true)
-    }
-
-    /// As [`Self::new`], but lights for which `keep` is false get weight 0 (never chosen,
-    /// `pdf` 0) — e.g. the distribution of next-event estimation over the lights that are
-    /// not delta lights.
-    ///
-    /// # Errors
-    /// [`CapacityError`] when `cdf.len() < lights.len()`.
-    ///
-    /// # Examples
-    /// ```
-    /// use bdpm_core::light::{Light, LightDistribution};
-    /// let lights = [
-    ///     Light::Point { position: [0.0; 3], intensity: [1.0; 3] },
-    ///     Light::Environment { radiance: [1.0; 3], scene_center: [0.0; 3], scene_radius: 1.0 },
-    /// ];
-    /// let mut cdf = [0.0f32; 2];
-    /// let nee = LightDistribution::new_filtered(&lights, &mut cdf, |l| !l.is_delta()).unwrap();
-    /// assert_eq!(nee.pdf(0), 0.0);
-    /// assert_eq!(nee.pdf(1), 1.0);
-    /// ```
-    pub fn new_filtered(
-        lights: &[Light],
-        cdf: &'a mut [f32],
-        keep: impl Fn(&Light) -> bool,
-    ) -> Result<Self, CapacityError> {
-        let selection_weight = |l: &Light| if keep(l) { selection_weight(l) } else { 0.0 };
-        let n = lights.len();
-        let available = cdf.len();
-        let Some(cdf) = cdf.get_mut(..n) else {
-            return Err(CapacityError {
-                needed: n,
-                available,
-            });
-        };
-        let mut total = 0.0f64;
-        for l in lights {
-            total += f64::from(selection_weight(l));
-        }
-        if !(total > 0.0 && total.is_finite()) {
-            cdf.fill(0.0);
-            return Ok(Self { cdf, total: 0.0 });
-        }
-        let mut acc = 0.0f64;
-        let mut last_nonzero = 0;
-        for (i, (c, l)) in cdf.iter_mut().zip(lights).enumerate() {
-            let w = selection_weight(l);
-            if w > 0.0 {
-                last_nonzero = i;
-            }
-            acc += f64::from(w);
-            *c = (acc / total) as f32;
-        }
-        // Exactly 1 from the last light that can be chosen on.
-        for c in cdf.iter_mut().skip(last_nonzero) {
-            *c = 1.0;
-        }
-        Ok(Self {
-            cdf,
-            total: total as f32,
-        })
-    }
-
-    /// Number of lights.
-    #[inline]
-    pub fn len(&self) -> usize {
-        self.cdf.len()
-    }
-
-    /// True when there are no lights.
-    #[inline]
-    pub fn is_empty(&self) -> bool {
-        self.cdf.is_empty()
-    }
-
-    /// Sum of the lights' luminance powers (W); 0 when no light can be chosen. With every
-    /// light emitting a constant flux, this is the luminance of every photon's
-    /// `flux / probability` (the `ē′₀` of `docs/method.md` rule 10).
-    #[inline]
-    pub fn total(&self) -> f32 {
-        self.total
-    }
-
-    /// Picks a light from `u ∈ [0, 1)`: `(index, probability)`. `u` is clamped into
-    /// `[0, 1)`; `None` when no light has positive power or `u` is NaN.
-    pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
-        if self.total <= 0.0 || u.is_nan() {
-            return None;
-        }
-        let u = u.clamp(0.0, ONE_MINUS_EPSILON);
-        let i = self.cdf.partition_point(|&c| c <= u);
-        let p = self.pdf(i);
-        (p > 0.0).then_some((i, p))
-    }
-
-    /// Probability with which [`Self::sample`] picks light `index` (0 out of range or when no
-    /// light can be chosen).
-    pub fn pdf(&self, index: usize) -> f32 {
-        if self.total <= 0.0 {
-            return 0.0;
-        }
-        let hi = match self.cdf.get(index) {
-            Some(&c) => c,
-            None => return 0.0,
-        };
-        let lo = match index.checked_sub(1).and_then(|j| self.cdf.get(j)) {
-            Some(&c) => c,
-            None => 0.0,
-        };
-        hi - lo
-    }
-}
-
-/// `lum(power)` when finite and positive, else 0.
-fn selection_weight(l: &Light) -> f32 {
-    let w = lum(l.power());
-    if w > 0.0 && w.is_finite() { w } else { 0.0 }
 }
 
 /// A uniform point on the triangle `v0 + b1·e1 + b2·e2` (the square-root warp).
