@@ -44,9 +44,9 @@ const GOLDEN: &[(&str, &str, u64)] = &[
     ("cornell-point", "fixed", 0x1dd14910a8d353f1),
     ("cornell-point", "optimal-box", 0x3b190f8336d4e912),
     ("furnace-sphere", "fixed", 0xf70391b70b64f46c),
-    ("furnace-sphere", "optimal-box", 0x6b1c6ba882a85be7),
+    ("furnace-sphere", "optimal-box", 0x6b4c7bb7a92ee6ba),
     ("two-albedo-sphere", "fixed", 0x5b715a151e75d508),
-    ("two-albedo-sphere", "optimal-box", 0x2d1a20eac8f7988d),
+    ("two-albedo-sphere", "optimal-box", 0x83c5869d43c964da),
     ("three-zone-sphere", "fixed", 0x037bf79d5759193b),
     ("three-zone-sphere", "optimal-box", 0x31424d819680aebe),
 ];

@@ -60,11 +60,14 @@ pub struct FrozenEntry {
     pub dark: u16,
 }
 
-/// Directions per weighted frozen photon for its dark count ([`FrozenEntry::dark`]): a 2×4
-/// stratified cosine pattern, rotated per photon. Averaged over the K photons of a ball
-/// the unlit fraction is estimated from 8K directions, which resolves a dark part of a few
-/// per cent that the photons' own `L̂` (relative noise `1/√K`) cannot.
-pub const DARK_LOBE_DIRECTIONS: u16 = 8;
+/// Directions per weighted frozen photon for its dark count ([`FrozenEntry::dark`]): two
+/// cosine directions in the two halves of the unit square, rotated per photon. Averaged over
+/// the K photons of a ball the unlit fraction is estimated from 2K directions (800 at the
+/// default 400-photon balls: σ ≈ 0.5 % for a 2.5 % dark part), which resolves a dark part
+/// of a few per cent that the photons' own `L̂` (relative noise `1/√K`) cannot. Each
+/// direction is one ray per weighted frozen photon, once per frozen map: 8 directions made
+/// svcm-point's frozen map slower to build for no measurable gain.
+pub const DARK_LOBE_DIRECTIONS: u16 = 2;
 
 /// The frozen map: its grid (over every pilot photon), the per-photon caches (parallel to
 /// `grid.photons()`), and its normalisation.
@@ -352,7 +355,8 @@ pub fn dark_lobe_count(scene: &SceneView<'_>, p: &Photon, stack: &mut [StackEntr
     for k in 0..DARK_LOBE_DIRECTIONS {
         let u = [
             ((f32::from(k % 2) + jx) * 0.5).min(ONE_MINUS_EPSILON),
-            ((f32::from(k / 2) + jy) * 0.25).min(ONE_MINUS_EPSILON),
+            ((f32::from(k / 2) + jy) / f32::from(DARK_LOBE_DIRECTIONS.div_ceil(2)))
+                .min(ONE_MINUS_EPSILON),
         ];
         let dir = frame.to_world(sample_cosine_hemisphere(u));
         let ray = Ray::segment(origin, dir, 0.0, f32::INFINITY);
