@@ -294,14 +294,14 @@ impl Light {
     /// [`Light::pdf_incident`] is 0, and their direct light is an exact shadow-ray term.
     #[inline]
     pub fn is_delta(&self) -> bool {
-        self.resolved().is_delta()
+        matches!(self, Light::Point { .. } | Light::Directional { .. })
     }
 
     /// True for the lights at infinity (directional and environment): incident samples have
     /// `distance = +∞`.
     #[inline]
     pub fn is_infinite(&self) -> bool {
-        self.resolved().is_infinite()
+        matches!(self, Light::Directional { .. } | Light::Environment { .. })
     }
 
     /// Total emitted flux in W, per channel (the table of the module documentation; for the
