@@ -217,7 +217,7 @@ fn plane_scene() -> Scene {
             ],
             triangles: Vec::new(),
             quads: vec![[0, 1, 2, 3]],
-            obj: None,
+            ..MeshDesc::default()
         }],
         spheres: Vec::new(),
         lights: vec![LightDesc::Point {

@@ -30,7 +30,7 @@ fn quad_mesh(material: &str, corners: &[[f32; 3]], quads: &[[u32; 4]]) -> MeshDe
         vertices: corners.to_vec(),
         triangles: Vec::new(),
         quads: quads.to_vec(),
-        obj: None,
+        ..MeshDesc::default()
     }
 }
 
@@ -40,7 +40,7 @@ fn tri_mesh(material: &str, corners: &[[f32; 3]], tris: &[[u32; 3]]) -> MeshDesc
         vertices: corners.to_vec(),
         triangles: tris.to_vec(),
         quads: Vec::new(),
-        obj: None,
+        ..MeshDesc::default()
     }
 }
 

@@ -263,8 +263,9 @@ impl MaterialKind {
     }
 }
 
-/// A triangle mesh: inline data or an OBJ file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A triangle mesh: inline data, an OBJ file or a PLY file; optionally placed by an affine
+/// `transform` and with a shading-normal rule ([`super::meshfile`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshDesc {
     /// Material name; for OBJ meshes optional (then the MTL materials are used).
@@ -282,6 +283,20 @@ pub struct MeshDesc {
     /// An OBJ file (relative to the scene file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub obj: Option<String>,
+    /// A PLY file (ASCII or binary, relative to the scene file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ply: Option<String>,
+    /// Affine object-to-world matrix, row-major 4×4 with last row `[0, 0, 0, 1]`: points
+    /// `p' = M·(p, 1)`, normals by the inverse transpose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transform: Option<[[f64; 4]; 4]>,
+    /// Shading normals: `file` (the file's, else the face's; the default), `face` or `smooth`
+    /// (the file's, else angle-weighted vertex normals).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shading_normals: Option<super::meshfile::ShadingNormals>,
+    /// Turn the mesh around: reversed winding and negated shading normals.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub flip_normals: bool,
 }
 
 /// A tessellated sphere with smooth shading normals.

@@ -9,6 +9,8 @@
 
 pub mod builtin;
 pub mod desc;
+pub mod meshfile;
+pub mod mitsuba;
 pub mod obj;
 
 use std::path::{Path, PathBuf};
@@ -419,13 +421,21 @@ impl Scene {
         let meshes = desc.meshes.clone();
         for (i, m) in meshes.iter().enumerate() {
             let inline = !m.vertices.is_empty() || !m.triangles.is_empty() || !m.quads.is_empty();
-            match (&m.obj, inline) {
+            if m.obj.is_some() && m.ply.is_some() {
+                return Err(cx.err(
+                    "meshes",
+                    Some(i),
+                    Some("ply"),
+                    "give either `obj` or `ply`, not both",
+                ));
+            }
+            match (m.obj.as_ref().or(m.ply.as_ref()), inline) {
                 (Some(_), true) => {
                     return Err(cx.err(
                         "meshes",
                         Some(i),
-                        Some("obj"),
-                        "give either `obj` or inline `vertices`/`triangles`/`quads`, not both",
+                        Some(meshfile::data_key(m)),
+                        "give either a mesh file (`obj`, `ply`) or inline `vertices`/`triangles`/`quads`, not both",
                     ));
                 }
                 (None, false) => {
@@ -433,17 +443,15 @@ impl Scene {
                         "meshes",
                         Some(i),
                         None,
-                        "empty mesh: expected `vertices` with `triangles` or `quads`, or `obj`",
+                        "empty mesh: expected `vertices` with `triangles` or `quads`, or `obj`, or `ply`",
                     ));
                 }
                 _ => {}
             }
-            if let Some(obj) = &m.obj {
-                let path = base
-                    .map(|b| b.join(obj))
-                    .unwrap_or_else(|| PathBuf::from(obj));
-                let loaded = obj::load_obj_with_materials(&path)
-                    .map_err(|e| cx.err("meshes", Some(i), Some("obj"), e))?;
+            if m.obj.is_some() || meshfile::is_extended(m) {
+                let key = meshfile::data_key(m);
+                let (path, loaded) = meshfile::load_mesh(m, base)
+                    .map_err(|e| cx.err("meshes", Some(i), Some(key), e.to_string()))?;
                 // MTL values get the scene file's rules.
                 let mtl_cx = Ctx { file, text: None };
                 for (k, mm) in loaded.materials.iter().enumerate() {
@@ -451,7 +459,7 @@ impl Scene {
                         cx.err(
                             "meshes",
                             Some(i),
-                            Some("obj"),
+                            Some(key),
                             format!(
                                 "{}: MTL material '{}': {} {}",
                                 path.display(),
@@ -473,7 +481,11 @@ impl Scene {
                             "meshes",
                             Some(i),
                             Some("material"),
-                            "the OBJ has no MTL materials: give `material`",
+                            if key == "obj" {
+                                "the OBJ has no MTL materials: give `material`"
+                            } else {
+                                "missing: PLY meshes and placed inline meshes need a `material`"
+                            },
                         ));
                     }
                     for mm in &loaded.materials {
@@ -489,7 +501,7 @@ impl Scene {
                     return Err(cx.err(
                         "meshes",
                         Some(i),
-                        Some("obj"),
+                        Some(key),
                         format!("{}: triangle {k}: {}", path.display(), range_message(v)),
                     ));
                 }

@@ -1,0 +1,1 @@
+//! Mitsuba 3 XML scenes (placeholder while the loader is written).
