@@ -352,12 +352,18 @@ impl Scene {
         Scene::load(p)
     }
 
-    /// Loads a TOML scene file.
+    /// Loads a scene file: TOML, or Mitsuba XML (`.xml`, strict, no `-D` parameters; see
+    /// [`mitsuba::load`] for the options).
     ///
     /// # Errors
     /// Unreadable file, TOML syntax or type errors (with line), and every validation error of
     /// [`Scene::from_desc`].
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        if mitsuba::is_xml(path) {
+            return mitsuba::load(path, &mitsuba::LoadOptions::default())
+                .map(|l| l.scene)
+                .map_err(SceneError::from);
+        }
         let file = path.display().to_string();
         let text =
             crate::input::read_text_bounded(path, crate::input::MAX_SCENE_FILE_BYTES, "scene file")
