@@ -19,6 +19,9 @@
 //! * `hashgrid_vs_bruteforce` — photon grid queries vs a scan of every photon (multisets);
 //! * `fuzz_replay` — the committed fuzz corpora replayed through the fuzz targets' bodies;
 //! * `scenes` — built-in scenes, the TOML scene format and its errors, the OBJ loader;
+//! * `mitsuba` — Mitsuba 3 XML scenes (the Cornell box in XML renders the built-in's bits,
+//!   transforms, parameters, includes, shapes, BSDF mappings, errors, `--lenient`) and PLY
+//!   meshes in every encoding;
 //! * `direct_light` — exact L0 of delta lights through the BVH against analytic irradiance;
 //! * `render` — the fixed-BDD renderer and the reference path tracer against known answers
 //!   (furnace, plane under a point light, BDD M vs M+1, BDPM vs PT, caustics), determinism
@@ -47,6 +50,7 @@ mod harness_self_test;
 mod hashgrid_vs_bruteforce;
 mod malformed_bvh;
 mod mis;
+mod mitsuba;
 mod no_std_link;
 mod packet_vs_scalar;
 mod regressions;

@@ -74,9 +74,14 @@ enum Command {
     /// Compare strategies at equal sample count: R independent renders each, per-pixel
     /// variance, time per render and efficiency (1/(variance × time)), as a markdown table.
     Compare {
-        /// Built-in scene name or scene file.
+        /// Built-in scene name or scene file (TOML or Mitsuba XML).
         #[arg(long, default_value = "svcm-point")]
         scene: String,
+        /// The scene as a positional argument (instead of --scene).
+        #[arg(value_name = "SCENE", conflicts_with = "scene")]
+        scene_arg: Option<String>,
+        #[command(flatten)]
+        xml: XmlArgs,
         /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, constant:C.
         #[arg(
             long,
@@ -112,24 +117,33 @@ enum Command {
     /// Trace the primary rays of a scene and write a normal-shaded EXR + PNG (geometry
     /// preview: albedo × eye-light cosine; `bdpm render` is the renderer).
     Preview {
-        /// Built-in scene name (see `bdpm scenes`) or scene file.
+        /// Built-in scene name (see `bdpm scenes`) or scene file (TOML or Mitsuba XML).
         #[arg(long, default_value = "svcm-point")]
         scene: String,
+        /// The scene as a positional argument (instead of --scene).
+        #[arg(value_name = "SCENE", conflicts_with = "scene")]
+        scene_arg: Option<String>,
         /// Output path; `.exr` and `.png` are written beside each other (default:
         /// `<scene name>-preview.exr` in the current directory).
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// List the built-in scenes, or print one as a scene file (`--export NAME > scene.toml`).
+    /// List the built-in scenes, or print one as a scene file (`--export NAME > scene.toml`;
+    /// a TOML or Mitsuba XML file exports the description it loads to).
     Scenes {
-        /// Print this built-in scene as TOML instead of listing.
+        /// Print this built-in scene or scene file as TOML instead of listing.
         #[arg(long)]
         export: Option<String>,
+        #[command(flatten)]
+        xml: XmlArgs,
     },
-    /// Load a scene (built-in name or TOML file), validate it and print what it contains.
+    /// Load a scene (built-in name, TOML or Mitsuba XML file), validate it and print what it
+    /// contains.
     Check {
         /// Built-in name or scene file.
         scene: String,
+        #[command(flatten)]
+        xml: XmlArgs,
     },
     /// Measure ray throughput (Mrays/s) of every traversal kernel on one mesh and ray set.
     BenchRays {
@@ -163,11 +177,28 @@ enum Command {
     },
 }
 
+/// Options of Mitsuba XML scenes.
+#[derive(clap::Args, Clone, Default)]
+struct XmlArgs {
+    /// Mitsuba XML parameter NAME=VALUE (overrides the file's <default>; repeatable).
+    #[arg(short = 'D', value_name = "NAME=VALUE")]
+    define: Vec<String>,
+    /// Mitsuba XML: replace what bdpm does not support by a stated substitute and warn,
+    /// instead of refusing the scene.
+    #[arg(long)]
+    lenient: bool,
+}
+
 #[derive(clap::Args)]
 struct RenderArgs {
-    /// Built-in scene name (see `bdpm scenes`) or scene file.
+    /// Built-in scene name (see `bdpm scenes`) or scene file (TOML or Mitsuba XML).
     #[arg(long, default_value = "svcm-point")]
     scene: String,
+    /// The scene as a positional argument (instead of --scene).
+    #[arg(value_name = "SCENE", conflicts_with = "scene")]
+    scene_arg: Option<String>,
+    #[command(flatten)]
+    xml: XmlArgs,
     /// Estimator: `bdpm` (photon mapping, fixed BDD) or `pt` (reference path tracer).
     #[arg(long, value_enum, default_value = "bdpm")]
     method: MethodArg,
@@ -256,20 +287,28 @@ enum DirectArg {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Preview { scene, out } => preview::run(&scene, out.as_deref()).map(|out| {
+        Command::Preview {
+            scene,
+            scene_arg,
+            out,
+        } => preview::run(&scene_arg.unwrap_or(scene), out.as_deref()).map(|out| {
             say!(
                 "wrote {} and {}",
                 out.with_extension("exr").display(),
                 out.with_extension("png").display()
             )
         }),
-        Command::Render(args) => interrupt::install().and_then(|()| render(&args)),
+        Command::Render(args) => interrupt::install().and_then(|()| render(&args.positional())),
         Command::Converge { strategies, render } => {
-            interrupt::install().and_then(|()| converge(&strategies, &render))
+            interrupt::install().and_then(|()| converge(&strategies, &render.positional()))
         }
-        Command::Reference { render } => interrupt::install().and_then(|()| reference(&render)),
+        Command::Reference { render } => {
+            interrupt::install().and_then(|()| reference(&render.positional()))
+        }
         Command::Compare {
             scene,
+            scene_arg,
+            xml,
             strategies,
             bdd,
             runs,
@@ -280,7 +319,8 @@ fn main() -> ExitCode {
             threads,
             direct,
         } => compare(
-            &scene,
+            &scene_arg.unwrap_or(scene),
+            &xml,
             &strategies,
             bdd,
             runs,
@@ -291,8 +331,8 @@ fn main() -> ExitCode {
             threads,
             direct,
         ),
-        Command::Scenes { export } => scenes(export.as_deref()),
-        Command::Check { scene } => check(&scene),
+        Command::Scenes { export, xml } => scenes(export.as_deref(), &xml),
+        Command::Check { scene, xml } => check(&scene, &xml),
         Command::BenchRays {
             mesh,
             rays,
@@ -425,16 +465,24 @@ fn bench_rays(
     Ok(())
 }
 
-fn scenes(export: Option<&str>) -> Result<(), String> {
+fn scenes(export: Option<&str>, xml: &XmlArgs) -> Result<(), String> {
     use bdpm_host::scene::{Scene, builtin, export_toml};
     match export {
         Some(name) => {
-            let desc = builtin::builtin(name).ok_or_else(|| {
-                format!(
-                    "--export '{name}': no such built-in scene; expected one of {}",
-                    builtin::NAMES.join(", ")
-                )
-            })?;
+            let desc = match builtin::builtin(name) {
+                Some(d) => d,
+                None if std::path::Path::new(name).exists() => {
+                    let loaded = load_scene(name, xml)?;
+                    loaded.print_warnings();
+                    loaded.scene.desc
+                }
+                None => {
+                    return Err(format!(
+                        "--export '{name}': not a built-in scene ({}) and no such file",
+                        builtin::NAMES.join(", ")
+                    ));
+                }
+            };
             say_raw!("{}", export_toml(&desc)?);
         }
         None => {
@@ -473,8 +521,9 @@ fn scenes(export: Option<&str>) -> Result<(), String> {
     Ok(())
 }
 
-fn check(scene: &str) -> Result<(), String> {
-    let s = bdpm_host::scene::Scene::resolve(scene).map_err(|e| e.to_string())?;
+fn check(scene: &str, xml: &XmlArgs) -> Result<(), String> {
+    let loaded = load_scene(scene, xml)?;
+    let s = &loaded.scene;
     say!(
         "{}: {} triangles, {} materials, {} emitting triangles, {} other lights",
         s.source,
@@ -485,6 +534,12 @@ fn check(scene: &str) -> Result<(), String> {
     );
     for line in bdpm_host::scene::features_summary(&s.features) {
         say!("  {line}");
+    }
+    for n in &loaded.notes {
+        say!("  note: {n}");
+    }
+    for w in &loaded.warnings {
+        say!("  warning: {w}");
     }
     Ok(())
 }
@@ -569,7 +624,9 @@ fn session_options(
 fn render(a: &RenderArgs) -> Result<(), String> {
     use bdpm_host::render::Method;
     use bdpm_host::session::{ReferenceImage, describe, render_session, write_outputs};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
+    let loaded = load_scene(&a.scene, &a.xml)?;
+    loaded.print_warnings();
+    let scene = &loaded.scene;
     let s = settings_from(a, &scene)?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let opts = session_options(a, w, h, &bdpm_host::render::strategy_name(s.strategy))?;
@@ -591,7 +648,8 @@ fn render(a: &RenderArgs) -> Result<(), String> {
             rows.last(),
             isa(),
         );
-        let doc = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
+        let mut doc = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
+        loaded.annotate(&mut doc)?;
         let written = write_outputs(&out_path, &out, &rows, &comments, doc.clone())?;
         (written, doc)
     };
@@ -685,6 +743,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
 #[allow(clippy::too_many_arguments)]
 fn compare(
     scene: &str,
+    xml: &XmlArgs,
     strategies: &[String],
     bdd: u32,
     runs: u64,
@@ -697,7 +756,9 @@ fn compare(
 ) -> Result<(), String> {
     use bdpm_host::compare::{Entry, compare, table};
     use bdpm_host::render::{Prepared, RenderSettings};
-    let mut scene = bdpm_host::scene::Scene::resolve(scene).map_err(|e| e.to_string())?;
+    let loaded = load_scene(scene, xml)?;
+    loaded.print_warnings();
+    let mut scene = loaded.scene;
     if let Some(n) = side {
         if !(4..=4096).contains(&n) {
             return Err(format!("--side {n}: expected 4 to 4096"));
@@ -751,8 +812,10 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
     use bdpm_host::compare::Entry;
     use bdpm_host::report::to_csv;
     use bdpm_host::session::{ReferenceImage, convergence_svg, describe};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
-    let s = settings_from(a, &scene)?;
+    let loaded = load_scene(&a.scene, &a.xml)?;
+    loaded.print_warnings();
+    let scene = &loaded.scene;
+    let s = settings_from(a, scene)?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let entries = strategies
         .iter()
@@ -777,13 +840,14 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
         comments.push("interrupted by a signal: strategies after the one in flight were not run, its last checkpoint is the iteration it completed".into());
     }
     let plot = convergence_svg(&scene.source, &series, reference.is_some())?;
-    let doc = serde_json::json!({
+    let mut doc = serde_json::json!({
         "scene": scene.source,
         "reference": reference.as_ref().map(|r| r.path.display().to_string()),
         "interrupted": interrupted,
         "comments": comments,
         "checkpoints": rows,
     });
+    loaded.annotate(&mut doc)?;
     let mut set = bdpm_host::output::OutputSet::new();
     set.stage(&csv, to_csv(&rows, &comments).as_bytes())?;
     set.stage(&svg, plot.as_bytes())?;
@@ -834,8 +898,10 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
 fn reference(a: &RenderArgs) -> Result<(), String> {
     use bdpm_host::render::strategy_name;
     use bdpm_host::session::{describe, reference_settings, render_session, write_outputs};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
-    let base = settings_from(a, &scene)?;
+    let loaded = load_scene(&a.scene, &a.xml)?;
+    loaded.print_warnings();
+    let scene = &loaded.scene;
+    let base = settings_from(a, scene)?;
     let Some(time) = base.time else {
         return Err("reference: give --time SECONDS (the render's length)".into());
     };
@@ -847,7 +913,7 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
     let prepared = prepare(a, &scene, &s)?;
     let (out, rows) = render_session(&prepared, &s, None, &opts)?;
     let comments = describe(&prepared, &s, None);
-    let doc = serde_json::json!({
+    let mut doc = serde_json::json!({
         "reference_of": scene.source,
         "schema": bdpm_host::session::SUMMARY_SCHEMA, "bdpm_version": env!("CARGO_PKG_VERSION"), "isa": isa(),
         "method": bdpm_host::render::method_name(s.method), "strategy": strategy_name(s.strategy),
@@ -856,6 +922,7 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
         "light_paths_per_iteration": s.light_paths,
         "interrupted": out.stats.interrupted,
     });
+    loaded.annotate(&mut doc)?;
     let written = write_outputs(&out_path, &out, &rows, &comments, doc)?;
     say!(
         "reference of {}: {} iterations in {:.1} s (radius {} shrinking with alpha {:.3}); last split-half RMSE {}",
@@ -943,6 +1010,82 @@ fn prepare<'s>(
 
 /// The target and the SIMD features this binary was compiled for (images are bit-identical
 /// only between builds of the same ISA).
+impl RenderArgs {
+    /// The positional scene argument, when given, replaces `--scene`.
+    fn positional(mut self) -> Self {
+        if let Some(s) = self.scene_arg.take() {
+            self.scene = s;
+        }
+        self
+    }
+}
+
+/// A scene with what its Mitsuba loader reported.
+struct LoadedScene {
+    scene: bdpm_host::scene::Scene,
+    warnings: Vec<bdpm_host::scene::mitsuba::Warning>,
+    notes: Vec<String>,
+}
+
+impl LoadedScene {
+    /// `--lenient` substitutions go to standard error (the JSON summary keeps them too).
+    fn print_warnings(&self) {
+        for w in &self.warnings {
+            eprintln!("bdpm: warning: {w}");
+        }
+    }
+
+    /// Adds `scene_warnings` and `scene_notes` to a JSON summary (when there are any).
+    fn annotate(&self, doc: &mut serde_json::Value) -> Result<(), String> {
+        if let Some(map) = doc.as_object_mut() {
+            if !self.warnings.is_empty() {
+                map.insert(
+                    "scene_warnings".into(),
+                    serde_json::to_value(&self.warnings).map_err(|e| e.to_string())?,
+                );
+            }
+            if !self.notes.is_empty() {
+                map.insert("scene_notes".into(), serde_json::json!(self.notes));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A built-in scene, a TOML file or a Mitsuba XML file (with `-D` and `--lenient`).
+fn load_scene(name: &str, xml: &XmlArgs) -> Result<LoadedScene, String> {
+    use bdpm_host::scene::{Scene, builtin, mitsuba};
+    let path = std::path::Path::new(name);
+    let is_xml = !builtin::NAMES.contains(&name) && mitsuba::is_xml(path);
+    if !is_xml && (!xml.define.is_empty() || xml.lenient) {
+        return Err(format!(
+            "{name}: -D and --lenient apply to Mitsuba XML scenes (.xml files)"
+        ));
+    }
+    if !is_xml {
+        let scene = Scene::resolve(name).map_err(|e| e.to_string())?;
+        return Ok(LoadedScene {
+            scene,
+            warnings: Vec::new(),
+            notes: Vec::new(),
+        });
+    }
+    let opts = mitsuba::LoadOptions {
+        defines: xml
+            .define
+            .iter()
+            .map(|d| mitsuba::parse_define(d))
+            .collect::<Result<_, _>>()?,
+        lenient: xml.lenient,
+    };
+    let l = mitsuba::load(path, &opts).map_err(|e| e.to_string())?;
+    Ok(LoadedScene {
+        scene: l.scene,
+        warnings: l.warnings,
+        notes: l.notes,
+    })
+}
+
 fn isa() -> String {
     let mut f = vec![std::env::consts::ARCH.to_string()];
     for (on, name) in [

@@ -295,12 +295,7 @@ impl Cx {
     }
 
     /// A plugin type outside the subset: [`XmlError::UnsupportedType`], or a warning.
-    fn refuse_type(
-        &mut self,
-        e: &Elem,
-        supported: &str,
-        substitute: &str,
-    ) -> Result<(), XmlError> {
+    fn refuse_type(&mut self, e: &Elem, supported: &str, substitute: &str) -> Result<(), XmlError> {
         let kind = e.attr("type").unwrap_or("").to_string();
         if self.lenient {
             self.warnings.push(Warning {
@@ -360,7 +355,11 @@ fn parse_xyz(e: &Elem, default: f64) -> Result<[f64; 3], XmlError> {
         let t = values::tokens(v);
         return match t.len() {
             1 => Ok([parse_num(e, t[0])?; 3]),
-            3 => Ok([parse_num(e, t[0])?, parse_num(e, t[1])?, parse_num(e, t[2])?]),
+            3 => Ok([
+                parse_num(e, t[0])?,
+                parse_num(e, t[1])?,
+                parse_num(e, t[2])?,
+            ]),
             n => Err(invalid(
                 &e.loc,
                 format!("<{}>: `value` must have 1 or 3 numbers, got {n}", e.tag),
@@ -384,7 +383,11 @@ fn parse_vec_str(e: &Elem, s: &str) -> Result<[f64; 3], XmlError> {
             format!("<{}>: expected 3 values in \"{s}\", got {}", e.tag, t.len()),
         ));
     }
-    Ok([parse_num(e, t[0])?, parse_num(e, t[1])?, parse_num(e, t[2])?])
+    Ok([
+        parse_num(e, t[0])?,
+        parse_num(e, t[1])?,
+        parse_num(e, t[2])?,
+    ])
 }
 
 fn check_attrs(e: &Elem, allowed: &[&str]) -> Result<(), XmlError> {
@@ -546,7 +549,11 @@ fn collect<'e>(e: &'e Elem, ids: &Ids<'e>) -> Result<Obj<'e>, XmlError> {
                 let t = values::tokens(v);
                 match t.len() {
                     1 => Val::Rgb([parse_num(c, t[0])?; 3]),
-                    3 => Val::Rgb([parse_num(c, t[0])?, parse_num(c, t[1])?, parse_num(c, t[2])?]),
+                    3 => Val::Rgb([
+                        parse_num(c, t[0])?,
+                        parse_num(c, t[1])?,
+                        parse_num(c, t[2])?,
+                    ]),
                     n => {
                         return Err(invalid(
                             &c.loc,
@@ -595,10 +602,7 @@ fn collect<'e>(e: &'e Elem, ids: &Ids<'e>) -> Result<Obj<'e>, XmlError> {
             other => {
                 return Err(XmlError::Unsupported {
                     loc: c.loc.clone(),
-                    message: format!(
-                        "element <{other}> is not supported inside <{}>",
-                        e.tag
-                    ),
+                    message: format!("element <{other}> is not supported inside <{}>", e.tag),
                 });
             }
         };
@@ -792,7 +796,13 @@ impl<'e> Builder<'e> {
         name
     }
 
-    fn push_material(&mut self, name: &str, kind: MaterialKind, loc: &Loc, element: String) -> usize {
+    fn push_material(
+        &mut self,
+        name: &str,
+        kind: MaterialKind,
+        loc: &Loc,
+        element: String,
+    ) -> usize {
         let name = self.unique_name(name);
         let i = self.desc.materials.len();
         self.desc.materials.push(MaterialDesc { name, kind });
@@ -853,7 +863,8 @@ impl<'e> Builder<'e> {
                     if back != front {
                         self.cx.refuse(
                             &inner[1].loc,
-                            "twosided with a different BSDF on the back side is not supported".into(),
+                            "twosided with a different BSDF on the back side is not supported"
+                                .into(),
                             "the front BSDF".into(),
                         )?;
                     }
@@ -900,7 +911,10 @@ impl<'e> Builder<'e> {
                     if v != [1.0; 3] {
                         cx.refuse(
                             &e.loc,
-                            format!("{}: {p} {v:?} is not 1; the core's glass is lossless", o.kind),
+                            format!(
+                                "{}: {p} {v:?} is not 1; the core's glass is lossless",
+                                o.kind
+                            ),
                             "1".into(),
                         )?;
                     }
@@ -926,7 +940,10 @@ impl<'e> Builder<'e> {
                 if !(int > 0.0 && ext > 0.0) {
                     return Err(invalid(
                         &e.loc,
-                        format!("{}: indices of refraction must be > 0, got int_ior {int}, ext_ior {ext}", o.kind),
+                        format!(
+                            "{}: indices of refraction must be > 0, got int_ior {int}, ext_ior {ext}",
+                            o.kind
+                        ),
                     ));
                 }
                 MaterialKind::Glass {
@@ -939,7 +956,10 @@ impl<'e> Builder<'e> {
                 if !(int > 0.0 && ext > 0.0) {
                     return Err(invalid(
                         &e.loc,
-                        format!("{}: indices of refraction must be > 0, got int_ior {int}, ext_ior {ext}", o.kind),
+                        format!(
+                            "{}: indices of refraction must be > 0, got int_ior {int}, ext_ior {ext}",
+                            o.kind
+                        ),
                     ));
                 }
                 let eta = int / ext;
@@ -972,7 +992,8 @@ impl<'e> Builder<'e> {
                 }
             }
             _ => {
-                self.cx.refuse_type(e, BSDF_TYPES, "diffuse, reflectance 0.5")?;
+                self.cx
+                    .refuse_type(e, BSDF_TYPES, "diffuse, reflectance 0.5")?;
                 return Ok(MaterialKind::Lambert { kd: [0.5; 3] });
             }
         };
@@ -1001,7 +1022,10 @@ impl<'e> Builder<'e> {
         if file.is_absolute() {
             return filename.to_string();
         }
-        let here = e.dir.as_deref().map_or_else(|| file.to_path_buf(), |d| d.join(file));
+        let here = e
+            .dir
+            .as_deref()
+            .map_or_else(|| file.to_path_buf(), |d| d.join(file));
         match self.dir {
             Some(main) => here
                 .strip_prefix(main)
@@ -1017,7 +1041,9 @@ impl<'e> Builder<'e> {
         let label = o.label();
         let kind = o.kind.clone();
         if !SHAPE_TYPES.split(", ").any(|t| t == kind) {
-            return self.cx.refuse_type(e, SHAPE_TYPES, "nothing (the shape is left out)");
+            return self
+                .cx
+                .refuse_type(e, SHAPE_TYPES, "nothing (the shape is left out)");
         }
         let mut bsdfs = Vec::new();
         let mut emitters = Vec::new();
@@ -1134,7 +1160,9 @@ impl<'e> Builder<'e> {
                 );
                 let cols = [0, 1, 2].map(|c| values::column(&m, c));
                 let r = values::norm3(cols[0]);
-                let uniform = cols.iter().all(|c| (values::norm3(*c) - r).abs() <= 1e-5 * r)
+                let uniform = cols
+                    .iter()
+                    .all(|c| (values::norm3(*c) - r).abs() <= 1e-5 * r)
                     && (0..3).all(|i| {
                         let (a, b) = (cols[i], cols[(i + 1) % 3]);
                         (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]).abs() <= 1e-5 * r * r
@@ -1164,7 +1192,9 @@ impl<'e> Builder<'e> {
                     radius: r as f32,
                     material: material_name,
                     subdivisions: builtin::SVCM_SPHERE_LEVELS,
-                    inside: flip,
+                    // A mirroring to_world (a negative radius) turns it inside out, as in
+                    // Mitsuba.
+                    inside: flip != (values::det3(&m) < 0.0),
                     cap: None,
                     lower_material: None,
                     bands: Vec::new(),
@@ -1192,7 +1222,8 @@ impl<'e> Builder<'e> {
         let mut o = collect(em, &self.ids)?;
         o.ignore(&["id"]);
         if o.kind != "area" {
-            self.cx.refuse_type(em, "area", "nothing (the shape does not emit)")?;
+            self.cx
+                .refuse_type(em, "area", "nothing (the shape does not emit)")?;
             return match bsdf {
                 Some(b) => self.material(b),
                 None => Ok(self.default_material(loc)),
@@ -1396,7 +1427,8 @@ impl<'e> Builder<'e> {
         }
         if !rfilter_seen {
             self.cx.note(
-                "film: no rfilter given (Mitsuba's default is a Gaussian); bdpm uses a box filter".into(),
+                "film: no rfilter given (Mitsuba's default is a Gaussian); bdpm uses a box filter"
+                    .into(),
             );
         }
         if !(1..=16384).contains(&width) || !(1..=16384).contains(&height) {
@@ -1437,12 +1469,17 @@ impl<'e> Builder<'e> {
                     None => "50mm".to_string(),
                     Some((Val::Str(s), _)) => s,
                     Some((Val::Float(x), _)) => x.to_string(),
-                    Some((v, loc)) => return Err(o.wrong("focal_length", &v, loc, "a string such as \"50mm\"")),
+                    Some((v, loc)) => {
+                        return Err(o.wrong("focal_length", &v, loc, "a string such as \"50mm\""));
+                    }
                 };
                 let value = values::parse_f64(text.trim_end_matches("mm")).filter(|v| *v > 0.0).ok_or_else(|| {
                     invalid(&e.loc, format!("could not parse the focal length \"{text}\" (must be of the form <x>mm)"))
                 })?;
-                let fov = 2.0 * ((36.0f64 * 36.0 + 24.0 * 24.0).sqrt() / (2.0 * value)).atan().to_degrees();
+                let fov = 2.0
+                    * ((36.0f64 * 36.0 + 24.0 * 24.0).sqrt() / (2.0 * value))
+                        .atan()
+                        .to_degrees();
                 hfov_from(fov, "diagonal", aspect).unwrap_or(fov)
             }
         };
@@ -1610,7 +1647,10 @@ fn roughness(o: &mut Obj, cx: &mut Cx) -> Result<f64, XmlError> {
         if u != v {
             cx.refuse(
                 &loc,
-                format!("{}: anisotropic roughness (alpha_u {u} ≠ alpha_v {v}) is not supported", o.label()),
+                format!(
+                    "{}: anisotropic roughness (alpha_u {u} ≠ alpha_v {v}) is not supported",
+                    o.label()
+                ),
                 format!("alpha {}", 0.5 * (u + v)),
             )?;
         }

@@ -298,8 +298,9 @@ pub fn describe_str(
 ) -> Result<Described, XmlError> {
     let mut ex = tree::Expander::new(&opts.defines);
     let root = ex.expand_main(text, label, dir)?;
-    let name = Path::new(label)
-        .file_stem()
-        .map_or_else(|| "mitsuba".to_string(), |s| s.to_string_lossy().into_owned());
+    let name = Path::new(label).file_stem().map_or_else(
+        || "mitsuba".to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    );
     build::describe(&root, &name, dir, opts.lenient)
 }

@@ -193,15 +193,14 @@ impl Expander {
             allow_dtd: false,
             nodes_limit: u32::try_from(MAX_ELEMENTS * 2).unwrap_or(u32::MAX),
         };
-        let doc = roxmltree::Document::parse_with_options(text, opts).map_err(|e| {
-            XmlError::Syntax {
+        let doc =
+            roxmltree::Document::parse_with_options(text, opts).map_err(|e| XmlError::Syntax {
                 loc: Loc {
                     file: file.clone(),
                     line: e.pos().row,
                 },
                 message: e.to_string(),
-            }
-        })?;
+            })?;
         let lines = Lines::new(text);
         let root = doc.root_element();
         let loc = Loc {
@@ -270,7 +269,10 @@ impl Expander {
         let tag = node.tag_name().name().to_string();
         let mut attrs = Vec::new();
         for a in node.attributes() {
-            attrs.push((a.name().to_string(), self.params.substitute(a.value(), &loc)?));
+            attrs.push((
+                a.name().to_string(),
+                self.params.substitute(a.value(), &loc)?,
+            ));
         }
         let get = |name: &str| {
             attrs

@@ -187,10 +187,7 @@ pub const IOR_TABLE: [(&str, f64); 23] = [
 /// A named index of refraction (case-insensitive, as Mitsuba's lookup).
 pub fn named_ior(name: &str) -> Option<f64> {
     let lower = name.to_ascii_lowercase();
-    IOR_TABLE
-        .iter()
-        .find(|(n, _)| *n == lower)
-        .map(|&(_, v)| v)
+    IOR_TABLE.iter().find(|(n, _)| *n == lower).map(|&(_, v)| v)
 }
 
 /// Fresnel reflectance of a dielectric at normal incidence, relative index `eta`.
