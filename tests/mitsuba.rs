@@ -622,7 +622,10 @@ fn lenient_lists_every_substitute() {
     assert_eq!(l.scene.desc.meshes.len(), 3);
 }
 
-fn ply_fixture() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<Vec<u32>>) {
+/// Positions, normals and polygons of a test mesh.
+type PlyFixture = (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<Vec<u32>>);
+
+fn ply_fixture() -> PlyFixture {
     // A unit square (a quad) and a pentagon above it, with normals.
     let mut p = vec![
         [0.0, 0.0, 0.0],

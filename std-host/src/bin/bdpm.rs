@@ -627,7 +627,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
     let loaded = load_scene(&a.scene, &a.xml)?;
     loaded.print_warnings();
     let scene = &loaded.scene;
-    let s = settings_from(a, &scene)?;
+    let s = settings_from(a, scene)?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let opts = session_options(a, w, h, &bdpm_host::render::strategy_name(s.strategy))?;
     let reference = match &a.reference {
@@ -635,7 +635,7 @@ fn render(a: &RenderArgs) -> Result<(), String> {
         None => None,
     };
     let out_path = output_path(a, &scene.desc.name, "")?;
-    let prepared = prepare(a, &scene, &s)?;
+    let prepared = prepare(a, scene, &s)?;
     let (out, rows) = render_session(&prepared, &s, reference.as_ref(), &opts)?;
     let st = &out.stats;
     let comments = describe(&prepared, &s, reference.as_ref());
@@ -827,7 +827,7 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
         None => None,
     };
     let out = output_path_with(a, &scene.desc.name, "-converge", &CONVERGE_OUTPUTS)?;
-    let prepared = prepare(a, &scene, &s)?;
+    let prepared = prepare(a, scene, &s)?;
     let series = bdpm_host::session::converge(&prepared, &s, &entries, reference.as_ref(), &opts)?;
     let rows: Vec<_> = series.iter().flat_map(|x| x.rows.iter().cloned()).collect();
     let comments = describe(&prepared, &s, reference.as_ref());
@@ -910,7 +910,7 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let opts = session_options(a, w, h, "reference")?;
     let out_path = output_path(a, &scene.desc.name, "-reference")?;
-    let prepared = prepare(a, &scene, &s)?;
+    let prepared = prepare(a, scene, &s)?;
     let (out, rows) = render_session(&prepared, &s, None, &opts)?;
     let comments = describe(&prepared, &s, None);
     let mut doc = serde_json::json!({

@@ -116,12 +116,12 @@ pub fn data_key(m: &MeshDesc) -> &'static str {
 /// The file cannot be read or parsed, a value is invalid, or the transform is singular.
 pub fn load_mesh(m: &MeshDesc, base: Option<&Path>) -> Result<(PathBuf, LoadedObj), MeshFileError> {
     let resolve = |f: &str| base.map_or_else(|| PathBuf::from(f), |b| b.join(f));
-    if !is_extended(m) {
-        if let Some(obj) = &m.obj {
-            let path = resolve(obj);
-            let loaded = super::obj::load_obj_with_materials(&path).map_err(MeshFileError::Read)?;
-            return Ok((path, loaded));
-        }
+    if !is_extended(m)
+        && let Some(obj) = &m.obj
+    {
+        let path = resolve(obj);
+        let loaded = super::obj::load_obj_with_materials(&path).map_err(MeshFileError::Read)?;
+        return Ok((path, loaded));
     }
     let (path, mesh) = if let Some(ply) = &m.ply {
         let path = resolve(ply);

@@ -650,8 +650,9 @@ impl<'e> Ids<'e> {
         for c in &e.children {
             if OBJECT_TAGS.contains(&c.tag.as_str())
                 && let Some(id) = c.attr("id")
+                && let Some(prev) = map.insert(id.to_string(), c)
             {
-                if let Some(prev) = map.insert(id.to_string(), c) {
+                {
                     return Err(invalid(
                         &c.loc,
                         format!("duplicate id '{id}' (first at {})", prev.loc),
@@ -876,7 +877,7 @@ impl<'e> Builder<'e> {
                 let spec = o.rgb(cx, "specular_reflectance", [1.0; 3])?;
                 let ks = [0, 1, 2].map(|c| r0[c] * spec[c]);
                 if o.kind == "conductor" {
-                    if ks.iter().any(|&r| !(r >= 1.0 - 1e-6 && r <= 1.0 + 1e-6)) {
+                    if ks.iter().any(|r| !(1.0 - 1e-6..=1.0 + 1e-6).contains(r)) {
                         cx.refuse(
                             &e.loc,
                             format!(

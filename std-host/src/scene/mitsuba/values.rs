@@ -225,7 +225,7 @@ pub const SMOOTH_PLASTIC_ALPHA: f64 = 0.01;
 /// `n = 2/α² − 2` (the Beckmann–Phong correspondence of Walter et al. 2007), clamped to
 /// `0..=1e6` (α ≥ 1 gives 0, a uniform lobe; α below about 0.0014 gives 10⁶).
 pub fn phong_exponent(alpha: f64) -> f64 {
-    if !(alpha > 0.0) {
+    if alpha.is_nan() || alpha <= 0.0 {
         return MAX_PHONG_EXPONENT;
     }
     (2.0 / (alpha * alpha) - 2.0).clamp(0.0, MAX_PHONG_EXPONENT)
