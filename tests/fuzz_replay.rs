@@ -130,6 +130,35 @@ fn scene_random_inputs() {
 }
 
 #[test]
+fn scene_xml_random_inputs() {
+    // Mutations of a Mitsuba scene with every shape, BSDF and light of the subset.
+    let base = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fuzz/corpus/scene/shapes.xml"),
+    )
+    .unwrap();
+    let mut s = 0x9E37_79B9_7F4A_7C15u64;
+    for _ in 0..200 {
+        let mut bytes = base.clone().into_bytes();
+        for _ in 0..2 {
+            s ^= s >> 12;
+            s ^= s << 25;
+            s ^= s >> 27;
+            let r = s.wrapping_mul(0x2545_F491_4F6C_DD1D);
+            let i = (r as usize) % bytes.len();
+            // Numbers mostly stay numbers (so most scenes load and the values are odd);
+            // elsewhere the XML's own characters break its structure.
+            let alphabet: &[u8] = if bytes[i].is_ascii_digit() {
+                b"0123456789.-e"
+            } else {
+                b"0123456789.-e<>/=\"$ \nxyz"
+            };
+            bytes[i] = alphabet[(r >> 32) as usize % alphabet.len()];
+        }
+        scene_body::check(&bytes);
+    }
+}
+
+#[test]
 fn exr_corpus_replays() {
     replay("exr", exr_body::check);
 }

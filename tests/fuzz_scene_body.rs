@@ -1,15 +1,60 @@
 //! Body of the `scene` fuzz target, shared with the corpus replay test: the TOML scene-file
-//! parser and scene builder on arbitrary text. Properties: no panic; an error names the file
-//! (`fuzz.toml`) and says what is wrong; a scene that loads has finite triangles, one
-//! material index per triangle in range, shading normals for every triangle, and exports to
-//! TOML that parses again.
+//! parser and scene builder, and the Mitsuba XML loader (text that contains `<scene`, strict
+//! and lenient), on arbitrary text. Properties: no panic; an error names the file
+//! (`fuzz.toml`, `fuzz.xml`) and says what is wrong; a scene that loads has finite
+//! triangles, one material index per triangle in range, shading normals for every triangle,
+//! and exports to TOML that parses again.
 
-use bdpm_host::scene::{Scene, export_toml, parse_toml};
+use bdpm_host::scene::{Scene, export_toml, mitsuba, parse_toml};
+
+fn check_scene(s: &Scene) {
+    assert_eq!(s.material.len(), s.triangles.len());
+    assert_eq!(s.normals.len(), s.triangles.len());
+    for (t, &m) in s.triangles.iter().zip(&s.material) {
+        assert!((m as usize) < s.desc.materials.len());
+        assert!(t.v0.iter().chain(&t.v1).chain(&t.v2).all(|c| c.is_finite()));
+    }
+    let out = export_toml(&s.desc).expect("a loaded scene exports");
+    parse_toml(&out, "export.toml").expect("an exported scene parses");
+}
+
+fn check_xml(text: &str) {
+    // No files (the loader is given no directory, so includes and meshes are refused
+    // anyway); spheres are 81 920 triangles each, so keep a few.
+    if text.matches("sphere").count() > 4 || text.matches("disk").count() > 64 {
+        return;
+    }
+    for lenient in [false, true] {
+        let opts = mitsuba::LoadOptions {
+            defines: vec![("fuzz".into(), "1".into())],
+            lenient,
+        };
+        match mitsuba::load_str(text, "fuzz.xml", None, &opts) {
+            Err(e) => {
+                let m = e.to_string();
+                assert!(
+                    m.contains("fuzz.xml") && m.len() > 12,
+                    "unhelpful error: {m}"
+                );
+            }
+            Ok(l) => {
+                check_scene(&l.scene);
+                for w in &l.warnings {
+                    assert!(w.file == "fuzz.xml" && w.line >= 1, "{w}");
+                }
+            }
+        }
+    }
+}
 
 pub fn check(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
+    if text.contains("<scene") {
+        check_xml(text);
+        return;
+    }
     // Mesh files are not fuzzed here (the OBJ loader has its own tests): leave out scenes that
     // reference files, so the target never reads the disk.
     if text.contains("obj") {
@@ -41,15 +86,6 @@ pub fn check(data: &[u8]) {
             let m = e.to_string();
             assert!(m.contains("fuzz.toml"), "unhelpful error: {m}");
         }
-        Ok(s) => {
-            assert_eq!(s.material.len(), s.triangles.len());
-            assert_eq!(s.normals.len(), s.triangles.len());
-            for (t, &m) in s.triangles.iter().zip(&s.material) {
-                assert!((m as usize) < s.desc.materials.len());
-                assert!(t.v0.iter().chain(&t.v1).chain(&t.v2).all(|c| c.is_finite()));
-            }
-            let out = export_toml(&s.desc).expect("a loaded scene exports");
-            parse_toml(&out, "export.toml").expect("an exported scene parses");
-        }
+        Ok(s) => check_scene(&s),
     }
 }

@@ -38,8 +38,11 @@ def block_means(img, side):
 
 
 def read_exr(path):
+    import drjit as dr
     import mitsuba as mi
 
+    # Mitsuba 3.9's EXR I/O waits on its thread pool: with one thread it never returns.
+    dr.set_thread_count(2)
     return np.array(mi.Bitmap(path), dtype=np.float64)[..., :3]
 
 
@@ -50,7 +53,9 @@ def render_mitsuba(scene_path, res, spp, seed, threads):
     dr.set_thread_count(threads)
     scene = mi.load_file(scene_path, res=res, spp=spp)
     img = mi.render(scene, spp=spp, seed=seed)
-    return np.array(img, dtype=np.float64)[..., :3]
+    out = np.array(img, dtype=np.float64)[..., :3]
+    dr.set_thread_count(2)
+    return out
 
 
 def render_bdpm(bdpm, scene_path, res, iterations, photons, radius, seed, threads, out):

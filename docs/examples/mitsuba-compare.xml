@@ -56,8 +56,8 @@
         <ref id="white"/>
     </shape>
     <shape type="rectangle"> <!-- front wall behind the camera, normal -z -->
-        <boolean name="flip_normals" value="true"/>
         <transform name="to_world">
+            <rotate y="1" angle="180"/>
             <translate y="1" z="4"/>
         </transform>
         <ref id="white"/>
