@@ -1,5 +1,5 @@
-//! Fuzz target: the TOML scene parser and builder on arbitrary text; properties in
-//! `tests/fuzz_scene_body.rs`, replayed over `fuzz/corpus/scene/` by
+//! Fuzz target: the TOML scene parser and builder, and the Mitsuba XML loader, on arbitrary
+//! text; properties in `tests/fuzz_scene_body.rs`, replayed over `fuzz/corpus/scene/` by
 //! `tests/fuzz_replay.rs` under plain `cargo test`.
 #![no_main]
 
