@@ -427,6 +427,24 @@ fn bsdf_mappings() {
     let r0 =
         |e: f64, k: f64| (((e - 1.0) * (e - 1.0) + k * k) / ((e + 1.0) * (e + 1.0) + k * k)) as f32;
     assert_eq!(ks, [r0(0.2, 3.9), r0(0.9, 2.4), r0(1.1, 2.2)]);
+    // A named conductor takes Mitsuba's RGB eta/k.
+    let MaterialKind::Phong { ks, .. } =
+        kind(r#"<bsdf type="roughconductor"><string name="material" value="Au"/></bsdf>"#)
+    else {
+        panic!("roughconductor is Phong")
+    };
+    assert_eq!(
+        ks,
+        [
+            r0(0.143036, 3.983),
+            r0(0.375307, 2.38556),
+            r0(1.44205, 1.60336)
+        ]
+    );
+    let e = strict_err(&scene_xml(
+        r#"<shape type="rectangle"><bsdf type="roughconductor"><string name="material" value="Unobtainium"/></bsdf></shape>"#,
+    ));
+    assert!(e.contains("named conductors") && e.contains("Au"), "{e}");
     // plastic / roughplastic: Phong by the stated rule.
     let MaterialKind::Phong { kd, ks, exponent } = kind(r#"<bsdf type="roughplastic"/>"#) else {
         panic!("roughplastic is Phong")

@@ -1619,16 +1619,30 @@ fn conductor_reflectance(o: &mut Obj, cx: &mut Cx) -> Result<[f64; 3], XmlError>
     let has_eta = o.has("eta");
     match material {
         Some((m, loc)) if m != "none" && !has_eta => {
-            o.take("k");
-            cx.refuse(
-                &loc,
-                format!(
-                    "{}: material '{m}' (tabulated spectral data) is not supported; give eta and k as rgb",
-                    o.label()
-                ),
-                "a perfect reflector (material none)".into(),
-            )?;
-            Ok([1.0; 3])
+            if o.has("k") {
+                return Err(invalid(
+                    &loc,
+                    format!(
+                        "{}: give `k` together with `eta`, not with `material`",
+                        o.label()
+                    ),
+                ));
+            }
+            match values::named_conductor(&m) {
+                Some((eta, k)) => Ok([0, 1, 2].map(|c| values::conductor_f0(eta[c], k[c]))),
+                None => Err(invalid(
+                    &loc,
+                    format!(
+                        "{}: '{m}' is not one of Mitsuba's named conductors ({}, none)",
+                        o.label(),
+                        values::CONDUCTOR_TABLE
+                            .iter()
+                            .map(|(n, _, _)| *n)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )),
+            }
         }
         _ => {
             let eta = o.rgb(cx, "eta", [0.0; 3])?;
