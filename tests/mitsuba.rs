@@ -543,6 +543,14 @@ fn errors_name_file_line_and_element() {
     assert!(e.starts_with("test.xml:1:") && e.contains("version"), "{e}");
     let e = strict_err("<scene version=\"0.6.0\">\n</scene>");
     assert!(e.contains("Mitsuba 0.x"), "{e}");
+    // Deep nesting is refused before any recursion could exhaust the stack.
+    let deep = format!(
+        "<scene version=\"3.0.0\">{}{}</scene>",
+        "<bsdf type=\"twosided\">".repeat(100_000),
+        "</bsdf>".repeat(100_000)
+    );
+    let e = strict_err(&deep);
+    assert!(e.contains("nest more than"), "{e}");
     // Unknown plugins, with the exact message form.
     let e = strict_err(&scene_xml(
         r#"<shape type="rectangle"><bsdf type="principled"/></shape>"#,

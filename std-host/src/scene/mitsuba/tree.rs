@@ -29,6 +29,10 @@ pub const MAX_ATTRIBUTE_BYTES: usize = 1 << 20;
 /// The most elements a scene may have after includes (a 64 MiB file has fewer).
 pub const MAX_ELEMENTS: usize = 4 << 20;
 
+/// How deep elements may nest (Mitsuba scenes use a handful of levels; the limit keeps
+/// every recursive pass of the loader within a small stack).
+pub const MAX_NESTING: usize = 64;
+
 /// An element after substitution and include expansion.
 #[derive(Clone, Debug)]
 pub struct Elem {
@@ -126,6 +130,62 @@ impl Params {
     }
 }
 
+/// The offset of the first tag that opens nesting level `limit + 1`, by a scan that skips
+/// comments, CDATA, processing instructions and declarations and honours quotes inside
+/// tags (malformed text is left to the parser).
+fn too_deep(text: &str, limit: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let find = |from: usize, pat: &[u8]| {
+        b[from.min(b.len())..]
+            .windows(pat.len())
+            .position(|w| w == pat)
+            .map_or(b.len(), |p| from + p + pat.len())
+    };
+    let (mut i, mut depth) = (0usize, 0usize);
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = find(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = find(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = find(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") {
+            i = find(i + 2, b">");
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            i = find(i + 2, b">");
+        } else {
+            let start = i;
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                let c = b[j];
+                match quote {
+                    Some(q) if c == q => quote = None,
+                    Some(_) => {}
+                    None if c == b'"' || c == b'\'' => quote = Some(c),
+                    None if c == b'>' => break,
+                    None => {}
+                }
+                j += 1;
+            }
+            if !(j < b.len() && b[j - 1] == b'/') {
+                depth += 1;
+                if depth > limit {
+                    return Some(start);
+                }
+            }
+            i = j + 1;
+        }
+    }
+    None
+}
+
 /// Line starts of a text, for offset → line.
 struct Lines(Vec<usize>);
 
@@ -189,6 +249,16 @@ impl Expander {
         dir: Option<&Path>,
     ) -> Result<Elem, XmlError> {
         let file: Arc<str> = Arc::from(label);
+        // roxmltree recurses per nesting level: refuse deep nesting before it parses.
+        if let Some(offset) = too_deep(text, MAX_NESTING) {
+            return Err(XmlError::Invalid {
+                loc: Loc {
+                    file,
+                    line: Lines::new(text).line(offset),
+                },
+                message: format!("elements nest more than {MAX_NESTING} deep"),
+            });
+        }
         let opts = roxmltree::ParsingOptions {
             allow_dtd: false,
             nodes_limit: u32::try_from(MAX_ELEMENTS * 2).unwrap_or(u32::MAX),
@@ -232,7 +302,7 @@ impl Expander {
             });
         }
         let dir: Option<Arc<Path>> = dir.map(Arc::from);
-        self.expand_node(root, &file, &lines, &dir, true)
+        self.expand_node(root, &file, &lines, &dir, 0)
             .map(|mut v| v.remove(0))
     }
 
@@ -244,13 +314,20 @@ impl Expander {
         file: &Arc<str>,
         lines: &Lines,
         dir: &Option<Arc<Path>>,
-        is_root: bool,
+        depth: usize,
     ) -> Result<Vec<Elem>, XmlError> {
+        let is_root = depth == 0;
         self.elements += 1;
         let loc = Loc {
             file: file.clone(),
             line: lines.line(node.range().start),
         };
+        if depth + self.stack.len() > MAX_NESTING {
+            return Err(XmlError::Invalid {
+                loc,
+                message: format!("elements nest more than {MAX_NESTING} deep"),
+            });
+        }
         if self.elements > MAX_ELEMENTS {
             return Err(XmlError::Invalid {
                 loc,
@@ -312,7 +389,7 @@ impl Expander {
         }
         let mut children = Vec::new();
         for c in node.children().filter(roxmltree::Node::is_element) {
-            children.extend(self.expand_node(c, file, lines, dir, false)?);
+            children.extend(self.expand_node(c, file, lines, dir, depth + 1)?);
         }
         Ok(vec![Elem {
             tag,
