@@ -2,7 +2,8 @@
 """Render one Mitsuba 3 XML scene with Mitsuba 3's `path` integrator and with bdpm, and
 check that they agree: in the image mean and in the means of 32x32 pixel blocks, within
 the noise of both (estimated from independent runs) plus bdpm's kernel bias (estimated
-from a render at half the gather radius).
+from renders at half the gather radius, as 2·(m(r) − m(r/2)), the rate of the boundary
+loss at edges).
 
 Needs `pip install mitsuba` (the `scalar_rgb` variant needs nothing else) and a built
 `bdpm` (default: target/release/bdpm). Not part of .ci/run. Small by default, one thread
@@ -122,8 +123,9 @@ def main():
         summaries.append(s)
     t_bd = time.time() - t0
     radius = summaries[0]["radius"]
-    # Kernel bias: the same renders at half the radius; the bias of a smooth kernel
-    # estimate shrinks about as r², so b(r) ≈ (4/3)·(m(r) − m(r/2)).
+    # Kernel bias: the same renders at half the radius. Where the radiance is smooth the
+    # bias shrinks as r², at edges and corners (the gather ball's boundary loss) as r; the
+    # linear case gives the larger allowance, b(r) ≈ 2·(m(r) − m(r/2)).
     half_runs = []
     for k in range(a.runs):
         img, _ = render_bdpm(a.bdpm, a.scene, a.res, a.iterations, a.photons, radius / 2,
@@ -131,9 +133,9 @@ def main():
         half_runs.append(img)
 
     m, b, h = stats(mi_runs, a.block), stats(bd_runs, a.block), stats(half_runs, a.block)
-    bias_blocks = 4.0 / 3.0 * (b["blocks"] - h["blocks"])
-    bias_se = 4.0 / 3.0 * np.sqrt(b["blocks_se"] ** 2 + h["blocks_se"] ** 2)
-    bias_mean = 4.0 / 3.0 * (b["mean"] - h["mean"])
+    bias_blocks = 2.0 * (b["blocks"] - h["blocks"])
+    bias_se = 2.0 * np.sqrt(b["blocks_se"] ** 2 + h["blocks_se"] ** 2)
+    bias_mean = 2.0 * (b["mean"] - h["mean"])
     diff = b["blocks"] - m["blocks"]
     se = np.sqrt(b["blocks_se"] ** 2 + m["blocks_se"] ** 2)
     z_noise = diff / se
@@ -143,7 +145,7 @@ def main():
     mean_diff = b["mean"] - m["mean"]
     mean_se = math.hypot(b["mean_se"], m["mean_se"])
     mean_z = mean_diff / mean_se
-    mean_z_allowed = max(abs(mean_diff) - abs(bias_mean) - 4.0 / 3.0 * math.hypot(b["mean_se"], h["mean_se"]), 0.0) / mean_se
+    mean_z_allowed = max(abs(mean_diff) - abs(bias_mean) - 2.0 * math.hypot(b["mean_se"], h["mean_se"]), 0.0) / mean_se
     ok = float(np.max(z_allowed)) <= a.z and mean_z_allowed <= a.z
 
     lines = [

@@ -1,9 +1,10 @@
 <?xml version="1.0" encoding="utf-8"?>
 <!-- A small scene for comparing bdpm with Mitsuba 3 (tools/compare_mitsuba.py): a closed
      box of rectangles (one-sided diffuse walls facing inwards, the front wall behind the
-     camera), a rotated diffuse cube, a mirror sphere, a glass sphere and a rectangular
-     area light facing down. Every element maps exactly onto bdpm's models
-     (docs/mitsuba.md), up to the sphere tessellation. -->
+     camera), a rotated diffuse cube, a mirror sphere, a diffuse sphere, a disk on the back
+     wall and a rectangular area light facing down. Every element maps exactly onto bdpm's
+     models (docs/mitsuba.md), up to the tessellation of the spheres and the disk. A glass
+     sphere is left out: docs/mitsuba.md says why. -->
 <scene version="3.0.0">
     <default name="res" value="128"/>
     <default name="spp" value="64"/>
@@ -95,10 +96,14 @@
     <shape type="sphere">
         <point name="center" x="0.05" y="0.25" z="0.45"/>
         <float name="radius" value="0.25"/>
-        <bsdf type="dielectric">
-            <float name="int_ior" value="1.5"/>
-            <float name="ext_ior" value="1.0"/>
-        </bsdf>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.3, 0.7"/></bsdf>
+    </shape>
+    <shape type="disk"> <!-- a yellow disk on the back wall, just in front of it -->
+        <transform name="to_world">
+            <scale value="0.3"/>
+            <translate x="0.3" y="1.3" z="-0.99"/>
+        </transform>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.7, 0.1"/></bsdf>
     </shape>
 
     <shape type="rectangle"> <!-- the light: 0.5 x 0.5 just below the ceiling, facing down -->
