@@ -138,6 +138,8 @@ fn bench(c: &mut Criterion) {
                 },
                 nu: density_ratio(pixels, RADIUS, fpaths, fr),
                 origin_cache: None,
+                continuation: bdpm_core::transport::mixed::Continuation::Always,
+                cache: None,
             };
             g.bench_function("camera_pass_optimal_box", |b| {
                 b.iter(|| {

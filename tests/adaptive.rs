@@ -57,7 +57,7 @@ fn one_join_path_gets_w0_plus_w1_equal_to_one_exactly() {
                     }
                     let wo = sp.frame.to_local([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
                     let z = ZVertex { sp, bsdf, wo };
-                    let ctx = mx.context_at(&z, &mut scratch).unwrap();
+                    let ctx = mx.context_at(sv, &z, &mut scratch).unwrap();
                     for k in 0..64u32 {
                         let u = [(k % 8) as f32 / 8.0 + 0.03, (k / 8) as f32 / 8.0 + 0.05];
                         let Some(smp) = bsdf.sample_f(wo, u, (k as f32 + 0.5) / 64.0) else {
@@ -211,7 +211,7 @@ fn two_albedo_sphere_weights_from_the_frozen_map_match_the_closed_form() {
                         let bsdf = sv.bsdf(sp.material);
                         let wo = sp.frame.to_local([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
                         let z = ZVertex { sp, bsdf, wo };
-                        let ctx = mx.context_at(&z, &mut scratch).unwrap();
+                        let ctx = mx.context_at(sv, &z, &mut scratch).unwrap();
                         for k in 0..96u32 {
                             let u = [
                                 ((k * 7) % 96) as f32 / 96.0 + 0.002,
@@ -496,7 +496,7 @@ fn furnace_weights_are_one_over_one_plus_a_and_one_over_one_plus_a_squared_with_
                         let bsdf = sv.bsdf(sp.material);
                         let wo = sp.frame.to_local([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
                         let z = ZVertex { sp, bsdf, wo };
-                        let ctx = mx.context_at(&z, &mut scratch).unwrap();
+                        let ctx = mx.context_at(sv, &z, &mut scratch).unwrap();
                         for k in 0..96u32 {
                             let u = [
                                 ((k * 7) % 96) as f32 / 96.0 + 0.002,

@@ -6,7 +6,6 @@
 
 use std::path::{Path, PathBuf};
 
-use bdpm_core::mis::Strategy;
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::compare::Entry;
 use bdpm_host::image_io::{RgbImage, read_exr, write_exr};
@@ -168,18 +167,9 @@ fn converge_plot_is_xml_with_one_series_per_strategy() {
     s.iterations = Some(4);
     s.threads = 2;
     let entries = [
-        Entry {
-            strategy: Strategy::Fixed,
-            bdd: 1,
-        },
-        Entry {
-            strategy: Strategy::Fixed,
-            bdd: 2,
-        },
-        Entry {
-            strategy: Strategy::OptimalBox,
-            bdd: 1,
-        },
+        Entry::parse("fixed:1", 1).unwrap(),
+        Entry::parse("fixed:2", 1).unwrap(),
+        Entry::parse("optimal-box", 1).unwrap(),
     ];
     let opts = SessionOptions {
         schedule: Schedule::Every(1),

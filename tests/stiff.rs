@@ -129,7 +129,7 @@ fn weights_per_band(
             let bsdf = sv.bsdf(sp.material);
             let wo = sp.frame.to_local([-ray.dir[0], -ray.dir[1], -ray.dir[2]]);
             let z = ZVertex { sp, bsdf, wo };
-            let ctx = mx.context_at(&z, &mut scratch).unwrap();
+            let ctx = mx.context_at(sv, &z, &mut scratch).unwrap();
             for k in 0..64u32 {
                 let u = [
                     ((k * 7) % 64) as f32 / 64.0 + 0.004,

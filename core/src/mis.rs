@@ -72,6 +72,13 @@ pub enum Strategy {
     Constant(f32),
 }
 
+impl Strategy {
+    /// True for the strategies whose context is a frozen-map ball sum (optimal, box).
+    pub fn uses_frozen_map(&self) -> bool {
+        matches!(self, Self::Optimal | Self::OptimalBox)
+    }
+}
+
 /// A weighted frozen photon k in the ball around z_M: its `f_k`, `D′_k` and energy `e′_k`.
 ///
 /// # Examples
@@ -284,6 +291,11 @@ pub struct WeightContext {
     pub kappa: f64,
     /// `𝔅` of the unconstrained form (informational; 0 for the others).
     pub b: f64,
+    /// The survival probability `p` of the camera continuation at this z_M (1: always
+    /// traced; 0: never, and w1 ≡ 0 — fixed BDD M at this z_M). The weights are the optimum for a continuation traced with probability `p`
+    /// and divided by it (`docs/method.md` §3.9: the camera pdf becomes `p·q`, so
+    /// `D′ = κf + h(λ + η)/p`); [`WeightContext::with_roulette`] chooses it.
+    pub survival: f64,
 }
 
 impl WeightContext {
@@ -316,11 +328,13 @@ impl WeightContext {
             None => 1.0 - b,
         };
         let g = a / one_minus_b.max(B_GUARD);
+        let g = if g.is_finite() && g > 0.0 { g } else { 0.0 };
         Self {
             strategy: Strategy::Optimal,
-            g: if g.is_finite() && g > 0.0 { g } else { 0.0 },
+            g,
             kappa,
             b,
+            survival: 1.0,
         }
     }
 
@@ -334,11 +348,13 @@ impl WeightContext {
         known_unlit: f64,
     ) -> Self {
         let norm = LobeNormalisation::of(terms, nu, known_unlit);
+        let (g, _) = box_root_core(terms, norm.nu, kappa, norm.applied());
         Self {
             strategy: Strategy::OptimalBox,
-            g: box_root_core(terms, norm.nu, kappa, norm.applied()),
+            g,
             kappa,
             b: 0.0,
+            survival: 1.0,
         }
     }
 
@@ -359,17 +375,105 @@ impl WeightContext {
             g,
             kappa,
             b: 0.0,
+            survival: 1.0,
         })
     }
 
     /// [`Self::optimal_box`] sorting `terms` in place (no scratch).
     pub fn optimal_box_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> Self {
+        let (g, _) = box_root_core(terms, nu, kappa, None);
         Self {
             strategy: Strategy::OptimalBox,
-            g: box_root_in_place(terms, nu, kappa),
+            g,
             kappa,
             b: 0.0,
+            survival: 1.0,
         }
+    }
+
+    /// The efficiency-aware continuation roulette (`docs/method.md` §3.9, in the spirit of
+    /// efficiency-aware MIS): the optimal or box context for each candidate survival
+    /// probability `p ∈ {1, 1/2, 1/4, …, floor}` and `p = 0` (w1 ≡ 0 here: fixed BDD M,
+    /// which costs no continuation and no weights), keeping the one that minimises
+    /// `J(p) + λ·p`: the variance left at z_M plus the continuation's cost priced at the
+    /// exchange rate `λ` ([`RouletteModel::lambda`]). Minimising `Σ_z J_z + λ Σ_z p_z`
+    /// vertex by vertex is how the whole image's cost × variance is minimised when `λ` is
+    /// the image's variance per unit of cost (a Lagrange multiplier).
+    ///
+    /// `J(p) = ν Σ_k e′_k f_k [(1 − w_k)² κ f_k + w_k² (D′_k(p) − κ f_k)/p] − G²`,
+    /// `G = ν Σ_k e′_k f_k w_k`, is the weight-dependent part of the variance at z_M given
+    /// the camera path (§3.5 with `I = L`: the photon noise of the w0 branch, the photon and
+    /// sampling noise of the w1 branch inflated by `1/p`, minus the square of the w1 branch's
+    /// mean), estimated from the ball terms with the weights optimal for that `p`; `J` of
+    /// `w ≡ 0` is fixed BDD M's photon noise ([`fixed_noise`]). The box solution minimises
+    /// `J` where it is convex (`𝔅 < 1`), so there `J(p) ≤ J_0` at every `p`. `terms` are
+    /// the p = 1 terms of [`crate::transport::Mixing::context_at`]; they are rescaled and
+    /// reordered in place. `strategy` is [`Strategy::Optimal`] or [`Strategy::OptimalBox`]
+    /// (others return their plain context).
+    pub fn with_roulette(
+        strategy: Strategy,
+        terms: &mut [BallTerm],
+        nu: f64,
+        kappa: f64,
+        known_unlit: f64,
+        model: RouletteModel,
+    ) -> Self {
+        let solve = |terms: &mut [BallTerm]| match strategy {
+            Strategy::Optimal => Self::optimal_normalised(terms, nu, kappa, known_unlit),
+            _ => Self::optimal_box_normalised_in_place(terms, nu, kappa, known_unlit),
+        };
+        if !strategy.uses_frozen_map() {
+            return solve(terms);
+        }
+        // Work on the usable terms only: the solvers compact them to the front of the slice
+        // and leave stale copies behind, which every later sum would count again.
+        let usable = compact_usable(terms);
+        let terms = &mut terms[..usable];
+        let floor = if model.floor.is_finite() {
+            model.floor.clamp(MIN_SURVIVAL, 1.0)
+        } else {
+            1.0
+        };
+        let lambda = if model.lambda.is_finite() {
+            model.lambda.max(0.0)
+        } else {
+            0.0
+        };
+        // The normalisation of the p = 1 terms holds for every p: the rescaling below keeps
+        // each term's b + p (its share of the lit lobe).
+        let norm = LobeNormalisation::of(terms, nu, known_unlit);
+        // p = 0: no continuation and w1 ≡ 0 here — fixed BDD M at this z_M, at its cost.
+        let fixed = roulette_objective(terms, norm.nu, kappa, 0.0, 1.0, Strategy::Fixed);
+        let (mut best_p, mut best_e) = (0.0f64, fixed.max(0.0));
+        let mut current = 1.0f64;
+        let mut p = 1.0f64;
+        loop {
+            rescale_survival(terms, kappa, current, p);
+            current = p;
+            let ctx = solve(terms);
+            let j = roulette_objective(terms, norm.nu, kappa, ctx.g, p, strategy);
+            let e = j.max(0.0) + lambda * p;
+            if e < best_e {
+                (best_p, best_e) = (p, e);
+            }
+            if p <= floor {
+                break;
+            }
+            p = (p * 0.5).max(floor);
+        }
+        if best_p == 0.0 {
+            return Self {
+                strategy,
+                g: 0.0,
+                kappa,
+                b: 0.0,
+                survival: 0.0,
+            };
+        }
+        rescale_survival(terms, kappa, current, best_p);
+        let mut ctx = solve(terms);
+        ctx.survival = best_p;
+        ctx
     }
 
     /// The balance baseline `κf/(κf + hλ)`.
@@ -379,6 +483,7 @@ impl WeightContext {
             g: 0.0,
             kappa,
             b: 0.0,
+            survival: 1.0,
         }
     }
 
@@ -389,6 +494,7 @@ impl WeightContext {
             g: 0.0,
             kappa: 1.0,
             b: 0.0,
+            survival: 1.0,
         }
     }
 
@@ -397,6 +503,10 @@ impl WeightContext {
     /// returned as given (the host bounds it to `[0, 1]`).
     #[inline]
     pub fn weight(&self, f: f64, cos: f64, q: f64, lambda: f64, eta: f64) -> f64 {
+        if self.survival.is_nan() || self.survival <= 0.0 {
+            // The roulette chose fixed BDD M at this z_M: the continuation is never traced.
+            return 0.0;
+        }
         match self.strategy {
             Strategy::Fixed => 0.0,
             Strategy::Constant(c) => {
@@ -411,19 +521,94 @@ impl WeightContext {
                 ratio(self.kappa * f, d)
             }
             Strategy::Optimal => {
-                let d = denominator(self.kappa, f, cos, q, lambda, eta);
+                let d = denominator(self.kappa, f, cos, q * self.survival, lambda, eta);
                 let w = ratio(self.kappa * f + self.g, d).min(1.0);
                 invariant!((0.0..=1.0).contains(&w), "clipped weight outside [0, 1]");
                 w
             }
             Strategy::OptimalBox => {
-                let d = denominator(self.kappa, f, cos, q, lambda, eta);
+                let d = denominator(self.kappa, f, cos, q * self.survival, lambda, eta);
                 let w = ratio(self.kappa * f + self.g, d).min(1.0);
                 invariant!((0.0..=1.0).contains(&w), "box weight outside [0, 1]");
                 w
             }
         }
     }
+}
+
+/// The smallest survival probability [`WeightContext::with_roulette`] uses (its factor
+/// `1/p` is at most 1024).
+pub const MIN_SURVIVAL: f64 = 1.0 / 1024.0;
+
+/// The cost model of [`WeightContext::with_roulette`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RouletteModel {
+    /// The smallest positive survival probability (clamped to `[MIN_SURVIVAL, 1]`).
+    pub floor: f64,
+    /// The exchange rate: a continuation traced with probability `p` costs `lambda·p` in
+    /// units of the variance `J` (≤ 0 or not finite: the continuation is free, `p = 1`
+    /// wherever it lowers `J`).
+    pub lambda: f64,
+}
+
+/// `J_0 = ν_eff Σ e′ κ f²`: the photon noise of fixed BDD M at z_M estimated from the ball
+/// terms (with the self-normalisation of [`LobeNormalisation`]).
+pub fn fixed_noise(terms: &[BallTerm], nu: f64, kappa: f64, known_unlit: f64) -> f64 {
+    let norm = LobeNormalisation::of(terms, nu, known_unlit);
+    let j = roulette_objective(terms, norm.nu, kappa, 0.0, 1.0, Strategy::Fixed);
+    if j.is_finite() { j.max(0.0) } else { 0.0 }
+}
+
+/// Rescales the terms' continuation part from survival `from` to `to`: `D′ − κf` scales by
+/// `from/to`, and the lit excess `p` takes up the change of `b = e′f/D′`, so `b + p` stays.
+fn rescale_survival(terms: &mut [BallTerm], kappa: f64, from: f64, to: f64) {
+    if from == to || to.is_nan() || to <= 0.0 {
+        return;
+    }
+    let s = from / to;
+    for t in terms.iter_mut() {
+        if !(t.d.is_finite() && t.d > 0.0 && t.f > 0.0 && t.e > 0.0) {
+            continue;
+        }
+        let kf = kappa * t.f;
+        let d = kf + (t.d - kf) * s;
+        if !(d.is_finite() && d > 0.0) {
+            continue;
+        }
+        let p = t.p + t.e * t.f * (1.0 / t.d - 1.0 / d);
+        t.d = d;
+        t.p = if p.is_finite() { p.max(0.0) } else { 0.0 };
+    }
+}
+
+/// `J(p)` of [`WeightContext::with_roulette`] for the context `g` over `terms` at survival `p`.
+fn roulette_objective(
+    terms: &[BallTerm],
+    nu: f64,
+    kappa: f64,
+    g: f64,
+    p: f64,
+    strategy: Strategy,
+) -> f64 {
+    let (mut j, mut big_g) = (0.0f64, 0.0f64);
+    for t in terms {
+        if !(t.d.is_finite() && t.d > 0.0 && t.f > 0.0 && t.e > 0.0) {
+            continue;
+        }
+        let kf = kappa * t.f;
+        let w = ((kf + g) / t.d).min(1.0);
+        let w = if strategy == Strategy::Optimal || strategy == Strategy::OptimalBox {
+            w.max(0.0)
+        } else {
+            0.0
+        };
+        let ef = t.e * t.f;
+        j += ef * ((1.0 - w) * (1.0 - w) * kf + w * w * (t.d - kf) / p);
+        big_g += ef * w;
+    }
+    let (j, big_g) = (nu * j, nu * big_g);
+    let v = j - big_g * big_g;
+    if v.is_finite() { v } else { f64::INFINITY }
 }
 
 /// `num/d` for `d ∈ (0, ∞]`, 0 for `d = ∞` or a non-finite result.
@@ -508,14 +693,12 @@ pub fn box_root_breakpoints(
 
 /// [`box_root_breakpoints`] working in `terms` itself (reordered and compacted; no scratch).
 pub fn box_root_in_place(terms: &mut [BallTerm], nu: f64, kappa: f64) -> f64 {
-    box_root_core(terms, nu, kappa, None)
+    box_root_core(terms, nu, kappa, None).0
 }
 
-/// The breakpoint walk; with `unlit = Some(δ̂)` (self-normalised sums, `ν Σ (b + p) = 1 − δ̂`)
-/// the slope on the root's interval is formed as `1 − β = δ̂ + ν(Σ_sat (b + p) + Σ_unsat p)`,
-/// a sum of positive terms, instead of by the subtraction `1 − ν Σ_unsat b`.
-fn box_root_core(terms: &mut [BallTerm], nu: f64, kappa: f64, unlit: Option<f64>) -> f64 {
-    // Keep the usable terms at the front.
+/// Moves the terms a solver can use (finite positive `D′`, positive finite `f` and `e′`) to
+/// the front of `terms`, in order, and returns how many there are.
+fn compact_usable(terms: &mut [BallTerm]) -> usize {
     let mut m = 0usize;
     for i in 0..terms.len() {
         let t = terms[i];
@@ -530,9 +713,19 @@ fn box_root_core(terms: &mut [BallTerm], nu: f64, kappa: f64, unlit: Option<f64>
             m += 1;
         }
     }
+    m
+}
+
+/// The breakpoint walk; with `unlit = Some(δ̂)` (self-normalised sums, `ν Σ (b + p) = 1 − δ̂`)
+/// the slope on the root's interval is formed as `1 − β = δ̂ + ν(Σ_sat (b + p) + Σ_unsat p)`,
+/// a sum of positive terms, instead of by the subtraction `1 − ν Σ_unsat b`. Returns the root
+/// and how many usable terms were compacted to the front of `terms`.
+fn box_root_core(terms: &mut [BallTerm], nu: f64, kappa: f64, unlit: Option<f64>) -> (f64, usize) {
+    // Keep the usable terms at the front.
+    let m = compact_usable(terms);
     let s = &mut terms[..m];
     if m == 0 || !(nu > 0.0 && nu.is_finite()) {
-        return 0.0;
+        return (0.0, m);
     }
     let bp = |t: &BallTerm| (t.d - kappa * t.f).max(0.0);
     sort_by_key(s, bp);
@@ -582,7 +775,7 @@ fn box_root_core(terms: &mut [BallTerm], nu: f64, kappa: f64, unlit: Option<f64>
         g >= 0.0 && g.is_finite(),
         "box root is negative or not finite"
     );
-    g
+    (g, m)
 }
 
 /// Sorts `s` by `key` ascending (heap sort; insertion sort below 16 entries).

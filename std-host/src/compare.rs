@@ -16,24 +16,43 @@ use std::time::{Duration, Instant};
 use bdpm_core::mis::Strategy;
 use bdpm_core::sampling::lum;
 
-use crate::render::{FrozenStore, Prepared, RenderSettings, parse_strategy, strategy_name};
+use crate::render::{
+    ContinuationRule, FrozenStore, Prepared, RenderSettings, Weights, continuation_name,
+    parse_continuation, parse_strategy, parse_weights, strategy_name, weights_name,
+};
 
-/// One entry of a comparison: a strategy and its BDD.
+/// One entry of a comparison: a strategy, its BDD and (optionally) how its continuation is
+/// traced.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Entry {
     /// The mixing strategy.
     pub strategy: Strategy,
     /// The BDD M (for a mixed strategy: mixes M and M+1).
     pub bdd: u32,
+    /// The continuation rule (`None`: the base settings').
+    pub continuation: Option<ContinuationRule>,
+    /// How the optimal weights read the frozen map (`None`: the base settings').
+    pub weights: Option<Weights>,
 }
 
 impl Entry {
-    /// `fixed:M`, or a strategy name of [`parse_strategy`] with `default_bdd`.
+    /// `fixed:M`, or a strategy name of [`parse_strategy`] with `default_bdd`, optionally
+    /// followed by `+`-separated options: a continuation of [`parse_continuation`] and/or
+    /// the weights of [`parse_weights`] (`optimal-box+roulette:0.1+cached`).
     ///
     /// # Errors
     /// A message naming the text.
     pub fn parse(text: &str, default_bdd: u32) -> Result<Self, String> {
-        if let Some(m) = text.strip_prefix("fixed:") {
+        let mut parts = text.split('+');
+        let head = parts.next().unwrap_or_default();
+        let (mut continuation, mut weights) = (None, None);
+        for part in parts {
+            match parse_weights(part) {
+                Ok(w) => weights = Some(w),
+                Err(_) => continuation = Some(parse_continuation(part)?),
+            }
+        }
+        if let Some(m) = head.strip_prefix("fixed:") {
             let bdd = m
                 .parse::<u32>()
                 .ok()
@@ -42,20 +61,46 @@ impl Entry {
             return Ok(Self {
                 strategy: Strategy::Fixed,
                 bdd,
+                continuation,
+                weights,
             });
         }
         Ok(Self {
-            strategy: parse_strategy(text)?,
+            strategy: parse_strategy(head)?,
             bdd: default_bdd,
+            continuation,
+            weights,
         })
     }
 
-    /// `fixed:M` or the strategy's name with its BDDs (`optimal-box (1/2)`).
+    /// `fixed:M` or the strategy's name with its BDDs (`optimal-box (1/2)`), and its
+    /// continuation when given (`optimal-box+roulette:0.1 (1/2)`).
     pub fn label(&self) -> String {
+        let mut c = self
+            .continuation
+            .map_or(String::new(), |c| format!("+{}", continuation_name(c)));
+        if let Some(w) = self.weights {
+            c.push('+');
+            c.push_str(weights_name(w));
+        }
         match self.strategy {
             Strategy::Fixed => format!("fixed:{}", self.bdd),
-            s => format!("{} ({}/{})", strategy_name(s), self.bdd, self.bdd + 1),
+            s => format!("{}{c} ({}/{})", strategy_name(s), self.bdd, self.bdd + 1),
         }
+    }
+
+    /// Applies the entry to a copy of `base`.
+    pub fn settings(&self, base: &RenderSettings) -> RenderSettings {
+        let mut s = base.clone();
+        s.strategy = self.strategy;
+        s.bdd = self.bdd;
+        if let Some(c) = self.continuation {
+            s.continuation = c;
+        }
+        if let Some(w) = self.weights {
+            s.weights = w;
+        }
+        s
     }
 }
 
@@ -68,6 +113,9 @@ pub struct Measurement {
     pub variance: f64,
     /// Mean wall time of one render (frozen map excluded: built once, shared).
     pub seconds: f64,
+    /// Mean process CPU time of one render (all threads; steadier than wall time on a
+    /// loaded machine).
+    pub cpu_seconds: f64,
     /// Wall time of the frozen map (0 for fixed strategies).
     pub frozen_seconds: f64,
     /// Mean luminance of the mean image (a check that the strategies agree).
@@ -97,9 +145,7 @@ pub fn compare(
     let batches = batches.clamp(1, (runs / 2) as usize);
     let mut out = Vec::new();
     for &entry in entries {
-        let mut s = base.clone();
-        s.strategy = entry.strategy;
-        s.bdd = entry.bdd;
+        let mut s = entry.settings(base);
         s.frozen_seed = Some(base.frozen_seed.unwrap_or(0x5EED));
         let fs = Instant::now();
         let mut store: Option<FrozenStore> = if entry.strategy == Strategy::Fixed {
@@ -110,14 +156,17 @@ pub fn compare(
         let frozen_seconds = fs.elapsed().as_secs_f64();
         let mut images: Vec<Vec<f64>> = Vec::with_capacity(runs as usize);
         let mut time = Duration::ZERO;
+        let mut cpu = Duration::ZERO;
         for seed in 1..=runs {
             s.seed = seed;
             let t0 = Instant::now();
+            let c0 = cpu_time::ProcessTime::now();
             let img = match store.as_mut() {
                 Some(f) => prepared.render_with_frozen(&s, f, |_| {})?,
                 None => prepared.render(&s, |_| {})?,
             };
             time += t0.elapsed();
+            cpu += c0.elapsed();
             images.push(img.image.iter().map(|p| f64::from(lum(*p))).collect());
             progress(&format!("{} run {seed}/{runs}", entry.label()));
         }
@@ -135,6 +184,7 @@ pub fn compare(
             entry,
             variance: pixel_variance(&images),
             seconds: time.as_secs_f64() / runs as f64,
+            cpu_seconds: cpu.as_secs_f64() / runs as f64,
             frozen_seconds,
             mean,
             batch_variances,
@@ -202,7 +252,7 @@ pub fn variance_ratio(a: &Measurement, b: &Measurement) -> (f64, f64) {
 /// and efficiency relative to the first entry.
 pub fn table(ms: &[Measurement]) -> String {
     let mut s = String::from(
-        "| strategy | variance vs first (equal samples) | s / render | efficiency vs first (equal time) | mean | mean − first (paired) |\n|---|---|---|---|---|---|\n",
+        "| strategy | variance vs first (equal samples) | s / render | CPU s / render | efficiency vs first (equal time) | efficiency (CPU time) | mean | mean − first (paired) |\n|---|---|---|---|---|---|---|---|\n",
     );
     let Some(first) = ms.first() else {
         return s;
@@ -210,14 +260,17 @@ pub fn table(ms: &[Measurement]) -> String {
     for m in ms {
         let (r, se) = variance_ratio(m, first);
         let eff = (first.variance * first.seconds) / (m.variance * m.seconds);
+        let eff_cpu = (first.variance * first.cpu_seconds) / (m.variance * m.cpu_seconds);
         let (d, dse) = paired_difference(m, first);
         s.push_str(&format!(
-            "| {} | {:.3} ± {:.3} | {:.3} | {:.2} | {:.5} | {:+.2e} ± {:.1e} |\n",
+            "| {} | {:.3} ± {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.5} | {:+.2e} ± {:.1e} |\n",
             m.entry.label(),
             r,
             se,
             m.seconds,
+            m.cpu_seconds,
             eff,
+            eff_cpu,
             m.mean,
             d,
             dse

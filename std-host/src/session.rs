@@ -404,9 +404,7 @@ pub fn converge(
 ) -> Result<Vec<Series>, String> {
     let mut out = Vec::new();
     for &entry in entries {
-        let mut s = settings.clone();
-        s.strategy = entry.strategy;
-        s.bdd = entry.bdd;
+        let s = entry.settings(settings);
         let o = SessionOptions {
             label: entry.label(),
             ..opts.clone()

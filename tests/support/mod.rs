@@ -461,6 +461,8 @@ pub fn with_mixing<R>(
                     radius,
                 ),
                 origin_cache: None,
+                continuation: bdpm_core::transport::mixed::Continuation::Always,
+                cache: None,
             };
             f(sv, &mx)
         })

@@ -19,7 +19,7 @@
 //! roulette (the BDD bounds their non-specular length; [`MAX_CAMERA_VERTICES`] bounds
 //! specular chains).
 
-use super::mixed::{Mixing, ZVertex};
+use super::mixed::{Continuation, Mixing, ZVertex};
 use super::{
     AreaDirect, MAX_CAMERA_VERTICES, PhotonMaps, add_scaled, emission_found, emission_mis_weight,
     gather_sum, gathered_direct_or_caustic, mul3, nee_area, within_depth_cap,
@@ -258,19 +258,35 @@ pub fn trace_camera_sample(
                 }
                 Some(mx) => {
                     let z = ZVertex { sp, bsdf, wo };
-                    let ctx = mx.context_at(&z, scratch)?;
-                    if let Some(grid) = maps.diffuse {
-                        let kinds = KindMask::only(PhotonKind::Diffuse);
-                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |i, p| {
-                            if !within_depth_cap(p.bounces, m) {
-                                return 0.0;
-                            }
-                            let cached = mx.origin_cache.and_then(|c| c.get(i as usize));
-                            mx.photon_w0_cached(scene, &ctx, &z, p, cached) as f32
-                        });
-                        add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+                    let ctx = mx.context_at(scene, &z, scratch)?;
+                    if ctx.survival.is_nan() || ctx.survival <= 0.0 {
+                        // The roulette chose fixed BDD M here (w1 ≡ 0): gather as fixed BDD M,
+                        // no weights, no continuation beyond the BSDF half of z_M's NEE.
+                        if let Some(grid) = maps.diffuse {
+                            let kinds = KindMask::only(PhotonKind::Diffuse);
+                            let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_, p| {
+                                f32::from(u8::from(within_depth_cap(p.bounces, m)))
+                            });
+                            add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+                        }
+                        if !nee_on {
+                            break;
+                        }
+                        tail = Tail::NeeHalf;
+                    } else {
+                        if let Some(grid) = maps.diffuse {
+                            let kinds = KindMask::only(PhotonKind::Diffuse);
+                            let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |i, p| {
+                                if !within_depth_cap(p.bounces, m) {
+                                    return 0.0;
+                                }
+                                let cached = mx.origin_cache.and_then(|c| c.get(i as usize));
+                                mx.photon_w0_cached(scene, &ctx, &z, p, cached) as f32
+                            });
+                            add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+                        }
+                        tail = Tail::Mixed(ctx, z);
                     }
-                    tail = Tail::Mixed(ctx, z);
                 }
             }
         }
@@ -279,6 +295,18 @@ pub fn trace_camera_sample(
             break;
         };
         throughput = mul3(throughput, s.weight());
+        // The continuation roulette (`mixed::Continuation`): drawn after the direction, so
+        // a surviving continuation follows the same direction as without roulette (paired
+        // comparisons at equal seeds stay correlated); a survivor carries 1/p.
+        if let (Tail::Mixed(ctx, _), Some(mx)) = (&tail, mixing) {
+            let p = ctx.survival as f32;
+            if p < 1.0 && mx.continuation != Continuation::Always {
+                if rng.next_f32() >= p {
+                    break;
+                }
+                throughput = throughput.map(|c| c / p);
+            }
+        }
         came = Came::NonSpecular(s.pdf);
         ray = sp.scatter(wo, s.wi);
     }

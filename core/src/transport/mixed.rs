@@ -33,6 +33,8 @@ use crate::sampling::{Frame, sample_cosine_hemisphere};
 use crate::scene::{SceneView, SurfacePoint};
 use crate::vector::{normalize_fast as normalize, sub};
 
+use super::weight_cache::{EntryKind, WeightCache};
+
 /// The cached raw sums of one frozen photon at its origin (16 bytes, `Pod`).
 ///
 /// # Examples
@@ -134,6 +136,59 @@ pub struct ZVertex {
     pub wo: [f32; 3],
 }
 
+/// How often the camera continuation from z_M is traced: the branch of the mixture that
+/// carries weight w1.
+///
+/// The mixture of `docs/method.md` §2.4 traces every continuation, so it costs what fixed
+/// BDD = M+1 costs even where the weights give that branch little. With
+/// [`Continuation::Roulette`] the continuation from a Lambertian z_M is traced with a
+/// probability `p(z_M)` chosen per context for efficiency
+/// ([`crate::mis::WeightContext::with_roulette`]), and everything it finds — the emission its
+/// segment meets and all that is gathered at z_{M+1} — is divided by `p`: an unbiased
+/// estimate of the same branch, so the image's mean is the mixture's for any `p > 0`. `p = 0`
+/// is fixed BDD M at that vertex (w1 ≡ 0: no continuation, no weights). The weights are the
+/// optimum for the chosen `p` (the camera pdf is `p·q`), computed by both sides from the same
+/// context, so `w0 + w1 = 1` stays exact on every join path. Glossy vertices always continue
+/// (their narrow lobes are too poorly sampled by a ball's photons to price).
+///
+/// # Examples
+/// ```
+/// use bdpm_core::transport::mixed::Continuation;
+/// let rr = Continuation::Roulette { floor: 0.0625, lambda: 0.03 };
+/// assert_eq!(rr.model().map(|m| m.lambda), Some(0.03f32.into()));
+/// assert!(Continuation::Always.model().is_none());
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Continuation {
+    /// Every continuation is traced (p = 1).
+    Always,
+    /// Survival chosen per Lambertian context among `0` and `1, 1/2, 1/4, …, floor`.
+    Roulette {
+        /// The smallest positive survival probability, in `(0, 1]`: it bounds the factor
+        /// `1/p` a surviving continuation is scaled by.
+        floor: f32,
+        /// The exchange rate of cost against variance, in the units of
+        /// [`Mixing::fixed_noise_at`]: a continuation traced with probability `p` must
+        /// lower the variance at z_M by more than `lambda·p`. A fixed number per iteration
+        /// (the host derives it from the image's mean [`Mixing::fixed_noise_at`]), never
+        /// a timing, so images do not depend on the machine's speed.
+        lambda: f32,
+    },
+}
+
+impl Continuation {
+    /// The cost model of the roulette (`None` without one).
+    pub fn model(&self) -> Option<crate::mis::RouletteModel> {
+        match *self {
+            Self::Always => None,
+            Self::Roulette { floor, lambda } => Some(crate::mis::RouletteModel {
+                floor: f64::from(floor),
+                lambda: f64::from(lambda),
+            }),
+        }
+    }
+}
+
 /// A mixed strategy for one iteration: the strategy, the frozen map and `ν_t`.
 ///
 /// # Examples
@@ -145,16 +200,16 @@ pub struct ZVertex {
 #[doc = include_str!("../doc/frozen_map.txt")]
 /// use bdpm_core::mis::{BallTerm, Strategy};
 /// use bdpm_core::transport::{Mixing, ZVertex};
-/// use bdpm_core::transport::mixed::density_ratio;
+/// use bdpm_core::transport::mixed::{Continuation, density_ratio};
 /// let frozen = FrozenMap { grid: &grid, cache: &cache, radius: pilot_radius, light_paths: pilot_paths, e0, area_direct: AreaDirect::Nee };
 /// // This iteration: N = 1000 light paths at r = 0.05, so ν = N S / (N′ S′).
-/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: density_ratio(1000, 0.05, pilot_paths, pilot_radius), origin_cache: None };
+/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: density_ratio(1000, 0.05, pilot_paths, pilot_radius), origin_cache: None, continuation: Continuation::Always, cache: None };
 /// let sp = scene.surface_at(0, [0.1, 0.1, 0.0]).unwrap();
 /// let v = [-0.1f32 / 0.911, -0.1 / 0.911, 0.9 / 0.911];
 /// let z = ZVertex { sp, bsdf: scene.bsdf(sp.material), wo: sp.frame.to_local(v) };
 /// // The per-z context: one term per weighted frozen photon near z, in caller scratch.
 /// let mut terms = vec![BallTerm::default(); 1024];
-/// let ctx = mixing.context_at(&z, &mut terms).unwrap();
+/// let ctx = mixing.context_at(&scene, &z, &mut terms).unwrap();
 /// // y on the ceiling; a photon that arrived at z from y.
 /// let y = scene.surface_at(2, [0.3, -0.2, 1.0]).unwrap();
 /// let mut photon = Photon::new(sp.position, [0.0, 0.0, 1.0], [-0.2 / 1.063, 0.3 / 1.063, -1.0 / 1.063], [1.0; 3], y.position, PhotonKind::Diffuse);
@@ -176,6 +231,20 @@ pub struct Mixing<'a> {
     /// parallel to the photons of `PhotonMaps::diffuse` ([`origin_entry`]); entries with
     /// `weighted == 0` are evaluated on demand.
     pub origin_cache: Option<&'a [FrozenEntry]>,
+    /// Whether the continuation is always traced or by roulette.
+    pub continuation: Continuation,
+    /// The cheap-weights memo ([`super::weight_cache`]): with it, contexts and third-vertex
+    /// sums are read at canonical points (cell centres, direction-bin centres) and computed
+    /// once per key; without it, exactly at each point. `origin_cache` is ignored with it
+    /// (its exact sums would make the photon side a different function from the camera side).
+    pub cache: Option<WeightCache<'a>>,
+}
+
+/// True when the BSDF's value for a given incident direction depends on the outgoing one
+/// (everything but Lambert): the memo then bins the outgoing direction.
+#[inline]
+fn depends_on_outgoing(b: &Bsdf) -> bool {
+    !matches!(b, Bsdf::Lambert { .. })
 }
 
 /// True when the photon is weighted by w0 at z_M: DIFFUSE, with a non-specular origin on a
@@ -285,6 +354,42 @@ pub fn origin_entry(scene: &SceneView<'_>, frozen: &FrozenMap<'_>, p: &Photon) -
     }
 }
 
+/// The raw sums at a canonical third vertex `sp` in direction `wo`, memoised under `key`
+/// (computed as the exact path computes them, rounded to `f32`).
+fn memo_sums(
+    cache: &WeightCache<'_>,
+    key: super::weight_cache::CacheKey,
+    fm: &FrozenMap<'_>,
+    sp: &SurfacePoint,
+    bsdf_y: &Bsdf,
+    wo: [f32; 3],
+) -> (f32, f32, f32) {
+    let Ok((a, b)) = cache.get_or_compute::<core::convert::Infallible>(key, || {
+        let (s1, s2) = radiance_sums(
+            fm.grid,
+            fm.radius,
+            fm.e0,
+            fm.area_direct,
+            sp,
+            bsdf_y,
+            wo,
+            None,
+        );
+        let prior = if s1 as f32 > 0.0 {
+            0.0
+        } else {
+            bsdf_y.lambda_prior(wo)
+        };
+        let packed = u64::from((s1 as f32).to_bits()) | (u64::from((s2 as f32).to_bits()) << 32);
+        Ok((packed, u64::from(prior.to_bits())))
+    });
+    (
+        f32::from_bits(a as u32),
+        f32::from_bits((a >> 32) as u32),
+        f32::from_bits(b as u32),
+    )
+}
+
 /// The cache entry of frozen photon `p` (computed once per frozen map): its leave-one-out
 /// sums at its origin and its dark count at its landing point ([`dark_lobe_count`]).
 /// `stack` is traversal scratch of at least `scene.bvh.stack_len()` entries.
@@ -374,6 +479,37 @@ pub fn dark_lobe_count(scene: &SceneView<'_>, p: &Photon, stack: &mut [StackEntr
 }
 
 impl Mixing<'_> {
+    /// The origin entry of current photon `p` for this mixing (`docs/method.md` rule 4): the
+    /// direction-independent sums at its Lambertian origin, exactly as [`Self::photon_w0`]
+    /// would compute them — from the memo when it is on ([`origin_entry`] otherwise).
+    /// `weighted = 0` (evaluate on demand) for any other photon.
+    pub fn origin_entry(&self, scene: &SceneView<'_>, p: &Photon) -> FrozenEntry {
+        let Some(cache) = &self.cache else {
+            return origin_entry(scene, &self.frozen, p);
+        };
+        if !is_weighted(p) {
+            return FrozenEntry::default();
+        }
+        let Some(y) = scene.surface_at(p.origin_prim, p.origin) else {
+            return FrozenEntry::default();
+        };
+        let bsdf = scene.bsdf(y.material);
+        if !matches!(bsdf, Bsdf::Lambert { .. }) {
+            return FrozenEntry::default();
+        }
+        let Some((key, sp, wo)) = cache.canonical(scene, EntryKind::Radiance, &y, None) else {
+            return FrozenEntry::default();
+        };
+        let (s1, s2, lambda_prior) = memo_sums(cache, key, &self.frozen, &sp, &bsdf, wo);
+        FrozenEntry {
+            s1,
+            s2,
+            lambda_prior,
+            weighted: 1,
+            dark: 0,
+        }
+    }
+
     /// The [`WeightContext`] at z_M (`docs/method.md` (weight pseudo-code), `weight_context`): for the
     /// optimal strategies, one term per weighted F-photon in the ball of radius r′ around
     /// z_M, written to `scratch`.
@@ -383,6 +519,7 @@ impl Mixing<'_> {
     /// caller retries with a larger one).
     pub fn context_at(
         &self,
+        scene: &SceneView<'_>,
         z: &ZVertex,
         scratch: &mut [BallTerm],
     ) -> Result<WeightContext, CapacityError> {
@@ -393,6 +530,91 @@ impl Mixing<'_> {
             Strategy::Balance => return Ok(WeightContext::balance(kappa)),
             Strategy::Optimal | Strategy::OptimalBox => {}
         }
+        let Some(cache) = &self.cache else {
+            return self.context_exact(z, scratch);
+        };
+        let wo = depends_on_outgoing(&z.bsdf).then_some(z.wo);
+        let Some((key, sp, wo)) = cache.canonical(scene, EntryKind::Context, &z.sp, wo) else {
+            return self.context_exact(z, scratch);
+        };
+        let canon = ZVertex {
+            sp,
+            bsdf: z.bsdf,
+            wo,
+        };
+        let (g, lobe) = cache.get_or_compute(key, || {
+            self.context_exact(&canon, scratch)
+                .map(|c| (c.g.to_bits(), c.survival.to_bits()))
+        })?;
+        Ok(WeightContext {
+            strategy: self.strategy,
+            g: f64::from_bits(g),
+            kappa,
+            b: 0.0,
+            survival: f64::from_bits(lobe),
+        })
+    }
+
+    /// [`Self::context_at`] evaluated exactly at `z` (no memo).
+    ///
+    /// # Errors
+    /// As [`Self::context_at`].
+    pub fn context_exact(
+        &self,
+        z: &ZVertex,
+        scratch: &mut [BallTerm],
+    ) -> Result<WeightContext, CapacityError> {
+        let kappa = 1.0;
+        let (n, known_unlit) = self.ball_terms(z, scratch)?;
+        let terms = &mut scratch[..n];
+        // The roulette's variance estimate needs the ball to sample the whole lobe at z_M:
+        // a glossy lobe (a fraction ~2/(n+2) of the hemisphere for Phong exponent n) holds
+        // a handful of a ball's photons, too few to tell what the continuation is worth, so
+        // glossy vertices always continue.
+        if let (Some(model), false) = (self.continuation.model(), depends_on_outgoing(&z.bsdf)) {
+            return Ok(WeightContext::with_roulette(
+                self.strategy,
+                terms,
+                self.nu,
+                kappa,
+                known_unlit,
+                model,
+            ));
+        }
+        Ok(match self.strategy {
+            // Self-normalised ball sums with 1 − 𝔅 in positive form (`mis::LobeNormalisation`):
+            // well-conditioned where the whole lobe is lit and 1 − 𝔅 is O(1/N_S).
+            Strategy::Optimal => {
+                WeightContext::optimal_normalised(terms, self.nu, kappa, known_unlit)
+            }
+            _ => WeightContext::optimal_box_normalised_in_place(terms, self.nu, kappa, known_unlit),
+        })
+    }
+
+    /// The photon noise fixed BDD M leaves at z_M, `J_0 = ν Σ_k e′_k κ f_k²` over the ball
+    /// (in the units of [`WeightContext::with_roulette`]'s `J`): what the host averages over
+    /// the image to set the roulette's exchange rate.
+    ///
+    /// # Errors
+    /// As [`Self::context_at`].
+    pub fn fixed_noise_at(
+        &self,
+        z: &ZVertex,
+        scratch: &mut [BallTerm],
+    ) -> Result<f64, CapacityError> {
+        let (n, known_unlit) = self.ball_terms(z, scratch)?;
+        let terms = &scratch[..n];
+        Ok(crate::mis::fixed_noise(terms, self.nu, 1.0, known_unlit))
+    }
+
+    /// One term per weighted frozen photon in the ball around z_M, written to the front of
+    /// `scratch`; returns their count and the known-unlit part of the lobe.
+    fn ball_terms(
+        &self,
+        z: &ZVertex,
+        scratch: &mut [BallTerm],
+    ) -> Result<(usize, f64), CapacityError> {
+        let kappa = 1.0;
         let fm = &self.frozen;
         let photons = fm.grid.photons();
         let filter = QueryFilter {
@@ -443,21 +665,13 @@ impl Mixing<'_> {
                 available: scratch.len(),
             });
         }
-        let terms = &mut scratch[..n];
         // The part of the lobe no photon can come from, from the ball photons' dark counts.
         let known_unlit = if n > 0 {
             dark as f64 / (n as f64 * f64::from(DARK_LOBE_DIRECTIONS))
         } else {
             0.0
         };
-        Ok(match self.strategy {
-            // Self-normalised ball sums with 1 − 𝔅 in positive form (`mis::LobeNormalisation`):
-            // well-conditioned where the whole lobe is lit and 1 − 𝔅 is O(1/N_S).
-            Strategy::Optimal => {
-                WeightContext::optimal_normalised(terms, self.nu, kappa, known_unlit)
-            }
-            _ => WeightContext::optimal_box_normalised_in_place(terms, self.nu, kappa, known_unlit),
-        })
+        Ok((n, known_unlit))
     }
 
     /// w0 of a current photon gathered at z_M: `1 − w1(z_M, v, y_j)` for a weighted photon
@@ -559,8 +773,16 @@ impl Mixing<'_> {
         }
         // Sums pass through f32 on both paths (the caches are f32), so the cached and the
         // on-demand evaluation of one y give the same bits.
-        let (s1, s2, prior) = match cached {
-            Some(c) if c.weighted != 0 => (c.s1, c.s2, c.lambda_prior),
+        let memo = self.cache.as_ref().and_then(|c| {
+            let wo = depends_on_outgoing(&bsdf_y).then_some(wo_y);
+            c.canonical(scene, EntryKind::Radiance, &y, wo)
+                .map(|(key, sp, wo)| (c, key, sp, wo))
+        });
+        // An origin entry holds exactly what this function would compute for its photon's
+        // origin (`Mixing::origin_entry`: memoised when the memo is on, exact otherwise).
+        let (s1, s2, prior) = match (cached, memo) {
+            (Some(c), _) if c.weighted != 0 => (c.s1, c.s2, c.lambda_prior),
+            (_, Some((c, key, sp, wo))) => memo_sums(c, key, fm, &sp, &bsdf_y, wo),
             _ => {
                 let (s1, s2) = radiance_sums(
                     fm.grid,

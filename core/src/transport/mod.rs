@@ -26,6 +26,7 @@ pub mod camera_path;
 pub mod light_path;
 pub mod mixed;
 pub mod reference;
+pub mod weight_cache;
 
 use crate::bsdf::Bsdf;
 use crate::bvh::StackEntry;

@@ -108,6 +108,18 @@ enum Command {
         /// Owner of area/environment direct light.
         #[arg(long, value_enum, default_value = "nee")]
         direct: DirectArg,
+        /// Continuation of the mixed entries without a `+...` suffix: always or roulette[:FLOOR].
+        #[arg(long, default_value = "always")]
+        continuation: String,
+        /// Frozen-map inputs of the optimal weights: exact or cached.
+        #[arg(long, default_value = "exact")]
+        weights: String,
+        /// Light paths of the frozen map (default: sized by the probe).
+        #[arg(long, allow_negative_numbers = true)]
+        frozen_photons: Option<u64>,
+        /// Radius of the frozen map's sums (default: sized by the probe).
+        #[arg(long, allow_negative_numbers = true)]
+        frozen_radius: Option<f32>,
     },
     /// Trace the primary rays of a scene and write a normal-shaded EXR + PNG (geometry
     /// preview: albedo × eye-light cosine; `bdpm render` is the renderer).
@@ -210,6 +222,15 @@ struct RenderArgs {
     /// Radius of the frozen map's sums (default: 2 × --radius).
     #[arg(long, allow_negative_numbers = true)]
     frozen_radius: Option<f32>,
+    /// Camera continuation of a mixed strategy: always (traced at every z_M) or
+    /// roulette[:FLOOR] (traced with probability max(FLOOR, mean w1 of the context),
+    /// survivors divided by it; unbiased).
+    #[arg(long, default_value = "always")]
+    continuation: String,
+    /// Frozen-map inputs of the optimal weights: exact (a ball query per call) or cached
+    /// (memoised at cell and direction-bin centres; same mean, cheaper).
+    #[arg(long, default_value = "exact")]
+    weights: String,
     /// obvhs build preset.
     #[arg(long, value_enum, default_value = "medium")]
     quality: BuildQuality,
@@ -279,6 +300,10 @@ fn main() -> ExitCode {
             side,
             threads,
             direct,
+            continuation,
+            weights,
+            frozen_photons,
+            frozen_radius,
         } => compare(
             &scene,
             &strategies,
@@ -290,6 +315,10 @@ fn main() -> ExitCode {
             side,
             threads,
             direct,
+            &continuation,
+            &weights,
+            frozen_photons,
+            frozen_radius,
         ),
         Command::Scenes { export } => scenes(export.as_deref()),
         Command::Check { scene } => check(&scene),
@@ -544,6 +573,9 @@ fn settings_from(
         }
         s.frozen_radius = r;
     }
+    s.continuation =
+        bdpm_host::render::parse_continuation(&a.continuation).map_err(|e| format!("--{e}"))?;
+    s.weights = bdpm_host::render::parse_weights(&a.weights).map_err(|e| format!("--{e}"))?;
     s.validate().map_err(|e| format!("--{e}"))?;
     Ok(s)
 }
@@ -694,6 +726,10 @@ fn compare(
     side: Option<u32>,
     threads: Option<usize>,
     direct: DirectArg,
+    continuation: &str,
+    weights: &str,
+    frozen_photons: Option<u64>,
+    frozen_radius: Option<f32>,
 ) -> Result<(), String> {
     use bdpm_host::compare::{Entry, compare, table};
     use bdpm_host::render::{Prepared, RenderSettings};
@@ -723,6 +759,21 @@ fn compare(
         DirectArg::Nee => bdpm_core::transport::AreaDirect::Nee,
         DirectArg::Photons => bdpm_core::transport::AreaDirect::Photons,
     };
+    s.continuation =
+        bdpm_host::render::parse_continuation(continuation).map_err(|e| format!("--{e}"))?;
+    s.weights = bdpm_host::render::parse_weights(weights).map_err(|e| format!("--{e}"))?;
+    if let Some(n) = frozen_photons {
+        if n == 0 {
+            return Err("--frozen-photons 0: expected at least 1".into());
+        }
+        s.frozen_paths = n;
+    }
+    if let Some(r) = frozen_radius {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(format!("--frozen-radius {r}: expected a finite value > 0"));
+        }
+        s.frozen_radius = r;
+    }
     s.validate().map_err(|e| format!("--{e}"))?;
     let (limit, from) = bdpm_host::memory::default_limit();
     bdpm_host::memory::scene_estimate(&scene).check(limit, &from)?;

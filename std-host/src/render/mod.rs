@@ -26,7 +26,8 @@ use bdpm_core::light::Light;
 use bdpm_core::mis::{BallTerm, Strategy};
 use bdpm_core::photon::Photon;
 use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
-use bdpm_core::transport::mixed::{density_ratio, origin_entry};
+use bdpm_core::transport::mixed::density_ratio;
+use bdpm_core::transport::weight_cache::{CacheSlot, WeightCache};
 use bdpm_core::transport::{
     AreaDirect, CameraConfig, FrozenEntry, FrozenMap, LightPathConfig, Mixing, PhotonMaps,
     path_trace_sample, trace_camera_sample,
@@ -40,6 +41,7 @@ mod frozen;
 mod light_pass;
 mod maps;
 mod parallel;
+mod roulette;
 mod settings;
 mod stats;
 
@@ -48,6 +50,7 @@ pub use frozen::*;
 pub use light_pass::*;
 pub use maps::*;
 pub use parallel::*;
+pub use roulette::*;
 pub use settings::*;
 pub use stats::*;
 
@@ -227,6 +230,17 @@ impl<'s> Prepared<'s> {
             _ => None,
         };
         stats.frozen_build = fs.elapsed();
+        // The cheap-weights memo (`bdpm_core::transport::weight_cache`), kept across
+        // iterations and emptied whenever ν changes (a shrinking radius).
+        let memo_slots: Vec<CacheSlot> = match (&frozen_map, settings.weights) {
+            (Some(_), Weights::Cached) if settings.strategy.uses_frozen_map() => (0
+                ..weight_cache_slots(stats.frozen_photons))
+                .map(|_| CacheSlot::new())
+                .collect(),
+            _ => Vec::new(),
+        };
+        let memo = WeightCache::new(&memo_slots, WEIGHT_CACHE_CELL_FACTOR * frozen_radius);
+        let mut memo_tag: Option<(u64, u32)> = None;
         let mut t = 0u32;
         loop {
             let radius = settings.radius_at(t);
@@ -289,7 +303,35 @@ impl<'s> Prepared<'s> {
                             frozen_radius,
                         ),
                         origin_cache: None,
+                        continuation: bdpm_core::transport::mixed::Continuation::Always,
+                        cache: memo,
                     });
+                    if let Some(mx) = mixing.as_mut() {
+                        mx.continuation = continuation_for(sv, mx, settings)?;
+                        stats.roulette_lambda = match mx.continuation {
+                            bdpm_core::transport::mixed::Continuation::Roulette {
+                                lambda, ..
+                            } => lambda,
+                            _ => 0.0,
+                        };
+                    }
+                    // The memo's contexts depend on ν and the roulette's λ: empty it when
+                    // either changes (every iteration with a shrinking radius).
+                    if let (Some(mx), Some(m)) = (&mixing, &memo) {
+                        let lambda = match mx.continuation {
+                            bdpm_core::transport::mixed::Continuation::Roulette {
+                                lambda, ..
+                            } => lambda,
+                            _ => 0.0,
+                        };
+                        let tag = (mx.nu.to_bits(), lambda.to_bits());
+                        if memo_tag != Some(tag) {
+                            if memo_tag.is_some() {
+                                m.clear();
+                            }
+                            memo_tag = Some(tag);
+                        }
+                    }
                     // The exact Lambertian-origin shortcut (`docs/method.md` rule 4) pays when
                     // more photon lookups are expected (samples × photons per gather, probed
                     // at up to 256 photon positions) than there are photons. The weights are
@@ -311,9 +353,7 @@ impl<'s> Prepared<'s> {
                     });
                     let origin_cache: Vec<FrozenEntry> = match &mixing {
                         Some(mx) if samples as f64 * per_gather >= diffuse.len() as f64 => {
-                            parallel_map(&diffuse, settings.threads, |p| {
-                                origin_entry(sv, &mx.frozen, p)
-                            })
+                            parallel_map(&diffuse, settings.threads, |p| mx.origin_entry(sv, p))
                         }
                         _ => Vec::new(),
                     };
@@ -392,6 +432,10 @@ impl<'s> Prepared<'s> {
         }
         let inv = 1.0 / f64::from(t);
         let image = sum.iter().map(|s| s.map(|c| (c * inv) as f32)).collect();
+        if let Some(m) = &memo {
+            stats.memo_entries = m.occupied();
+            stats.memo_slots = memo_slots.len();
+        }
         stats.total = start.elapsed();
         Ok(RenderOutput {
             width: w,

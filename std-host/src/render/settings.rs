@@ -31,6 +31,91 @@ pub fn parse_strategy(text: &str) -> Result<Strategy, String> {
     }
 }
 
+/// How a mixed strategy traces the camera continuation from z_M (`--continuation`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContinuationRule {
+    /// Always (the plain mixture).
+    Always,
+    /// The efficiency-aware roulette of `bdpm_core::transport::mixed::Continuation`, with
+    /// the exchange rate `λ = cost_ratio · (1 + ROULETTE_OTHER_VARIANCE) · mean J_0` over
+    /// the image's directly seen Lambertian points (`roulette_exchange_rate`).
+    Roulette {
+        /// Smallest positive survival probability.
+        floor: f32,
+        /// A continuation's cost relative to the camera path up to z_M.
+        cost_ratio: f32,
+    },
+}
+
+/// The default survival floor of `--continuation roulette`: a surviving continuation is
+/// scaled by at most 16.
+pub const ROULETTE_FLOOR: f32 = 1.0 / 16.0;
+
+/// The default cost of a continuation relative to the camera path up to z_M: fixed BDD 2
+/// costs 1.5–2× fixed BDD 1 per sample on the canonical scenes (one incoherent ray, a
+/// shadow ray and two gathers more), and the mixture adds the weights.
+pub const ROULETTE_COST_RATIO: f32 = 1.0;
+
+/// The pixel variance the mixture cannot change (direct light, caustics at z_1..z_M, the
+/// pixel footprint), in units of fixed BDD M's photon noise at z_M: the image's variance per
+/// vertex is taken as `(1 + this) · mean J_0`. On svcm-point the measured ratio of the
+/// mixture's variance to fixed BDD 1's (0.67) against the ball sums' prediction of the
+/// photon noise alone (0.22) puts it at about 1.4; 1 is the stated default.
+pub const ROULETTE_OTHER_VARIANCE: f32 = 1.0;
+
+/// Parses `--continuation`: `always`, `roulette` (floor [`ROULETTE_FLOOR`], cost
+/// [`ROULETTE_COST_RATIO`]), `roulette:FLOOR` or `roulette:FLOOR:COST`.
+///
+/// # Errors
+/// A message naming the value and the accepted forms.
+pub fn parse_continuation(text: &str) -> Result<ContinuationRule, String> {
+    let bad = || {
+        format!(
+            "continuation '{text}': expected always, roulette, roulette:FLOOR or roulette:FLOOR:COST (FLOOR in (0, 1], COST >= 0)"
+        )
+    };
+    if text == "always" {
+        return Ok(ContinuationRule::Always);
+    }
+    let Some(rest) = text.strip_prefix("roulette") else {
+        return Err(bad());
+    };
+    if !(rest.is_empty() || rest.starts_with(':')) {
+        return Err(bad());
+    }
+    let mut fields = rest.split(':').skip(1);
+    let floor = match fields.next() {
+        None => ROULETTE_FLOOR,
+        Some(f) => f
+            .parse::<f32>()
+            .ok()
+            .filter(|f| *f > 0.0 && *f <= 1.0)
+            .ok_or_else(bad)?,
+    };
+    let cost_ratio = match fields.next() {
+        None => ROULETTE_COST_RATIO,
+        Some(c) => c
+            .parse::<f32>()
+            .ok()
+            .filter(|c| c.is_finite() && *c >= 0.0)
+            .ok_or_else(bad)?,
+    };
+    if fields.next().is_some() {
+        return Err(bad());
+    }
+    Ok(ContinuationRule::Roulette { floor, cost_ratio })
+}
+
+/// The name [`parse_continuation`] reads back.
+pub fn continuation_name(c: ContinuationRule) -> String {
+    match c {
+        ContinuationRule::Always => "always".into(),
+        ContinuationRule::Roulette { floor, cost_ratio } => {
+            format!("roulette:{floor}:{cost_ratio}")
+        }
+    }
+}
+
 /// The name [`parse_strategy`] reads back.
 pub fn strategy_name(s: Strategy) -> String {
     match s {
@@ -92,6 +177,55 @@ pub struct RenderSettings {
     /// Seed of the pilot pass (`None`: `seed`). Fixing it lets independent renders share one
     /// frozen map (the image is unbiased conditional on it).
     pub frozen_seed: Option<u64>,
+    /// Whether a mixed strategy always traces the camera continuation from z_M or by
+    /// efficiency-aware roulette (unbiased either way).
+    pub continuation: ContinuationRule,
+    /// How the optimal strategies evaluate their frozen-map inputs: exactly per call, or
+    /// memoised at canonical points (`bdpm_core::transport::weight_cache`).
+    pub weights: Weights,
+}
+
+/// How the optimal weights read the frozen map (`--weights`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Weights {
+    /// A ball query per context and per third vertex, at the exact point.
+    Exact,
+    /// Memoised at the centres of cells of edge [`WEIGHT_CACHE_CELL_FACTOR`] · r′ and of
+    /// direction bins, computed once per key (per render with a fixed radius).
+    Cached,
+}
+
+/// The memo's cell edge in units of the frozen radius r′.
+pub const WEIGHT_CACHE_CELL_FACTOR: f32 = 1.0;
+
+/// Slots of the weights memo for a frozen map of `frozen_photons` photons: four per photon
+/// (a power of two, 2¹⁶ to 2²²; 40 bytes each). The keys are (triangle, cell, direction
+/// bin) of the vertices the camera pass meets, far fewer than that on surfaces the frozen
+/// map covers; a full table only means recomputation, never a different weight.
+pub fn weight_cache_slots(frozen_photons: u64) -> usize {
+    (frozen_photons.saturating_mul(4) as usize)
+        .clamp(1 << 16, 1 << 22)
+        .next_power_of_two()
+}
+
+/// Parses `--weights`: `exact` or `cached`.
+///
+/// # Errors
+/// A message naming the value.
+pub fn parse_weights(text: &str) -> Result<Weights, String> {
+    match text {
+        "exact" => Ok(Weights::Exact),
+        "cached" => Ok(Weights::Cached),
+        _ => Err(format!("weights '{text}': expected exact or cached")),
+    }
+}
+
+/// The name [`parse_weights`] reads back.
+pub fn weights_name(w: Weights) -> &'static str {
+    match w {
+        Weights::Exact => "exact",
+        Weights::Cached => "cached",
+    }
 }
 
 /// The frozen map's default radius, in units of the render radius.
@@ -118,6 +252,8 @@ impl RenderSettings {
             frozen_paths: 0,
             frozen_radius: 0.0,
             frozen_seed: None,
+            continuation: ContinuationRule::Always,
+            weights: Weights::Exact,
         }
     }
 

@@ -38,6 +38,12 @@ pub struct RenderStats {
     pub frozen_photons: u64,
     /// Light paths N′ of the frozen map.
     pub frozen_paths: u64,
+    /// The continuation roulette's exchange rate λ of the last iteration (0 without it).
+    pub roulette_lambda: f32,
+    /// Entries of the weights memo at the end (0 without it) and its slots.
+    pub memo_entries: usize,
+    /// Slots of the weights memo.
+    pub memo_slots: usize,
     /// Radius r′ of the frozen map.
     pub frozen_radius: f32,
     /// Camera samples retraced with a larger weight scratch.

@@ -1,0 +1,336 @@
+//! A deterministic, lock-free memo of the weights' expensive inputs (the cheap-weights mode of
+//! [`super::Mixing`]).
+//!
+//! A weight w1(z, v, y) needs two frozen-map ball sums: the per-(z_M, v) context (Ĝ, one term
+//! per weighted frozen photon around z_M) and the raw sums (s1, s2, λ_prior) at the third
+//! vertex y in the direction towards z_M. Both are smooth functions of position on the scale
+//! of the frozen radius r′ (they are ball averages over it), and the frozen map never changes
+//! during a render. So instead of a ball query per call, the weight reads them at a
+//! **canonical point**: the centre of z's (or y's) cache cell projected onto its triangle's
+//! plane, with the outgoing direction replaced by the centre of its direction bin where the
+//! BSDF depends on it (Lambertian surfaces do not, and get one bin). The weight stays one
+//! function of (z, v, y) that the camera side and the photon side call alike, so
+//! `w0 + w1 = 1` stays exact on every join path; it is only a coarser approximation of the
+//! optimum, which moves the variance, never the mean (`docs/method.md` §4).
+//!
+//! The memo is a fixed-size open-addressing table of atomics lent by the caller: a slot is
+//! claimed by a compare-and-swap, filled, then published with a release store of its tag.
+//! Because a value is a pure function of its key (and of the frozen map and ν), it does not
+//! matter which thread computes it first, or whether a thread that finds a slot busy or the
+//! table full computes it again without storing: every reader gets the same bits, so images
+//! stay bit-identical for any thread count. Nothing allocates; the table never grows.
+//!
+//! Keys are exact (the triangle, the integer cell coordinates and the bin are stored and
+//! compared), so two inputs share a value only when they share a cell and a bin.
+
+use core::sync::atomic::{AtomicU64, Ordering};
+
+use crate::scene::{SceneView, SurfacePoint};
+use crate::vector::{dot, sub};
+
+/// Direction bins per axis of the projected hemisphere (32 × 32: about 3.6° at the pole).
+pub const DIRECTION_BINS: u32 = 32;
+
+/// Linear probes before a lookup gives up (and computes without storing).
+pub const MAX_PROBES: usize = 16;
+
+/// Largest cell coordinate magnitude a key can hold (21 bits signed per axis).
+const CELL_LIMIT: i64 = 1 << 20;
+
+const EMPTY: u64 = 0;
+const BUSY: u64 = 1;
+
+/// One slot of the memo (40 bytes): a tag (0 empty, 1 being filled, otherwise the key's
+/// hash), the exact key in two words and the value in two words.
+#[derive(Debug, Default)]
+pub struct CacheSlot {
+    tag: AtomicU64,
+    key_a: AtomicU64,
+    key_b: AtomicU64,
+    value_a: AtomicU64,
+    value_b: AtomicU64,
+}
+
+impl CacheSlot {
+    /// An empty slot.
+    pub const fn new() -> Self {
+        Self {
+            tag: AtomicU64::new(EMPTY),
+            key_a: AtomicU64::new(0),
+            key_b: AtomicU64::new(0),
+            value_a: AtomicU64::new(0),
+            value_b: AtomicU64::new(0),
+        }
+    }
+}
+
+/// What a key is a key of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EntryKind {
+    /// A per-(z_M, v) weight context (value: Ĝ and w̄1 as `f64` bits).
+    Context = 0,
+    /// Raw frozen sums at a third vertex (value: s1 and s2 as `f32` bits, λ_prior).
+    Radiance = 1,
+}
+
+/// The exact key of a canonical point: kind, triangle, direction bin and cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CacheKey {
+    a: u64,
+    b: u64,
+}
+
+impl CacheKey {
+    fn tag(&self) -> u64 {
+        // splitmix64 finaliser over both words; 0 and 1 are reserved.
+        let mut x = self.a ^ self.b.rotate_left(29) ^ 0x9E37_79B9_7F4A_7C15;
+        x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        x ^= x >> 31;
+        x.max(2)
+    }
+}
+
+/// The memo: caller-lent slots and the cell edge of the canonical points.
+///
+/// # Examples
+/// ```
+/// use bdpm_core::transport::weight_cache::{CacheSlot, WeightCache};
+/// let slots: Vec<CacheSlot> = (0..1024).map(|_| CacheSlot::new()).collect();
+/// let cache = WeightCache::new(&slots, 0.02).unwrap();
+/// assert_eq!(cache.cell(), 0.02);
+/// assert!(WeightCache::new(&slots[..1000], 0.02).is_none()); // not a power of two
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct WeightCache<'a> {
+    slots: &'a [CacheSlot],
+    cell: f32,
+    inv_cell: f32,
+}
+
+impl<'a> WeightCache<'a> {
+    /// A memo over `slots` (a power-of-two count, at least [`MAX_PROBES`]) with canonical
+    /// points on a grid of edge `cell` (finite, > 0). `None` otherwise.
+    pub fn new(slots: &'a [CacheSlot], cell: f32) -> Option<Self> {
+        let inv_cell = 1.0 / cell;
+        (slots.len().is_power_of_two()
+            && slots.len() >= MAX_PROBES
+            && cell.is_finite()
+            && cell > 0.0
+            && inv_cell.is_finite())
+        .then_some(Self {
+            slots,
+            cell,
+            inv_cell,
+        })
+    }
+
+    /// The cell edge.
+    pub fn cell(&self) -> f32 {
+        self.cell
+    }
+
+    /// Empties every slot (single-threaded use only: between iterations, e.g. when ν
+    /// changes with a shrinking radius).
+    pub fn clear(&self) {
+        for s in self.slots {
+            s.tag.store(EMPTY, Ordering::Relaxed);
+        }
+    }
+
+    /// How many slots hold a value.
+    pub fn occupied(&self) -> usize {
+        self.slots
+            .iter()
+            .filter(|s| s.tag.load(Ordering::Relaxed) > BUSY)
+            .count()
+    }
+
+    /// The key and canonical point of `sp` with local outgoing direction `wo` (`None` for
+    /// `wo` when the BSDF does not depend on it: one bin). `None` when the cell coordinates
+    /// do not fit a key (then the caller evaluates at the exact point).
+    pub fn canonical(
+        &self,
+        scene: &SceneView<'_>,
+        kind: EntryKind,
+        sp: &SurfacePoint,
+        wo: Option<[f32; 3]>,
+    ) -> Option<(CacheKey, SurfacePoint, [f32; 3])> {
+        let mut cell = [0i64; 3];
+        for (slot, &x) in cell.iter_mut().zip(&sp.position) {
+            let c = libm::floorf(x * self.inv_cell);
+            if !(c.is_finite() && (c as i64).abs() < CELL_LIMIT) {
+                return None;
+            }
+            *slot = c as i64;
+        }
+        let (bin, wo_canon) = match wo {
+            None => (0u32, [0.0, 0.0, 1.0]),
+            Some(w) => direction_bin(w)?,
+        };
+        let centre = [0, 1, 2].map(|a| (cell[a] as f32 + 0.5) * self.cell);
+        // Project the centre onto the triangle's plane.
+        let n = sp.geometric_normal;
+        let off = dot(sub(centre, sp.position), n);
+        let point = [0, 1, 2].map(|a| centre[a] - off * n[a]);
+        let canon = scene.surface_at(sp.prim, point)?;
+        let pack = |c: i64| (c + CELL_LIMIT) as u64 & ((1 << 21) - 1);
+        let key = CacheKey {
+            a: (kind as u64) | (u64::from(bin) << 1) | (u64::from(sp.prim) << 12),
+            b: pack(cell[0]) | (pack(cell[1]) << 21) | (pack(cell[2]) << 42),
+        };
+        Some((key, canon, wo_canon))
+    }
+
+    /// The value of `key`, computing it with `compute` when absent (and storing it when a
+    /// slot is free). `compute` must be a pure function of the key.
+    pub fn get_or_compute<E>(
+        &self,
+        key: CacheKey,
+        compute: impl FnOnce() -> Result<(u64, u64), E>,
+    ) -> Result<(u64, u64), E> {
+        let tag = key.tag();
+        let mask = self.slots.len() - 1;
+        let mut claimed: Option<&CacheSlot> = None;
+        for probe in 0..MAX_PROBES {
+            let Some(slot) = self.slots.get((tag as usize).wrapping_add(probe) & mask) else {
+                break;
+            };
+            let t = slot.tag.load(Ordering::Acquire);
+            if t == tag
+                && slot.key_a.load(Ordering::Relaxed) == key.a
+                && slot.key_b.load(Ordering::Relaxed) == key.b
+            {
+                return Ok((
+                    slot.value_a.load(Ordering::Relaxed),
+                    slot.value_b.load(Ordering::Relaxed),
+                ));
+            }
+            if t == EMPTY
+                && slot
+                    .tag
+                    .compare_exchange(EMPTY, BUSY, Ordering::Acquire, Ordering::Relaxed)
+                    .is_ok()
+            {
+                claimed = Some(slot);
+                break;
+            }
+            // Busy (being filled by another thread) or another key: probe on.
+        }
+        let value = compute();
+        if let Some(slot) = claimed {
+            match &value {
+                Ok((va, vb)) => {
+                    slot.key_a.store(key.a, Ordering::Relaxed);
+                    slot.key_b.store(key.b, Ordering::Relaxed);
+                    slot.value_a.store(*va, Ordering::Relaxed);
+                    slot.value_b.store(*vb, Ordering::Relaxed);
+                    slot.tag.store(tag, Ordering::Release);
+                }
+                Err(_) => slot.tag.store(EMPTY, Ordering::Release),
+            }
+        }
+        value
+    }
+}
+
+/// The bin of a local direction on the front hemisphere (orthographic projection onto the
+/// tangent plane, a [`DIRECTION_BINS`]² grid over [−1, 1]²) and the bin centre's direction.
+/// `None` for back-facing or non-finite directions.
+pub fn direction_bin(w: [f32; 3]) -> Option<(u32, [f32; 3])> {
+    if !(w[2] > 0.0 && w.iter().all(|c| c.is_finite())) {
+        return None;
+    }
+    let nb = DIRECTION_BINS as f32;
+    let ix = (((w[0] + 1.0) * 0.5 * nb) as u32).min(DIRECTION_BINS - 1);
+    let iy = (((w[1] + 1.0) * 0.5 * nb) as u32).min(DIRECTION_BINS - 1);
+    let mut x = (ix as f32 + 0.5) / nb * 2.0 - 1.0;
+    let mut y = (iy as f32 + 0.5) / nb * 2.0 - 1.0;
+    let r2 = x * x + y * y;
+    // Corner bins' centres lie outside the disc: pull them onto it, just above the horizon.
+    const RIM: f32 = 0.999;
+    if r2 > RIM * RIM {
+        let s = RIM / libm::sqrtf(r2);
+        x *= s;
+        y *= s;
+    }
+    let z = libm::sqrtf((1.0 - x * x - y * y).max(0.0));
+    Some((iy * DIRECTION_BINS + ix, [x, y, z]))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bins_cover_the_hemisphere_and_centres_are_unit_front_directions() {
+        for i in 0..2000 {
+            let a = i as f32 * 0.7123;
+            let z = (i as f32 / 2000.0).max(1e-4);
+            let s = (1.0 - z * z).sqrt();
+            let w = [s * a.cos(), s * a.sin(), z];
+            let (bin, c) = direction_bin(w).unwrap();
+            assert!(bin < DIRECTION_BINS * DIRECTION_BINS);
+            let len = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+            assert!((len - 1.0).abs() < 1e-5 && c[2] > 0.0, "{c:?}");
+            // The centre falls in its own bin (or on the rim for corner bins).
+            let (again, _) = direction_bin(c).unwrap();
+            let (bx, by) = (bin % DIRECTION_BINS, bin / DIRECTION_BINS);
+            let (ax, ay) = (again % DIRECTION_BINS, again / DIRECTION_BINS);
+            assert!(bx.abs_diff(ax) <= 1 && by.abs_diff(ay) <= 1);
+        }
+        assert!(direction_bin([0.0, 0.0, -1.0]).is_none());
+        assert!(direction_bin([f32::NAN, 0.0, 1.0]).is_none());
+    }
+
+    #[test]
+    fn a_value_is_computed_once_and_read_back_and_a_full_table_still_answers() {
+        let slots: Vec<CacheSlot> = (0..16).map(|_| CacheSlot::new()).collect();
+        let cache = WeightCache::new(&slots, 1.0).unwrap();
+        let mut calls = 0;
+        for k in 0..40u64 {
+            let key = CacheKey { a: k, b: 7 };
+            let v = cache
+                .get_or_compute::<()>(key, || {
+                    calls += 1;
+                    Ok((k * 3, k + 1))
+                })
+                .unwrap();
+            assert_eq!(v, (k * 3, k + 1));
+        }
+        assert_eq!(calls, 40);
+        assert_eq!(cache.occupied(), 16);
+        // Stored keys are read back without calling compute; the others recompute.
+        let mut hits = 0;
+        for k in 0..40u64 {
+            let key = CacheKey { a: k, b: 7 };
+            let mut called = false;
+            let v = cache
+                .get_or_compute::<()>(key, || {
+                    called = true;
+                    Ok((k * 3, k + 1))
+                })
+                .unwrap();
+            assert_eq!(v, (k * 3, k + 1));
+            hits += usize::from(!called);
+        }
+        assert_eq!(hits, 16);
+        cache.clear();
+        assert_eq!(cache.occupied(), 0);
+    }
+
+    #[test]
+    fn an_error_frees_the_claimed_slot() {
+        let slots: Vec<CacheSlot> = (0..16).map(|_| CacheSlot::new()).collect();
+        let cache = WeightCache::new(&slots, 1.0).unwrap();
+        let key = CacheKey { a: 1, b: 2 };
+        assert_eq!(
+            cache.get_or_compute(key, || Err::<(u64, u64), _>(5)),
+            Err(5)
+        );
+        assert_eq!(cache.occupied(), 0);
+        assert_eq!(cache.get_or_compute::<()>(key, || Ok((1, 1))), Ok((1, 1)));
+        assert_eq!(cache.occupied(), 1);
+    }
+}
