@@ -177,6 +177,8 @@ impl core::fmt::Display for SceneViewError {
     }
 }
 
+impl core::error::Error for SceneViewError {}
+
 /// The scene as the transport kernels see it.
 ///
 /// # Examples

@@ -78,26 +78,15 @@ pub struct Bvh {
 }
 
 /// Why a BVH could not be built.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum AccelError {
     /// No triangles.
+    #[error("cannot build a BVH: no triangle with finite coordinates")]
     NoTriangles,
     /// The core rejected obvhs's output (a bug in the hand-over, never expected).
-    Invalid(BvhError),
+    #[error("BVH rejected by the core: {0}")]
+    Invalid(#[source] BvhError),
 }
-
-impl std::fmt::Display for AccelError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            AccelError::NoTriangles => {
-                write!(f, "cannot build a BVH: no triangle with finite coordinates")
-            }
-            AccelError::Invalid(e) => write!(f, "BVH rejected by the core: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for AccelError {}
 
 impl Bvh {
     /// Builds with obvhs's `build_bvh2_from_tris` and the given preset. Triangles with a

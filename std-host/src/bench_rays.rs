@@ -5,15 +5,28 @@
 
 use std::time::{Duration, Instant};
 
+use bdpm_core::BvhError;
 use bdpm_core::bvh::{BvhView, PacketStackEntry, StackEntry, WideBvhView};
 use bdpm_core::geometry::{Ray, RayPacket8, Triangle};
 use obvhs::bvh2::Bvh2;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::RayHit;
 
-use crate::accel::{BuildQuality, Bvh, WideBvh, to_obvhs_triangles};
+use crate::accel::{AccelError, BuildQuality, Bvh, WideBvh, to_obvhs_triangles};
 use crate::mesh;
 use crate::rays::{Pinhole, incoherent_rays, packets};
+use crate::scene::obj::ObjError;
+
+/// Why a [`Setup`] could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The OBJ file could not be loaded.
+    #[error(transparent)]
+    Mesh(#[from] ObjError),
+    /// The BVH could not be built.
+    #[error(transparent)]
+    Accel(#[from] AccelError),
+}
 
 /// Which mesh to trace.
 #[derive(Clone, Debug, PartialEq)]
@@ -64,8 +77,8 @@ pub struct Setup {
 /// The mesh triangles and a camera that frames them.
 ///
 /// # Errors
-/// The OBJ loader's message (naming the file) when a mesh file cannot be loaded.
-pub fn mesh_and_camera(choice: &MeshChoice) -> Result<(Vec<Triangle>, Pinhole), String> {
+/// The OBJ loader's error (naming the file) when a mesh file cannot be loaded.
+pub fn mesh_and_camera(choice: &MeshChoice) -> Result<(Vec<Triangle>, Pinhole), ObjError> {
     Ok(match choice {
         MeshChoice::Sphere => (
             mesh::icosphere(8, 1.0, [0.0; 3]),
@@ -101,17 +114,17 @@ impl Setup {
     /// Builds everything: `rays` incoherent rays, or `side`×`side` primary rays.
     ///
     /// # Errors
-    /// The mesh's error (see [`mesh_and_camera`]) or a BVH build/validation message.
+    /// The mesh's error (see [`mesh_and_camera`]) or a BVH build/validation error.
     pub fn new(
         choice: &MeshChoice,
         kind: RayKind,
         side: u32,
         incoherent_count: usize,
         quality: BuildQuality,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, BenchError> {
         let (triangles, cam) = mesh_and_camera(choice)?;
-        let bvh = Bvh::build(&triangles, quality).map_err(|e| e.to_string())?;
-        let wide = WideBvh::from_bvh2(&bvh).map_err(|e| e.to_string())?;
+        let bvh = Bvh::build(&triangles, quality)?;
+        let wide = WideBvh::from_bvh2(&bvh)?;
         let otris = to_obvhs_triangles(&triangles);
         let mut t = Duration::default();
         let obvhs_bvh2 =
@@ -337,15 +350,15 @@ pub struct KernelResult {
 /// Traces the whole set `passes` times with `threads` threads and keeps the best time.
 ///
 /// # Errors
-/// A message if a BVH view cannot be made (does not happen for a built `Setup`).
+/// The core's error if a BVH view cannot be made (does not happen for a built `Setup`).
 pub fn measure(
     setup: &Setup,
     kernel: Kernel,
     threads: usize,
     passes: usize,
-) -> Result<KernelResult, String> {
-    let view = setup.bvh.view().map_err(|e| e.to_string())?;
-    let wide = setup.wide.view().map_err(|e| e.to_string())?;
+) -> Result<KernelResult, BvhError> {
+    let view = setup.bvh.view()?;
+    let wide = setup.wide.view()?;
     let threads = threads.max(1);
     let n_packets = setup.packets.len();
     let chunk = n_packets.div_ceil(threads);

@@ -16,7 +16,31 @@ use std::time::{Duration, Instant};
 use bdpm_core::mis::Strategy;
 use bdpm_core::sampling::lum;
 
-use crate::render::{FrozenStore, Prepared, RenderSettings, parse_strategy, strategy_name};
+use crate::render::{
+    FrozenStore, Prepared, RenderError, RenderSettings, SettingsError, parse_strategy,
+    strategy_name,
+};
+
+/// An entry that does not parse, too few runs, or a failed render.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CompareError {
+    /// `fixed:M` with M not in 1..=16.
+    #[error("'{text}': expected fixed:M with M from 1 to 16")]
+    FixedBdd {
+        /// The text given.
+        text: String,
+    },
+    /// Not a strategy name.
+    #[error(transparent)]
+    Strategy(#[from] SettingsError),
+    /// Fewer than 4 runs per entry.
+    #[error("runs {0}: expected at least 4")]
+    Runs(u64),
+    /// A render (or a frozen map) failed.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+}
 
 /// One entry of a comparison: a strategy and its BDD.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -31,14 +55,14 @@ impl Entry {
     /// `fixed:M`, or a strategy name of [`parse_strategy`] with `default_bdd`.
     ///
     /// # Errors
-    /// A message naming the text.
-    pub fn parse(text: &str, default_bdd: u32) -> Result<Self, String> {
+    /// [`CompareError::FixedBdd`] or [`CompareError::Strategy`], naming the text.
+    pub fn parse(text: &str, default_bdd: u32) -> Result<Self, CompareError> {
         if let Some(m) = text.strip_prefix("fixed:") {
             let bdd = m
                 .parse::<u32>()
                 .ok()
                 .filter(|&b| (1..=16).contains(&b))
-                .ok_or_else(|| format!("'{text}': expected fixed:M with M from 1 to 16"))?;
+                .ok_or_else(|| CompareError::FixedBdd { text: text.into() })?;
             return Ok(Self {
                 strategy: Strategy::Fixed,
                 bdd,
@@ -82,7 +106,7 @@ pub struct Measurement {
 /// error bars (at least 2 runs per batch).
 ///
 /// # Errors
-/// Settings or render failures, as messages.
+/// [`CompareError::Runs`], or a render's error (invalid settings included).
 pub fn compare(
     prepared: &Prepared<'_>,
     base: &RenderSettings,
@@ -90,9 +114,9 @@ pub fn compare(
     runs: u64,
     batches: usize,
     mut progress: impl FnMut(&str),
-) -> Result<Vec<Measurement>, String> {
+) -> Result<Vec<Measurement>, CompareError> {
     if runs < 4 {
-        return Err(format!("runs {runs}: expected at least 4"));
+        return Err(CompareError::Runs(runs));
     }
     let batches = batches.clamp(1, (runs / 2) as usize);
     let mut out = Vec::new();

@@ -19,12 +19,17 @@ fn flag() -> &'static Arc<AtomicBool> {
     FLAG.get_or_init(|| Arc::new(AtomicBool::new(false)))
 }
 
+/// A signal handler could not be registered.
+#[derive(Debug, thiserror::Error)]
+#[error("installing the signal handler: {0}")]
+pub struct SignalError(#[source] pub std::io::Error);
+
 /// Installs the handlers for SIGINT and SIGTERM (Unix; elsewhere only SIGINT through the
 /// same crate).
 ///
 /// # Errors
-/// A message if a handler cannot be registered.
-pub fn install() -> Result<(), String> {
+/// A [`SignalError`] if a handler cannot be registered.
+pub fn install() -> Result<(), SignalError> {
     use signal_hook::consts::{SIGINT, SIGTERM};
     for sig in [SIGINT, SIGTERM] {
         // Order matters: the conditional shutdown sees the flag before this signal sets
@@ -34,9 +39,8 @@ pub fn install() -> Result<(), String> {
             i32::from(EXIT_INTERRUPTED),
             Arc::clone(flag()),
         )
-        .map_err(|e| format!("installing the signal handler: {e}"))?;
-        signal_hook::flag::register(sig, Arc::clone(flag()))
-            .map_err(|e| format!("installing the signal handler: {e}"))?;
+        .map_err(SignalError)?;
+        signal_hook::flag::register(sig, Arc::clone(flag())).map_err(SignalError)?;
     }
     Ok(())
 }

@@ -5,7 +5,8 @@
 //! Always built (the lean library an engine embeds, `default-features = false`):
 //! * [`accel`] — BVH construction with `obvhs` and the collapse into the core's 8-wide BVH;
 //! * [`mesh`] — meshes from parameters (icosphere, random soup);
-//! * [`rays`] — ray generators for benchmarks and tests.
+//! * [`rays`] — ray generators for benchmarks and tests;
+//! * [`error`] — the error types of every module, and [`Error`], any of them.
 //!
 //! With the default `cli` feature:
 //! * [`scene`] — built-in scenes, the TOML scene format, OBJ/MTL loading and validation;
@@ -17,8 +18,11 @@
 //! * [`bench_rays`] — the ray-throughput harness behind `bdpm bench-rays`.
 
 pub mod accel;
+pub mod error;
 pub mod mesh;
 pub mod rays;
+
+pub use error::Error;
 
 #[cfg(feature = "cli")]
 pub mod bench_rays;

@@ -13,7 +13,8 @@ use bdpm_core::rng::Domain;
 use bdpm_core::transport::{FrozenEntry, LightPathConfig};
 
 use crate::render::{
-    FROZEN_GROW_PATHS, FROZEN_MAX_FACTOR, Method, Prepared, RenderSettings, trace_light_pass,
+    FROZEN_GROW_PATHS, FROZEN_MAX_FACTOR, Method, Prepared, RenderError, RenderSettings,
+    trace_light_pass,
 };
 use crate::scene::Scene;
 
@@ -39,6 +40,47 @@ pub const BYTES_PER_PASS_PHOTON: u64 = 3 * std::mem::size_of::<Photon>() as u64 
 /// Bytes per frozen photon (record, cache entry, grid).
 pub const BYTES_PER_FROZEN_PHOTON: u64 =
     (std::mem::size_of::<Photon>() + std::mem::size_of::<FrozenEntry>()) as u64 + 24;
+
+/// A size that does not parse, or a render over its memory limit.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MemoryError {
+    /// Not a number with an optional unit.
+    #[error("max-memory {text}: expected a size such as 512M or 8G")]
+    NotASize {
+        /// The text given.
+        text: String,
+    },
+    /// A unit other than B, K, M, G or T.
+    #[error("max-memory {text}: unknown unit '{unit}' (K, M, G or T)")]
+    UnknownUnit {
+        /// The text given.
+        text: String,
+        /// Its unit (lower case).
+        unit: String,
+    },
+    /// Less than one byte (or more than 2^63).
+    #[error("max-memory {text}: expected a size of at least 1 byte")]
+    OutOfRange {
+        /// The text given.
+        text: String,
+    },
+    /// The estimate exceeds the limit ([`Estimate::check`]).
+    #[error(
+        "the render needs about {} ({}), more than the memory limit {} ({limit_from}); raise it with --max-memory or lower what dominates",
+        human(estimate.total()),
+        estimate.parts_summary(),
+        human(*limit)
+    )]
+    OverLimit {
+        /// The estimate.
+        estimate: Estimate,
+        /// The limit in bytes.
+        limit: u64,
+        /// How the limit was chosen.
+        limit_from: String,
+    },
+}
 
 /// Physical memory in bytes (Linux `/proc/meminfo`), if known.
 pub fn physical_memory() -> Option<u64> {
@@ -69,8 +111,8 @@ pub fn default_limit() -> (u64, String) {
 /// `1234`, `512M`, `8G`, `1.5GiB`, … (binary units) in bytes.
 ///
 /// # Errors
-/// A message naming the text.
-pub fn parse_size(text: &str) -> Result<u64, String> {
+/// A [`MemoryError`] naming the text.
+pub fn parse_size(text: &str) -> Result<u64, MemoryError> {
     let t = text.trim();
     let split = t
         .find(|c: char| !(c.is_ascii_digit() || c == '.'))
@@ -78,7 +120,7 @@ pub fn parse_size(text: &str) -> Result<u64, String> {
     let (num, unit) = t.split_at(split);
     let v: f64 = num
         .parse()
-        .map_err(|_| format!("max-memory {text}: expected a size such as 512M or 8G"))?;
+        .map_err(|_| MemoryError::NotASize { text: text.into() })?;
     let mult: u64 = match unit.trim().to_ascii_lowercase().as_str() {
         "" | "b" => 1,
         "k" | "kb" | "kib" => 1 << 10,
@@ -86,16 +128,15 @@ pub fn parse_size(text: &str) -> Result<u64, String> {
         "g" | "gb" | "gib" => 1 << 30,
         "t" | "tb" | "tib" => 1 << 40,
         u => {
-            return Err(format!(
-                "max-memory {text}: unknown unit '{u}' (K, M, G or T)"
-            ));
+            return Err(MemoryError::UnknownUnit {
+                text: text.into(),
+                unit: u.into(),
+            });
         }
     };
     let bytes = v * mult as f64;
     if !(bytes.is_finite() && bytes >= 1.0 && bytes < 2f64.powi(63)) {
-        return Err(format!(
-            "max-memory {text}: expected a size of at least 1 byte"
-        ));
+        return Err(MemoryError::OutOfRange { text: text.into() });
     }
     Ok(bytes as u64)
 }
@@ -127,25 +168,30 @@ impl Estimate {
             .fold(0u64, |a, (_, b)| a.saturating_add(*b))
     }
 
-    /// `Ok` when the total fits `limit`.
-    ///
-    /// # Errors
-    /// The estimate, its parts, the limit and the flag that raises it.
-    pub fn check(&self, limit: u64, limit_from: &str) -> Result<(), String> {
-        if self.total() <= limit {
-            return Ok(());
-        }
+    /// The parts as `what SIZE, what SIZE, …`.
+    pub fn parts_summary(&self) -> String {
         let parts: Vec<String> = self
             .parts
             .iter()
             .map(|(w, b)| format!("{w} {}", human(*b)))
             .collect();
-        Err(format!(
-            "the render needs about {} ({}), more than the memory limit {} ({limit_from}); raise it with --max-memory or lower what dominates",
-            human(self.total()),
-            parts.join(", "),
-            human(limit)
-        ))
+        parts.join(", ")
+    }
+
+    /// `Ok` when the total fits `limit`.
+    ///
+    /// # Errors
+    /// [`MemoryError::OverLimit`]: the estimate, its parts, the limit and the flag that
+    /// raises it.
+    pub fn check(&self, limit: u64, limit_from: &str) -> Result<(), MemoryError> {
+        if self.total() <= limit {
+            return Ok(());
+        }
+        Err(MemoryError::OverLimit {
+            estimate: self.clone(),
+            limit,
+            limit_from: limit_from.into(),
+        })
     }
 }
 
@@ -173,7 +219,10 @@ pub fn scene_estimate(scene: &Scene) -> Estimate {
 ///
 /// # Errors
 /// The probe's error.
-pub fn render_estimate(prepared: &Prepared<'_>, s: &RenderSettings) -> Result<Estimate, String> {
+pub fn render_estimate(
+    prepared: &Prepared<'_>,
+    s: &RenderSettings,
+) -> Result<Estimate, RenderError> {
     let mut e = scene_estimate(prepared.scene);
     if s.method != Method::Bdpm {
         return Ok(e);
@@ -242,7 +291,7 @@ mod tests {
             parts: vec![("a".into(), 3 << 30), ("b".into(), 1 << 20)],
         };
         assert!(e.check(4 << 30, "test").is_ok());
-        let msg = e.check(1 << 30, "test").unwrap_err();
+        let msg = e.check(1 << 30, "test").unwrap_err().to_string();
         assert!(
             msg.contains("3.0 GiB") && msg.contains("--max-memory"),
             "{msg}"

@@ -18,6 +18,81 @@ use std::fs;
 use std::io::Write;
 use std::path::{Component, Path, PathBuf};
 
+/// Why an output could not be checked, staged or committed; every variant names the path.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// The path has no file name (`..`, `/`).
+    #[error("{}: not a file name", path.display())]
+    NotAFileName {
+        /// The path.
+        path: PathBuf,
+    },
+    /// The target's directory does not exist.
+    #[error("{}: the directory {} does not exist", target.display(), dir.display())]
+    NoDirectory {
+        /// The target.
+        target: PathBuf,
+        /// Its directory.
+        dir: PathBuf,
+    },
+    /// The target's "directory" is something else.
+    #[error("{}: {} is not a directory", target.display(), dir.display())]
+    NotADirectory {
+        /// The target.
+        target: PathBuf,
+        /// Its parent path.
+        dir: PathBuf,
+    },
+    /// The target itself is a directory ([`check_writable`]).
+    #[error("{}: is a directory", target.display())]
+    TargetIsDirectory {
+        /// The target.
+        target: PathBuf,
+    },
+    /// The directory refuses a new file.
+    #[error("{}: cannot write in {} ({source})", target.display(), dir.display())]
+    NotWritable {
+        /// The target.
+        target: PathBuf,
+        /// Its directory.
+        dir: PathBuf,
+        /// What the system reported.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing the temporary or renaming it over the target failed.
+    #[error("writing {}: {source}", target.display())]
+    Write {
+        /// The target.
+        target: PathBuf,
+        /// What the system reported.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A staged target became a directory before the commit.
+    #[error("writing {}: is a directory", target.display())]
+    BecameDirectory {
+        /// The target.
+        target: PathBuf,
+    },
+    /// An explicit output would overwrite an input ([`refuse_collision`]).
+    #[error(
+        "{flag} {}: would overwrite {what} {} (choose another --out)",
+        target.display(),
+        input.display()
+    )]
+    WouldOverwrite {
+        /// The flag that named the output.
+        flag: String,
+        /// The output.
+        target: PathBuf,
+        /// What the input is (`the scene file`, …).
+        what: String,
+        /// The output's sibling that is the input.
+        input: PathBuf,
+    },
+}
+
 /// Staged outputs, committed together by [`OutputSet::commit`].
 #[derive(Debug, Default)]
 pub struct OutputSet {
@@ -32,11 +107,13 @@ fn parent_of(target: &Path) -> PathBuf {
     }
 }
 
-fn file_name_of(target: &Path) -> Result<String, String> {
+fn file_name_of(target: &Path) -> Result<String, OutputError> {
     target
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
-        .ok_or_else(|| format!("{}: not a file name", target.display()))
+        .ok_or_else(|| OutputError::NotAFileName {
+            path: target.to_path_buf(),
+        })
 }
 
 /// The prefix of every temporary of `name` (any process).
@@ -78,28 +155,28 @@ fn sweep_stale(dir: &Path, name: &str) {
 /// itself is not a directory.
 ///
 /// # Errors
-/// A message naming the path and what is wrong.
-pub fn check_writable(target: &Path) -> Result<(), String> {
+/// An [`OutputError`] naming the path and what is wrong.
+pub fn check_writable(target: &Path) -> Result<(), OutputError> {
     let dir = parent_of(target);
     match fs::metadata(&dir) {
         Err(_) => {
-            return Err(format!(
-                "{}: the directory {} does not exist",
-                target.display(),
-                dir.display()
-            ));
+            return Err(OutputError::NoDirectory {
+                target: target.to_path_buf(),
+                dir,
+            });
         }
         Ok(m) if !m.is_dir() => {
-            return Err(format!(
-                "{}: {} is not a directory",
-                target.display(),
-                dir.display()
-            ));
+            return Err(OutputError::NotADirectory {
+                target: target.to_path_buf(),
+                dir,
+            });
         }
         Ok(_) => {}
     }
     if fs::metadata(target).is_ok_and(|m| m.is_dir()) {
-        return Err(format!("{}: is a directory", target.display()));
+        return Err(OutputError::TargetIsDirectory {
+            target: target.to_path_buf(),
+        });
     }
     let name = file_name_of(target)?;
     tempfile::Builder::new()
@@ -107,12 +184,10 @@ pub fn check_writable(target: &Path) -> Result<(), String> {
         .suffix(".tmp")
         .tempfile_in(&dir)
         .map(drop)
-        .map_err(|e| {
-            format!(
-                "{}: cannot write in {} ({e})",
-                target.display(),
-                dir.display()
-            )
+        .map_err(|source| OutputError::NotWritable {
+            target: target.to_path_buf(),
+            dir,
+            source,
         })
 }
 
@@ -125,12 +200,16 @@ impl OutputSet {
     /// Writes `bytes` to a new temporary for `target`.
     ///
     /// # Errors
-    /// A message naming `target`; the set's other temporaries are kept until it is dropped.
-    pub fn stage(&mut self, target: &Path, bytes: &[u8]) -> Result<(), String> {
+    /// An [`OutputError::Write`] naming `target`; the set's other temporaries are kept until
+    /// it is dropped.
+    pub fn stage(&mut self, target: &Path, bytes: &[u8]) -> Result<(), OutputError> {
         let dir = parent_of(target);
         let name = file_name_of(target)?;
         sweep_stale(&dir, &name);
-        let fail = |e: std::io::Error| format!("writing {}: {e}", target.display());
+        let fail = |source| OutputError::Write {
+            target: target.to_path_buf(),
+            source,
+        };
         let mut tmp = tempfile::Builder::new()
             .prefix(&format!("{}{}-", temp_prefix(&name), std::process::id()))
             .suffix(".tmp")
@@ -153,16 +232,16 @@ impl OutputSet {
     /// serialised: the last one wins whole.
     ///
     /// # Errors
-    /// A message naming the target whose rename failed (temporaries not yet renamed are
-    /// removed; renames in one directory fail only if the directory changes under us).
-    pub fn commit(self) -> Result<(), String> {
+    /// An [`OutputError`] naming the target whose rename failed (temporaries not yet renamed
+    /// are removed; renames in one directory fail only if the directory changes under us).
+    pub fn commit(self) -> Result<(), OutputError> {
         // A target that became a directory would fail its rename half-way through the set.
         if let Some((_, t)) = self
             .staged
             .iter()
             .find(|(_, t)| fs::metadata(t).is_ok_and(|m| m.is_dir()))
         {
-            return Err(format!("writing {}: is a directory", t.display()));
+            return Err(OutputError::BecameDirectory { target: t.clone() });
         }
         let mut dirs: Vec<PathBuf> = self.staged.iter().map(|(_, t)| parent_of(t)).collect();
         dirs.sort();
@@ -181,7 +260,10 @@ impl OutputSet {
                 continue;
             }
             if let Err(e) = tmp.persist(&target) {
-                result = Err(format!("writing {}: {}", target.display(), e.error));
+                result = Err(OutputError::Write {
+                    source: e.error,
+                    target,
+                });
             }
         }
         drop(locks);
@@ -265,20 +347,21 @@ pub fn default_output(name: &str, suffix: &str, extensions: &[&str], inputs: &[&
 /// An explicit output that would overwrite an input is refused.
 ///
 /// # Errors
-/// A message naming the output and the input.
+/// An [`OutputError::WouldOverwrite`] naming the output and the input.
 pub fn refuse_collision(
     flag: &str,
     target: &Path,
     extensions: &[&str],
     inputs: &[(&str, &Path)],
-) -> Result<(), String> {
+) -> Result<(), OutputError> {
     for (what, input) in inputs {
         if let Some(hit) = collision(target, extensions, &[input]) {
-            return Err(format!(
-                "{flag} {}: would overwrite {what} {} (choose another --out)",
-                target.display(),
-                hit.display()
-            ));
+            return Err(OutputError::WouldOverwrite {
+                flag: flag.into(),
+                target: target.to_path_buf(),
+                what: (*what).into(),
+                input: hit,
+            });
         }
     }
     Ok(())

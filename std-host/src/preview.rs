@@ -8,10 +8,36 @@ use std::path::{Path, PathBuf};
 
 use bdpm_core::bvh::{PacketStackEntry, StackEntry};
 
-use crate::accel::{BuildQuality, Bvh, WideBvh};
-use crate::image_io::{encode_exr, encode_png};
+use bdpm_core::BvhError;
+
+use crate::accel::{AccelError, BuildQuality, Bvh, WideBvh};
+use crate::image_io::{EncodeError, encode_exr, encode_png};
+use crate::output::OutputError;
 use crate::rays::{Pinhole, packets};
-use crate::scene::{CameraDesc, MaterialKind, Scene};
+use crate::scene::{CameraDesc, MaterialKind, Scene, SceneError};
+
+/// Why a preview could not be made or written.
+#[derive(Debug, thiserror::Error)]
+pub enum PreviewError {
+    /// The scene could not be loaded.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The BVH could not be built.
+    #[error(transparent)]
+    Accel(#[from] AccelError),
+    /// The core rejected the BVH.
+    #[error(transparent)]
+    Bvh(#[from] BvhError),
+    /// An output cannot be written where `--out` (or the default) puts it.
+    #[error("--out: {0}")]
+    Out(#[source] OutputError),
+    /// The image could not be encoded.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
+    /// An explicit output would overwrite the scene file, or writing the files failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
 
 /// The host pinhole of a scene camera (`docs/scenes.md`: right = forward × up).
 pub fn pinhole(c: &CameraDesc) -> Pinhole {
@@ -35,13 +61,13 @@ fn albedo(kind: &MaterialKind) -> [f32; 3] {
 /// Renders the preview of `scene` at its camera's resolution (row-major linear RGB).
 ///
 /// # Errors
-/// A BVH build failure (message).
-pub fn render(scene: &Scene) -> Result<(u32, u32, Vec<[f32; 3]>), String> {
+/// A BVH build failure.
+pub fn render(scene: &Scene) -> Result<(u32, u32, Vec<[f32; 3]>), PreviewError> {
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let cam = pinhole(&scene.desc.camera);
-    let bvh = Bvh::build(&scene.triangles, BuildQuality::Medium).map_err(|e| e.to_string())?;
-    let wide = WideBvh::from_bvh2(&bvh).map_err(|e| e.to_string())?;
-    let view = wide.view().map_err(|e| e.to_string())?;
+    let bvh = Bvh::build(&scene.triangles, BuildQuality::Medium)?;
+    let wide = WideBvh::from_bvh2(&bvh)?;
+    let view = wide.view()?;
     let rays = cam.primary_rays(w, h);
     let mut img = vec![[0.0f32; 3]; (w * h) as usize];
     let mut stack = vec![StackEntry::default(); view.stack_len()];
@@ -77,8 +103,8 @@ pub fn render(scene: &Scene) -> Result<(u32, u32, Vec<[f32; 3]>), String> {
 /// name of the scene file). Returns the EXR's path.
 ///
 /// # Errors
-/// A scene, build or write failure (message naming the file).
-pub fn run(scene: &str, out: Option<&Path>) -> Result<PathBuf, String> {
+/// A [`PreviewError`]: a scene, build or write failure (naming the file).
+pub fn run(scene: &str, out: Option<&Path>) -> Result<PathBuf, PreviewError> {
     use crate::output::{OutputSet, check_writable, default_output, refuse_collision};
     let exts = ["exr", "png"];
     let scene_file = Path::new(scene);
@@ -87,7 +113,7 @@ pub fn run(scene: &str, out: Option<&Path>) -> Result<PathBuf, String> {
     } else {
         Vec::new()
     };
-    let loaded = Scene::resolve(scene).map_err(|e| e.to_string())?;
+    let loaded = Scene::resolve(scene)?;
     let out = match out {
         Some(p) => {
             let named: Vec<(&str, &Path)> = inputs.iter().map(|p| ("the scene file", *p)).collect();
@@ -97,7 +123,7 @@ pub fn run(scene: &str, out: Option<&Path>) -> Result<PathBuf, String> {
         None => default_output(&loaded.desc.name, "-preview", &exts, &inputs),
     };
     for e in exts {
-        check_writable(&out.with_extension(e)).map_err(|e| format!("--out: {e}"))?;
+        check_writable(&out.with_extension(e)).map_err(PreviewError::Out)?;
     }
     let (w, h, img) = render(&loaded)?;
     let mut set = OutputSet::new();

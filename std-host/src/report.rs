@@ -19,10 +19,54 @@ use std::path::Path;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::image_io::{ImageError, atomic_write_bytes};
+use crate::image_io::atomic_write_bytes;
+use crate::output::OutputError;
 
 /// ε of the relative MSE: `(x − r)²/(r² + ε)`.
 pub const REL_MSE_EPSILON: f64 = 1e-2;
+
+/// A window or checkpoint schedule that does not parse, or a plot that cannot be drawn.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReportError {
+    /// Not comma-separated pixel numbers.
+    #[error("window '{text}': expected x0,y0,x1,y1 (pixels)")]
+    WindowSyntax {
+        /// The text given.
+        text: String,
+        /// The number that did not parse.
+        #[source]
+        source: std::num::ParseIntError,
+    },
+    /// Not four numbers.
+    #[error("window '{text}': expected four numbers x0,y0,x1,y1")]
+    WindowArity {
+        /// The text given.
+        text: String,
+    },
+    /// Empty or outside the image.
+    #[error("window '{text}': expected x0 < x1 <= {width} and y0 < y1 <= {height}")]
+    WindowBounds {
+        /// The text given.
+        text: String,
+        /// The image width.
+        width: u32,
+        /// The image height.
+        height: u32,
+    },
+    /// Not a schedule.
+    #[error("checkpoints '{text}': expected doubling, every:N (N ≥ 1) or seconds:S (S > 0)")]
+    Schedule {
+        /// The text given.
+        text: String,
+    },
+    /// No point with positive seconds and error.
+    #[error("plot: no positive (seconds, error) points")]
+    NothingToPlot,
+    /// plotters failed to draw.
+    #[error(transparent)]
+    Plot(#[from] plotters::drawing::DrawingAreaErrorKind<std::io::Error>),
+}
 
 /// A pixel window `[x0, x1) × [y0, y1)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -41,22 +85,25 @@ impl Window {
     /// Parses `x0,y0,x1,y1` and checks it against a `w × h` image.
     ///
     /// # Errors
-    /// A message naming the value.
-    pub fn parse(text: &str, w: u32, h: u32) -> Result<Self, String> {
+    /// A [`ReportError`] naming the value.
+    pub fn parse(text: &str, w: u32, h: u32) -> Result<Self, ReportError> {
         let v: Vec<u32> = text
             .split(',')
             .map(|t| t.trim().parse::<u32>())
             .collect::<Result<_, _>>()
-            .map_err(|_| format!("window '{text}': expected x0,y0,x1,y1 (pixels)"))?;
+            .map_err(|source| ReportError::WindowSyntax {
+                text: text.into(),
+                source,
+            })?;
         let [x0, y0, x1, y1] = v[..] else {
-            return Err(format!(
-                "window '{text}': expected four numbers x0,y0,x1,y1"
-            ));
+            return Err(ReportError::WindowArity { text: text.into() });
         };
         if !(x0 < x1 && y0 < y1 && x1 <= w && y1 <= h) {
-            return Err(format!(
-                "window '{text}': expected x0 < x1 <= {w} and y0 < y1 <= {h}"
-            ));
+            return Err(ReportError::WindowBounds {
+                text: text.into(),
+                width: w,
+                height: h,
+            });
         }
         Ok(Self { x0, y0, x1, y1 })
     }
@@ -175,11 +222,9 @@ impl Schedule {
     /// Parses `doubling`, `every:N` or `seconds:S`.
     ///
     /// # Errors
-    /// A message naming the value.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let bad = || {
-            format!("checkpoints '{text}': expected doubling, every:N (N ≥ 1) or seconds:S (S > 0)")
-        };
+    /// [`ReportError::Schedule`] naming the value.
+    pub fn parse(text: &str) -> Result<Self, ReportError> {
+        let bad = || ReportError::Schedule { text: text.into() };
         if text == "doubling" {
             return Ok(Self::Doubling);
         }
@@ -281,8 +326,8 @@ pub fn to_csv(rows: &[Checkpoint], comments: &[String]) -> String {
 /// Writes `text` to `path` atomically.
 ///
 /// # Errors
-/// An [`ImageError`] naming the file.
-pub fn write_text(path: &Path, text: &str) -> Result<(), ImageError> {
+/// An [`OutputError`] naming the file.
+pub fn write_text(path: &Path, text: &str) -> Result<(), OutputError> {
     atomic_write_bytes(path, text.as_bytes())
 }
 
@@ -290,19 +335,19 @@ pub fn write_text(path: &Path, text: &str) -> Result<(), ImageError> {
 /// and axis labels, through `plotters`' SVG backend.
 ///
 /// # Errors
-/// A message if there is nothing to plot or the drawing fails.
+/// [`ReportError::NothingToPlot`], or [`ReportError::Plot`] if the drawing fails.
 pub fn plot_svg(
     series: &[(String, Vec<(f64, f64)>)],
     title: &str,
     y_label: &str,
-) -> Result<String, String> {
+) -> Result<String, ReportError> {
     let pts: Vec<(f64, f64)> = series
         .iter()
         .flat_map(|(_, v)| v.iter().copied())
         .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
         .collect();
     if pts.is_empty() {
-        return Err("plot: no positive (seconds, error) points".into());
+        return Err(ReportError::NothingToPlot);
     }
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for &(x, y) in &pts {
@@ -316,20 +361,18 @@ pub fn plot_svg(
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (800, 560)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 22))
             .margin(16)
             .x_label_area_size(48)
             .y_label_area_size(72)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(|e| e.to_string())?;
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
         chart
             .configure_mesh()
             .x_desc("wall time (s)")
             .y_desc(y_label)
-            .draw()
-            .map_err(|e| e.to_string())?;
+            .draw()?;
         for (i, (name, v)) in series.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
             let data: Vec<(f64, f64)> = v
@@ -338,23 +381,19 @@ pub fn plot_svg(
                 .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
                 .collect();
             chart
-                .draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
-                .map_err(|e| e.to_string())?
+                .draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))?
                 .label(name.as_str())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                 });
-            chart
-                .draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                .map_err(|e| e.to_string())?;
+            chart.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
         }
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
+            .draw()?;
+        root.present()?;
     }
     Ok(svg)
 }

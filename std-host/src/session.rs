@@ -11,10 +11,55 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
 use crate::compare::Entry;
-use crate::image_io::{RgbImage, encode_exr, encode_png, read_exr};
-use crate::output::OutputSet;
-use crate::render::{Prepared, RenderOutput, RenderSettings, strategy_name};
-use crate::report::{Checkpoint, Recorder, Schedule, Window, plot_svg, to_csv};
+use crate::image_io::{ImageError, RgbImage, encode_exr, encode_png, read_exr};
+use crate::output::{OutputError, OutputSet};
+use crate::render::{Prepared, RenderError, RenderOutput, RenderSettings, strategy_name};
+use crate::report::{Checkpoint, Recorder, ReportError, Schedule, Window, plot_svg, to_csv};
+
+/// A reference image that cannot be used (`--reference`).
+#[derive(Debug, thiserror::Error)]
+pub enum ReferenceError {
+    /// It could not be read.
+    #[error("--reference: {0}")]
+    Read(#[source] ImageError),
+    /// Its size is not the render's.
+    #[error(
+        "--reference {}: the image is {width}x{height}, the render is {render_width}x{render_height}",
+        path.display()
+    )]
+    Size {
+        /// The file.
+        path: PathBuf,
+        /// Its width.
+        width: u32,
+        /// Its height.
+        height: u32,
+        /// The render's width.
+        render_width: u32,
+        /// The render's height.
+        render_height: u32,
+    },
+}
+
+/// The outputs of a render could not be written ([`write_outputs`]); the old files are kept.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// The image could not be encoded.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// The JSON summary could not be serialised.
+    #[error("writing {}: {source}", path.display())]
+    Json {
+        /// The JSON file.
+        path: PathBuf,
+        /// serde_json's error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A file could not be written.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
 
 /// A reference image and where it came from.
 #[derive(Clone, Debug)]
@@ -29,17 +74,18 @@ impl ReferenceImage {
     /// Reads `path` and checks it is `w × h`.
     ///
     /// # Errors
-    /// The reader's error (missing, corrupt, truncated, no RGB channels), or a size mismatch,
-    /// naming the file.
-    pub fn load(path: &Path, w: u32, h: u32) -> Result<Self, String> {
-        let image = read_exr(path).map_err(|e| format!("--reference: {e}"))?;
+    /// A [`ReferenceError`]: the reader's error (missing, corrupt, truncated, no RGB
+    /// channels), or a size mismatch, naming the file.
+    pub fn load(path: &Path, w: u32, h: u32) -> Result<Self, ReferenceError> {
+        let image = read_exr(path).map_err(ReferenceError::Read)?;
         if (image.width, image.height) != (w, h) {
-            return Err(format!(
-                "--reference {}: the image is {}x{}, the render is {w}x{h}",
-                path.display(),
-                image.width,
-                image.height
-            ));
+            return Err(ReferenceError::Size {
+                path: path.to_path_buf(),
+                width: image.width,
+                height: image.height,
+                render_width: w,
+                render_height: h,
+            });
         }
         Ok(Self {
             path: path.to_path_buf(),
@@ -83,13 +129,13 @@ fn progress_bar(s: &RenderSettings, quiet: bool, label: &str) -> ProgressBar {
 /// Renders with checkpoints (and a progress bar unless `quiet`).
 ///
 /// # Errors
-/// The render's error message.
+/// The render's error.
 pub fn render_session(
     prepared: &Prepared<'_>,
     settings: &RenderSettings,
     reference: Option<&ReferenceImage>,
     opts: &SessionOptions,
-) -> Result<(RenderOutput, Vec<Checkpoint>), String> {
+) -> Result<(RenderOutput, Vec<Checkpoint>), RenderError> {
     let cam = &prepared.scene.desc.camera;
     let mut rec = Recorder::new(
         &opts.label,
@@ -337,14 +383,14 @@ pub const RENDER_OUTPUTS: [&str; 4] = ["exr", "png", "csv", "json"];
 /// (a comment line) and the JSON (`"interrupted": true`).
 ///
 /// # Errors
-/// A message naming the file that could not be written; the old files are then kept.
+/// A [`WriteError`] naming the file that could not be written; the old files are then kept.
 pub fn write_outputs(
     out: &Path,
     output: &RenderOutput,
     rows: &[Checkpoint],
     comments: &[String],
     summary: serde_json::Value,
-) -> Result<Written, String> {
+) -> Result<Written, WriteError> {
     let w = Written {
         exr: out.with_extension("exr"),
         png: out.with_extension("png"),
@@ -358,18 +404,22 @@ pub fn write_outputs(
             output.stats.iterations
         ));
     }
-    let name = |p: &Path, e: String| format!("writing {}: {e}", p.display());
-    let exr =
-        encode_exr(output.width, output.height, &output.image).map_err(|e| name(&w.exr, e))?;
-    let png =
-        encode_png(output.width, output.height, &output.image).map_err(|e| name(&w.png, e))?;
+    let encoding = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ImageError::Encode { path, source }
+    };
+    let exr = encode_exr(output.width, output.height, &output.image).map_err(encoding(&w.exr))?;
+    let png = encode_png(output.width, output.height, &output.image).map_err(encoding(&w.png))?;
     let doc = json!({
         "summary": summary,
         "interrupted": output.stats.interrupted,
         "comments": comments,
         "checkpoints": rows,
     });
-    let text = serde_json::to_string_pretty(&doc).map_err(|e| name(&w.json, e.to_string()))?;
+    let text = serde_json::to_string_pretty(&doc).map_err(|source| WriteError::Json {
+        path: w.json.clone(),
+        source,
+    })?;
     let mut set = OutputSet::new();
     set.stage(&w.exr, &exr)?;
     set.stage(&w.png, &png)?;
@@ -394,14 +444,14 @@ pub struct Series {
 /// records its checkpoints.
 ///
 /// # Errors
-/// A render's error message.
+/// A render's error.
 pub fn converge(
     prepared: &Prepared<'_>,
     settings: &RenderSettings,
     entries: &[Entry],
     reference: Option<&ReferenceImage>,
     opts: &SessionOptions,
-) -> Result<Vec<Series>, String> {
+) -> Result<Vec<Series>, RenderError> {
     let mut out = Vec::new();
     for &entry in entries {
         let mut s = settings.clone();
@@ -428,12 +478,12 @@ pub fn converge(
 /// one line per strategy.
 ///
 /// # Errors
-/// A message if there is nothing to plot.
+/// [`ReportError::NothingToPlot`] if there is nothing to plot.
 pub fn convergence_svg(
     scene: &str,
     series: &[Series],
     with_reference: bool,
-) -> Result<String, String> {
+) -> Result<String, ReportError> {
     let data: Vec<(String, Vec<(f64, f64)>)> = series
         .iter()
         .map(|s| {

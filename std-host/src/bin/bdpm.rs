@@ -5,8 +5,93 @@ use std::process::ExitCode;
 
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::bench_rays::{Kernel, MeshChoice, RayKind, Setup, measure};
+use bdpm_host::error::{CompareError, MemoryError, OutputError, ReportError, SettingsError};
 use bdpm_host::{interrupt, preview};
 use clap::{Parser, Subcommand};
+
+/// What a command failed on: a flag the CLI itself refuses, a host error about a flag (the
+/// flag's dashes added), or any other host error as it is.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    /// A host error, printed as it is.
+    #[error(transparent)]
+    Host(#[from] bdpm_host::Error),
+    /// A setting or strategy refused: the host names it without the dashes.
+    #[error("--{0}")]
+    Settings(#[source] SettingsError),
+    /// `--window` or `--checkpoints` refused.
+    #[error("--{0}")]
+    Report(#[source] ReportError),
+    /// `--max-memory` refused.
+    #[error("--{0}")]
+    MaxMemory(#[source] MemoryError),
+    /// An entry of `--strategies` refused.
+    #[error("--strategies {0}")]
+    Strategies(#[source] CompareError),
+    /// An output of `--out` (or the default) cannot be written.
+    #[error("--out: {0}")]
+    Out(#[source] OutputError),
+    /// `scenes --export` of a name that is not a built-in scene.
+    #[error(
+        "--export '{0}': no such built-in scene; expected one of {names}",
+        names = bdpm_host::scene::builtin::NAMES.join(", ")
+    )]
+    Export(String),
+    /// `bench-rays --mesh` that is neither a built-in mesh nor a file.
+    #[error("--mesh '{0}': expected sphere, soup, cornell or an existing OBJ file")]
+    Mesh(String),
+    /// `bench-rays --count 0`.
+    #[error("--count 0: need at least one ray")]
+    NoRays,
+    /// `bench-rays --threads` out of range.
+    #[error("--threads {0}: expected 1 to 1024")]
+    Threads(usize),
+    /// `compare --side` out of range.
+    #[error("--side {0}: expected 4 to 4096")]
+    Side(u32),
+    /// `--time` out of range.
+    #[error("--time {0}: expected seconds in (0, 1e7) (1e7 s is about 115 days)")]
+    Time(f64),
+    /// `--frozen-photons 0`.
+    #[error("--frozen-photons 0: expected at least 1")]
+    FrozenPhotons,
+    /// `--frozen-radius` not finite and positive.
+    #[error("--frozen-radius {0}: expected a finite value > 0")]
+    FrozenRadius(f32),
+    /// `reference` without `--time`.
+    #[error("reference: give --time SECONDS (the render's length)")]
+    ReferenceTime,
+    /// JSON output could not be made.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+}
+
+/// Every host error type reaches [`CliError::Host`] through [`bdpm_host::Error`].
+macro_rules! from_host {
+    ($($t:ty),* $(,)?) => {
+        $(impl From<$t> for CliError {
+            fn from(e: $t) -> Self {
+                Self::Host(e.into())
+            }
+        })*
+    };
+}
+
+from_host!(
+    bdpm_host::error::BenchError,
+    bdpm_host::error::BvhError,
+    bdpm_host::error::CompareError,
+    bdpm_host::error::MemoryError,
+    bdpm_host::error::OutputError,
+    bdpm_host::error::PreviewError,
+    bdpm_host::error::ReferenceError,
+    bdpm_host::error::RenderError,
+    bdpm_host::error::ReportError,
+    bdpm_host::error::SceneError,
+    bdpm_host::error::SignalError,
+    bdpm_host::error::WriteError,
+    toml::ser::Error,
+);
 
 /// Writes one line to standard output. A closed pipe (`bdpm check x | head -1`) ends the
 /// process quietly with status 0, as other command-line tools do, instead of the panic of
@@ -256,18 +341,18 @@ enum DirectArg {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Preview { scene, out } => preview::run(&scene, out.as_deref()).map(|out| {
-            say!(
-                "wrote {} and {}",
-                out.with_extension("exr").display(),
-                out.with_extension("png").display()
-            )
-        }),
-        Command::Render(args) => interrupt::install().and_then(|()| render(&args)),
-        Command::Converge { strategies, render } => {
-            interrupt::install().and_then(|()| converge(&strategies, &render))
-        }
-        Command::Reference { render } => interrupt::install().and_then(|()| reference(&render)),
+        Command::Preview { scene, out } => preview::run(&scene, out.as_deref())
+            .map(|out| {
+                say!(
+                    "wrote {} and {}",
+                    out.with_extension("exr").display(),
+                    out.with_extension("png").display()
+                )
+            })
+            .map_err(CliError::from),
+        Command::Render(args) => with_signals(|| render(&args)),
+        Command::Converge { strategies, render } => with_signals(|| converge(&strategies, &render)),
+        Command::Reference { render } => with_signals(|| reference(&render)),
         Command::Compare {
             scene,
             strategies,
@@ -320,6 +405,12 @@ fn main() -> ExitCode {
     }
 }
 
+/// Runs `f` with the SIGINT/SIGTERM handlers installed.
+fn with_signals(f: impl FnOnce() -> Result<(), CliError>) -> Result<(), CliError> {
+    interrupt::install()?;
+    f()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn bench_rays(
     mesh: &str,
@@ -331,7 +422,7 @@ fn bench_rays(
     passes: usize,
     kernels: &[Kernel],
     json: bool,
-) -> Result<(), String> {
+) -> Result<(), CliError> {
     let kernels: Vec<Kernel> = if kernels.is_empty() {
         Kernel::ALL.to_vec()
     } else {
@@ -344,18 +435,16 @@ fn bench_rays(
         path => {
             let p = PathBuf::from(path);
             if !p.is_file() {
-                return Err(format!(
-                    "--mesh '{path}': expected sphere, soup, cornell or an existing OBJ file"
-                ));
+                return Err(CliError::Mesh(path.into()));
             }
             MeshChoice::Obj(p)
         }
     };
     if count == 0 {
-        return Err("--count 0: need at least one ray".into());
+        return Err(CliError::NoRays);
     }
     if let Some(&t) = threads.iter().find(|&&t| t == 0 || t > 1024) {
-        return Err(format!("--threads {t}: expected 1 to 1024"));
+        return Err(CliError::Threads(t));
     }
     let setup = Setup::new(&choice, rays, side, count, quality)?;
     let mut results = Vec::new();
@@ -377,10 +466,7 @@ fn bench_rays(
             "wide_depth": setup.wide.max_depth,
             "results": results,
         });
-        say!(
-            "{}",
-            serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
-        );
+        say!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         say!(
             "mesh {mesh}: {} triangles, {} {:?} rays; BVH2 build {:.3} s (depth {}), CWBVH build {:.3} s",
@@ -425,16 +511,11 @@ fn bench_rays(
     Ok(())
 }
 
-fn scenes(export: Option<&str>) -> Result<(), String> {
+fn scenes(export: Option<&str>) -> Result<(), CliError> {
     use bdpm_host::scene::{Scene, builtin, export_toml};
     match export {
         Some(name) => {
-            let desc = builtin::builtin(name).ok_or_else(|| {
-                format!(
-                    "--export '{name}': no such built-in scene; expected one of {}",
-                    builtin::NAMES.join(", ")
-                )
-            })?;
+            let desc = builtin::builtin(name).ok_or_else(|| CliError::Export(name.into()))?;
             say_raw!("{}", export_toml(&desc)?);
         }
         None => {
@@ -445,7 +526,7 @@ fn scenes(export: Option<&str>) -> Result<(), String> {
                 "size"
             );
             for name in builtin::NAMES {
-                let s = Scene::builtin(name).map_err(|e| e.to_string())?;
+                let s = Scene::builtin(name)?;
                 let f = s.features;
                 let mut tags = Vec::new();
                 for (on, t) in [
@@ -473,8 +554,8 @@ fn scenes(export: Option<&str>) -> Result<(), String> {
     Ok(())
 }
 
-fn check(scene: &str) -> Result<(), String> {
-    let s = bdpm_host::scene::Scene::resolve(scene).map_err(|e| e.to_string())?;
+fn check(scene: &str) -> Result<(), CliError> {
+    let s = bdpm_host::scene::Scene::resolve(scene)?;
     say!(
         "{}: {} triangles, {} materials, {} emitting triangles, {} other lights",
         s.source,
@@ -492,7 +573,7 @@ fn check(scene: &str) -> Result<(), String> {
 fn settings_from(
     a: &RenderArgs,
     scene: &bdpm_host::scene::Scene,
-) -> Result<bdpm_host::render::RenderSettings, String> {
+) -> Result<bdpm_host::render::RenderSettings, CliError> {
     use bdpm_core::transport::AreaDirect;
     use bdpm_host::render::{Method, RenderSettings};
     let mut s = RenderSettings::from_scene(scene);
@@ -513,9 +594,7 @@ fn settings_from(
     s.samples_per_pixel = a.spp;
     if let Some(t) = a.time {
         if !(t.is_finite() && t > 0.0 && t < 1e7) {
-            return Err(format!(
-                "--time {t}: expected seconds in (0, 1e7) (1e7 s is about 115 days)"
-            ));
+            return Err(CliError::Time(t));
         }
         s.time = Some(std::time::Duration::from_secs_f64(t));
         s.iterations = a.iterations;
@@ -531,20 +610,20 @@ fn settings_from(
         DirectArg::Photons => AreaDirect::Photons,
     };
     s.quality = a.quality;
-    s.strategy = bdpm_host::render::parse_strategy(&a.strategy).map_err(|e| format!("--{e}"))?;
+    s.strategy = bdpm_host::render::parse_strategy(&a.strategy).map_err(CliError::Settings)?;
     if let Some(n) = a.frozen_photons {
         if n == 0 {
-            return Err("--frozen-photons 0: expected at least 1".into());
+            return Err(CliError::FrozenPhotons);
         }
         s.frozen_paths = n;
     }
     if let Some(r) = a.frozen_radius {
         if !(r.is_finite() && r > 0.0) {
-            return Err(format!("--frozen-radius {r}: expected a finite value > 0"));
+            return Err(CliError::FrozenRadius(r));
         }
         s.frozen_radius = r;
     }
-    s.validate().map_err(|e| format!("--{e}"))?;
+    s.validate().map_err(CliError::Settings)?;
     Ok(s)
 }
 
@@ -553,12 +632,12 @@ fn session_options(
     w: u32,
     h: u32,
     label: &str,
-) -> Result<bdpm_host::session::SessionOptions, String> {
+) -> Result<bdpm_host::session::SessionOptions, CliError> {
     use bdpm_host::report::{Schedule, Window};
     Ok(bdpm_host::session::SessionOptions {
-        schedule: Schedule::parse(&a.checkpoints).map_err(|e| format!("--{e}"))?,
+        schedule: Schedule::parse(&a.checkpoints).map_err(CliError::Report)?,
         window: match &a.window {
-            Some(t) => Some(Window::parse(t, w, h).map_err(|e| format!("--{e}"))?),
+            Some(t) => Some(Window::parse(t, w, h).map_err(CliError::Report)?),
             None => None,
         },
         quiet: a.quiet,
@@ -566,10 +645,10 @@ fn session_options(
     })
 }
 
-fn render(a: &RenderArgs) -> Result<(), String> {
+fn render(a: &RenderArgs) -> Result<(), CliError> {
     use bdpm_host::render::Method;
     use bdpm_host::session::{ReferenceImage, describe, render_session, write_outputs};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
+    let scene = bdpm_host::scene::Scene::resolve(&a.scene)?;
     let s = settings_from(a, &scene)?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let opts = session_options(a, w, h, &bdpm_host::render::strategy_name(s.strategy))?;
@@ -591,15 +670,12 @@ fn render(a: &RenderArgs) -> Result<(), String> {
             rows.last(),
             isa(),
         );
-        let doc = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
+        let doc = serde_json::to_value(&summary)?;
         let written = write_outputs(&out_path, &out, &rows, &comments, doc.clone())?;
         (written, doc)
     };
     if a.json {
-        say!(
-            "{}",
-            serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
-        );
+        say!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
     say!(
@@ -694,20 +770,20 @@ fn compare(
     side: Option<u32>,
     threads: Option<usize>,
     direct: DirectArg,
-) -> Result<(), String> {
+) -> Result<(), CliError> {
     use bdpm_host::compare::{Entry, compare, table};
     use bdpm_host::render::{Prepared, RenderSettings};
-    let mut scene = bdpm_host::scene::Scene::resolve(scene).map_err(|e| e.to_string())?;
+    let mut scene = bdpm_host::scene::Scene::resolve(scene)?;
     if let Some(n) = side {
         if !(4..=4096).contains(&n) {
-            return Err(format!("--side {n}: expected 4 to 4096"));
+            return Err(CliError::Side(n));
         }
         scene.desc.camera.width = n;
         scene.desc.camera.height = n;
     }
     let entries = strategies
         .iter()
-        .map(|t| Entry::parse(t, bdd).map_err(|e| format!("--strategies {e}")))
+        .map(|t| Entry::parse(t, bdd).map_err(CliError::Strategies))
         .collect::<Result<Vec<_>, _>>()?;
     let mut s = RenderSettings::from_scene(&scene);
     s.iterations = Some(iterations);
@@ -723,7 +799,7 @@ fn compare(
         DirectArg::Nee => bdpm_core::transport::AreaDirect::Nee,
         DirectArg::Photons => bdpm_core::transport::AreaDirect::Photons,
     };
-    s.validate().map_err(|e| format!("--{e}"))?;
+    s.validate().map_err(CliError::Settings)?;
     let (limit, from) = bdpm_host::memory::default_limit();
     bdpm_host::memory::scene_estimate(&scene).check(limit, &from)?;
     let prepared = Prepared::new(&scene, s.quality)?;
@@ -747,16 +823,16 @@ fn compare(
     Ok(())
 }
 
-fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
+fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), CliError> {
     use bdpm_host::compare::Entry;
     use bdpm_host::report::to_csv;
     use bdpm_host::session::{ReferenceImage, convergence_svg, describe};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
+    let scene = bdpm_host::scene::Scene::resolve(&a.scene)?;
     let s = settings_from(a, &scene)?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let entries = strategies
         .iter()
-        .map(|t| Entry::parse(t, s.bdd).map_err(|e| format!("--strategies {e}")))
+        .map(|t| Entry::parse(t, s.bdd).map_err(CliError::Strategies))
         .collect::<Result<Vec<_>, _>>()?;
     let opts = session_options(a, w, h, "")?;
     let reference = match &a.reference {
@@ -787,12 +863,7 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
     let mut set = bdpm_host::output::OutputSet::new();
     set.stage(&csv, to_csv(&rows, &comments).as_bytes())?;
     set.stage(&svg, plot.as_bytes())?;
-    set.stage(
-        &json,
-        serde_json::to_string_pretty(&doc)
-            .map_err(|e| e.to_string())?
-            .as_bytes(),
-    )?;
+    set.stage(&json, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     set.commit()?;
     for c in &comments {
         say!("{c}");
@@ -831,16 +902,16 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn reference(a: &RenderArgs) -> Result<(), String> {
+fn reference(a: &RenderArgs) -> Result<(), CliError> {
     use bdpm_host::render::strategy_name;
     use bdpm_host::session::{describe, reference_settings, render_session, write_outputs};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene).map_err(|e| e.to_string())?;
+    let scene = bdpm_host::scene::Scene::resolve(&a.scene)?;
     let base = settings_from(a, &scene)?;
     let Some(time) = base.time else {
-        return Err("reference: give --time SECONDS (the render's length)".into());
+        return Err(CliError::ReferenceTime);
     };
     let s = reference_settings(&base, time);
-    s.validate().map_err(|e| format!("--{e}"))?;
+    s.validate().map_err(CliError::Settings)?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let opts = session_options(a, w, h, "reference")?;
     let out_path = output_path(a, &scene.desc.name, "-reference")?;
@@ -880,7 +951,7 @@ fn reference(a: &RenderArgs) -> Result<(), String> {
 const CONVERGE_OUTPUTS: [&str; 3] = ["csv", "svg", "json"];
 
 /// [`output_path_with`] for the four files of a render.
-fn output_path(a: &RenderArgs, scene_name: &str, suffix: &str) -> Result<PathBuf, String> {
+fn output_path(a: &RenderArgs, scene_name: &str, suffix: &str) -> Result<PathBuf, CliError> {
     output_path_with(a, scene_name, suffix, &bdpm_host::session::RENDER_OUTPUTS)
 }
 
@@ -893,7 +964,7 @@ fn output_path_with(
     scene_name: &str,
     suffix: &str,
     extensions: &[&str],
-) -> Result<PathBuf, String> {
+) -> Result<PathBuf, CliError> {
     use bdpm_host::output::{check_writable, default_output, refuse_collision};
     let scene_file = std::path::Path::new(&a.scene);
     let mut inputs: Vec<(&str, &std::path::Path)> = Vec::new();
@@ -914,7 +985,7 @@ fn output_path_with(
         }
     };
     for f in bdpm_host::output::siblings(&path, extensions) {
-        check_writable(&f).map_err(|e| format!("--out: {e}"))?;
+        check_writable(&f).map_err(CliError::Out)?;
     }
     Ok(path)
 }
@@ -926,11 +997,11 @@ fn prepare<'s>(
     a: &RenderArgs,
     scene: &'s bdpm_host::scene::Scene,
     s: &bdpm_host::render::RenderSettings,
-) -> Result<bdpm_host::render::Prepared<'s>, String> {
+) -> Result<bdpm_host::render::Prepared<'s>, CliError> {
     use bdpm_host::memory::{default_limit, parse_size, render_estimate, scene_estimate};
     let (limit, from) = match &a.max_memory {
         Some(t) => (
-            parse_size(t).map_err(|e| format!("--{e}"))?,
+            parse_size(t).map_err(CliError::MaxMemory)?,
             "--max-memory".to_string(),
         ),
         None => default_limit(),

@@ -2,7 +2,7 @@
 //! photon density, the pilot pass, its grid and the per-photon caches, built once per render.
 
 use bdpm_core::bvh::StackEntry;
-use bdpm_core::photon::{HashGrid, Photon};
+use bdpm_core::photon::{GridError, HashGrid, Photon};
 use bdpm_core::rng::Domain;
 use bdpm_core::scene::SceneView;
 use bdpm_core::transport::mixed::frozen_entry;
@@ -41,7 +41,7 @@ pub const FROZEN_MIN_PATHS: u64 = 256;
 pub(crate) fn default_frozen_size(
     sv: &SceneView<'_>,
     s: &RenderSettings,
-) -> Result<(u64, f32), String> {
+) -> Result<(u64, f32), RenderError> {
     let n = s.light_paths;
     let (probe, _, _) = trace_light_pass(
         sv,
@@ -57,7 +57,7 @@ pub(crate) fn default_frozen_size(
     }
     // Mean number of other probe photons within ρ of a probe photon, per light path.
     let stride = probe.len().div_ceil(FROZEN_PROBE_QUERIES).max(1);
-    let count_at = |rho: f32| -> Result<f64, String> {
+    let count_at = |rho: f32| -> Result<f64, GridError> {
         let mut storage = GridStorage::new(probe.len());
         let grid = storage.build(&probe, rho)?;
         let (mut total, mut queries) = (0u64, 0u64);
@@ -73,12 +73,12 @@ pub(crate) fn default_frozen_size(
         let others = total.saturating_sub(queries) as f64;
         Ok(others / queries.max(1) as f64 / FROZEN_PROBE_PATHS as f64)
     };
-    frozen_size_from_counts(
+    Ok(frozen_size_from_counts(
         n,
         s.radius,
         count_at(FROZEN_RADIUS_FACTOR * s.radius)?,
         || count_at(s.radius),
-    )
+    )?)
 }
 
 /// The decision of the default frozen-map size from the probe's photons per ball and light path
@@ -148,8 +148,8 @@ impl FrozenStore {
     /// leave-one-out caches of `docs/method.md` rule 15.
     ///
     /// # Errors
-    /// A message if a pass or the grid fails.
-    pub fn build(sv: &SceneView<'_>, settings: &RenderSettings) -> Result<Self, String> {
+    /// A [`RenderError`] if a pass or the grid fails.
+    pub fn build(sv: &SceneView<'_>, settings: &RenderSettings) -> Result<Self, RenderError> {
         let (paths, radius) = if settings.frozen_paths == 0 && settings.frozen_radius == 0.0 {
             default_frozen_size(sv, settings)?
         } else {
@@ -192,8 +192,8 @@ impl FrozenStore {
     /// caches.
     ///
     /// # Errors
-    /// The grid's error as a message.
-    pub fn map(&mut self) -> Result<(HashGrid<'_>, &[FrozenEntry]), String> {
+    /// The grid's error.
+    pub fn map(&mut self) -> Result<(HashGrid<'_>, &[FrozenEntry]), GridError> {
         let Self {
             photons,
             cache,

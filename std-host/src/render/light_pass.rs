@@ -1,8 +1,8 @@
 //! Step 1 of an iteration: the photon pass, traced in chunks of [`LIGHT_CHUNK`] paths on
 //! worker threads, each chunk retraced at the exact size on a capacity error.
 
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 use bdpm_core::bvh::StackEntry;
 use bdpm_core::photon::Photon;
@@ -16,14 +16,15 @@ use super::*;
 /// counters and the number of retraced chunks.
 ///
 /// # Errors
-/// A message if the core rejects the stack (does not happen with the view's own length).
+/// [`RenderError::PhotonPass`] if the core refuses a chunk (does not happen: chunks are
+/// retraced at the size it reports).
 pub fn light_pass(
     sv: &SceneView<'_>,
     cfg: &LightPathConfig,
     settings: &RenderSettings,
     t: u32,
     threads: usize,
-) -> Result<(Vec<Photon>, LightPassStats, u64), String> {
+) -> Result<(Vec<Photon>, LightPassStats, u64), RenderError> {
     trace_light_pass(
         sv,
         cfg,
@@ -38,7 +39,7 @@ pub fn light_pass(
 /// Traces `paths` light paths of `(seed, domain, t)` in chunks on `threads` workers.
 ///
 /// # Errors
-/// A message if the core rejects the stack.
+/// As [`light_pass`].
 pub fn trace_light_pass(
     sv: &SceneView<'_>,
     cfg: &LightPathConfig,
@@ -47,13 +48,13 @@ pub fn trace_light_pass(
     t: u32,
     paths: u64,
     threads: usize,
-) -> Result<(Vec<Photon>, LightPassStats, u64), String> {
+) -> Result<(Vec<Photon>, LightPassStats, u64), RenderError> {
     let chunks = paths.div_ceil(LIGHT_CHUNK) as usize;
     type ChunkResult = Option<(Vec<Photon>, LightPassStats)>;
     let results: Mutex<Vec<ChunkResult>> = Mutex::new(vec![None; chunks]);
     let next = AtomicUsize::new(0);
     let retraced = AtomicUsize::new(0);
-    let failure: Mutex<Option<String>> = Mutex::new(None);
+    let failure: Mutex<Option<bdpm_core::CapacityError>> = Mutex::new(None);
     std::thread::scope(|s| {
         for _ in 0..threads.min(chunks.max(1)) {
             s.spawn(|| {
@@ -91,7 +92,7 @@ pub fn trace_light_pass(
                         }
                         Err(e) => {
                             if let Ok(mut f) = failure.lock() {
-                                *f = Some(format!("photon pass: {e}"));
+                                *f = Some(e);
                             }
                             break;
                         }
@@ -100,10 +101,12 @@ pub fn trace_light_pass(
             });
         }
     });
-    if let Some(e) = failure.into_inner().map_err(|e| e.to_string())? {
-        return Err(e);
+    // A worker that panicked has already ended the scope with its panic, so the locks are
+    // never poisoned here.
+    if let Some(e) = failure.into_inner().unwrap_or_else(PoisonError::into_inner) {
+        return Err(RenderError::PhotonPass(e));
     }
-    let results = results.into_inner().map_err(|e| e.to_string())?;
+    let results = results.into_inner().unwrap_or_else(PoisonError::into_inner);
     let total: usize = results
         .iter()
         .map(|r| r.as_ref().map_or(0, |(p, _)| p.len()))

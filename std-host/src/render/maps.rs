@@ -1,7 +1,7 @@
 //! Step 1b of an iteration: the light pass's photons split into the caustic and diffuse
 //! maps, put in bucket order and given their hash grids (in owned, reusable buffers).
 
-use bdpm_core::photon::{GridBlock, GridBuffers, HashGrid, Photon, PhotonKind};
+use bdpm_core::photon::{GridBlock, GridBuffers, GridError, HashGrid, Photon, PhotonKind};
 use bdpm_core::transport::{AreaDirect, gathered_direct_or_caustic};
 
 /// Splits the photons into the caustic map (gathered DIRECT and CAUSTIC) and the diffuse
@@ -36,8 +36,8 @@ pub(crate) fn split_maps(
 /// bucket's records sequentially ([`HashGrid::slot_photons`]). Deterministic.
 ///
 /// # Errors
-/// The grid's error as a message.
-pub fn bucket_order(photons: Vec<Photon>, radius: f32) -> Result<Vec<Photon>, String> {
+/// The grid's error.
+pub fn bucket_order(photons: Vec<Photon>, radius: f32) -> Result<Vec<Photon>, GridError> {
     if photons.is_empty() {
         return Ok(photons);
     }
@@ -70,12 +70,12 @@ impl GridStorage {
     /// Builds the grid over `photons` in these buffers.
     ///
     /// # Errors
-    /// The core's grid error as a message.
+    /// The core's grid error.
     pub fn build<'a>(
         &'a mut self,
         photons: &'a [Photon],
         radius: f32,
-    ) -> Result<HashGrid<'a>, String> {
+    ) -> Result<HashGrid<'a>, GridError> {
         HashGrid::build(
             photons,
             radius,
@@ -84,6 +84,5 @@ impl GridStorage {
                 blocks: &mut self.blocks,
             },
         )
-        .map_err(|e| e.to_string())
     }
 }

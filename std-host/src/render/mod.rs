@@ -32,8 +32,11 @@ use bdpm_core::transport::{
     path_trace_sample, trace_camera_sample,
 };
 
-use crate::accel::{BuildQuality, Bvh, WideBvh};
+use crate::accel::{AccelError, BuildQuality, Bvh, WideBvh};
 use crate::scene::{MaterialKind, Scene};
+use bdpm_core::photon::GridError;
+use bdpm_core::scene::SceneViewError;
+use bdpm_core::{BvhError, CapacityError};
 
 mod camera_pass;
 mod frozen;
@@ -50,6 +53,43 @@ pub use maps::*;
 pub use parallel::*;
 pub use settings::*;
 pub use stats::*;
+
+/// Why a scene could not be prepared or rendered.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RenderError {
+    /// The settings are invalid (checked before any work).
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    /// The BVH could not be built.
+    #[error(transparent)]
+    Accel(#[from] AccelError),
+    /// The core rejected the BVH.
+    #[error(transparent)]
+    Bvh(#[from] BvhError),
+    /// The scene's camera is invalid (does not happen for a loaded scene).
+    #[error("{scene}: the camera is invalid")]
+    Camera {
+        /// The scene's source.
+        scene: String,
+    },
+    /// The core rejected the scene arrays.
+    #[error("{scene}: {source}")]
+    SceneView {
+        /// The scene's source.
+        scene: String,
+        /// The core's error.
+        #[source]
+        source: SceneViewError,
+    },
+    /// A photon grid could not be built.
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    /// The core refused a light-path chunk (does not happen: chunks are retraced at the
+    /// size it reports).
+    #[error("photon pass: {0}")]
+    PhotonPass(#[source] CapacityError),
+}
 
 /// A scene with its acceleration structure and core arrays, ready to render many times.
 #[derive(Debug)]
@@ -72,11 +112,11 @@ impl<'s> Prepared<'s> {
     /// Builds the BVH and the core arrays.
     ///
     /// # Errors
-    /// A message if the BVH cannot be built.
-    pub fn new(scene: &'s Scene, quality: BuildQuality) -> Result<Self, String> {
+    /// [`RenderError::Accel`] if the BVH cannot be built.
+    pub fn new(scene: &'s Scene, quality: BuildQuality) -> Result<Self, RenderError> {
         let start = Instant::now();
-        let bvh = Bvh::build(&scene.triangles, quality).map_err(|e| e.to_string())?;
-        let wide = WideBvh::from_bvh2(&bvh).map_err(|e| e.to_string())?;
+        let bvh = Bvh::build(&scene.triangles, quality)?;
+        let wide = WideBvh::from_bvh2(&bvh)?;
         let build_time = start.elapsed();
         let lights = scene.core_lights();
         let mut light_of_triangle = vec![NO_LIGHT; scene.triangles.len()];
@@ -102,13 +142,15 @@ impl<'s> Prepared<'s> {
     /// the passes themselves).
     ///
     /// # Errors
-    /// A message if the core rejects the scene.
-    pub fn with_view<R>(&self, f: impl FnOnce(&SceneView<'_>) -> R) -> Result<R, String> {
-        let view = self.wide.view().map_err(|e| e.to_string())?;
+    /// A [`RenderError`] if the core rejects the scene.
+    pub fn with_view<R>(&self, f: impl FnOnce(&SceneView<'_>) -> R) -> Result<R, RenderError> {
+        let view = self.wide.view()?;
         let camera = self
             .scene
             .core_camera()
-            .ok_or_else(|| format!("{}: the camera is invalid", self.scene.source))?;
+            .ok_or_else(|| RenderError::Camera {
+                scene: self.scene.source.clone(),
+            })?;
         let arrays = SceneArrays {
             triangles: &self.scene.triangles,
             shading_normals: &self.scene.normals,
@@ -128,19 +170,22 @@ impl<'s> Prepared<'s> {
             &mut cdf_nee,
             &mut resolved,
         )
-        .map_err(|e| format!("{}: {e}", self.scene.source))?;
+        .map_err(|source| RenderError::SceneView {
+            scene: self.scene.source.clone(),
+            source,
+        })?;
         Ok(f(&sv))
     }
 
     /// Renders with `settings`, calling `on_iteration` after every iteration.
     ///
     /// # Errors
-    /// A message for invalid settings or a scene the core rejects.
+    /// A [`RenderError`]: invalid settings or a scene the core rejects.
     pub fn render(
         &self,
         settings: &RenderSettings,
         mut on_iteration: impl FnMut(&IterationReport<'_>),
-    ) -> Result<RenderOutput, String> {
+    ) -> Result<RenderOutput, RenderError> {
         settings.validate()?;
         self.with_view(|sv| self.render_view(sv, settings, None, &mut on_iteration))?
     }
@@ -155,7 +200,7 @@ impl<'s> Prepared<'s> {
         settings: &RenderSettings,
         frozen: &mut FrozenStore,
         mut on_iteration: impl FnMut(&IterationReport<'_>),
-    ) -> Result<RenderOutput, String> {
+    ) -> Result<RenderOutput, RenderError> {
         settings.validate()?;
         self.with_view(|sv| self.render_view(sv, settings, Some(frozen), &mut on_iteration))?
     }
@@ -164,7 +209,7 @@ impl<'s> Prepared<'s> {
     ///
     /// # Errors
     /// As [`Self::render`].
-    pub fn build_frozen(&self, settings: &RenderSettings) -> Result<FrozenStore, String> {
+    pub fn build_frozen(&self, settings: &RenderSettings) -> Result<FrozenStore, RenderError> {
         settings.validate()?;
         self.with_view(|sv| FrozenStore::build(sv, settings))?
     }
@@ -175,7 +220,7 @@ impl<'s> Prepared<'s> {
         settings: &RenderSettings,
         frozen: Option<&mut FrozenStore>,
         on_iteration: &mut impl FnMut(&IterationReport<'_>),
-    ) -> Result<RenderOutput, String> {
+    ) -> Result<RenderOutput, RenderError> {
         let start = Instant::now();
         let camera = sv.camera;
         let (w, h) = (camera.width(), camera.height());

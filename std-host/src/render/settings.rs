@@ -1,5 +1,5 @@
 //! Render settings: what a render is asked to do (method, BDD, radius schedule, budget,
-//! strategy, frozen-map size), their validation, and strategy names.
+//! strategy, frozen-map size), their validation ([`SettingsError`]), and strategy names.
 
 use std::time::Duration;
 
@@ -9,11 +9,74 @@ use bdpm_core::transport::AreaDirect;
 use crate::accel::BuildQuality;
 use crate::scene::Scene;
 
+/// A setting refused by [`RenderSettings::validate`] or a strategy name refused by
+/// [`parse_strategy`]. Each message starts with the setting's name as the CLI's flag spells
+/// it without the dashes (`radius 0: expected a finite value > 0`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SettingsError {
+    /// BDD outside 1..=16.
+    #[error("bdd {0}: expected 1 to 16")]
+    Bdd(u32),
+    /// A radius that is not finite and positive.
+    #[error("radius {0}: expected a finite value > 0")]
+    Radius(f32),
+    /// α outside (0, 1].
+    #[error("alpha {0}: expected 0 < alpha <= 1")]
+    Alpha(f32),
+    /// Light paths per iteration outside 1..=2^30 (photon mapping).
+    #[error("photons {0}: expected 1 to 2^30 light paths per iteration")]
+    Photons(u64),
+    /// Samples per pixel outside 1..=65536.
+    #[error("spp {0}: expected 1 to 65536")]
+    SamplesPerPixel(u32),
+    /// Threads outside 1..=1024.
+    #[error("threads {0}: expected 1 to 1024")]
+    Threads(usize),
+    /// An iteration budget of 0.
+    #[error("iterations 0: expected at least 1")]
+    ZeroIterations,
+    /// Neither an iteration nor a time budget.
+    #[error("no budget: give iterations or time")]
+    NoBudget,
+    /// A frozen-map radius that is negative or not finite.
+    #[error("frozen-radius {0}: expected a finite value > 0 (0: default)")]
+    FrozenRadius(f32),
+    /// More than 2^30 frozen-map light paths.
+    #[error("frozen-photons {0}: expected at most 2^30")]
+    FrozenPhotons(u64),
+    /// A constant weight outside [0, 1].
+    #[error("strategy constant:{0}: expected a weight in [0, 1] (w0 = 1 - w1 would be negative)")]
+    ConstantWeight(f32),
+    /// A mixed strategy with the path tracer.
+    #[error("strategy: mixing needs --method bdpm")]
+    MixingNeedsBdpm,
+    /// `constant:C` with C outside [0, 1].
+    #[error(
+        "strategy '{text}': the constant weight {weight} is outside [0, 1] (w0 = 1 - w1 would be negative)"
+    )]
+    StrategyWeight {
+        /// The text given.
+        text: String,
+        /// Its weight.
+        weight: f32,
+    },
+    /// Not a strategy name.
+    #[error(
+        "strategy '{text}': expected fixed, optimal, optimal-box, balance or constant:C (C a number in [0, 1])"
+    )]
+    UnknownStrategy {
+        /// The text given.
+        text: String,
+    },
+}
+
 /// Parses a strategy name: `fixed`, `optimal`, `optimal-box`, `balance` or `constant:C`.
 ///
 /// # Errors
-/// A message naming the value and the accepted forms.
-pub fn parse_strategy(text: &str) -> Result<Strategy, String> {
+/// [`SettingsError::StrategyWeight`] or [`SettingsError::UnknownStrategy`], naming the value
+/// and the accepted forms.
+pub fn parse_strategy(text: &str) -> Result<Strategy, SettingsError> {
     match text {
         "fixed" => Ok(Strategy::Fixed),
         "optimal" => Ok(Strategy::Optimal),
@@ -21,12 +84,11 @@ pub fn parse_strategy(text: &str) -> Result<Strategy, String> {
         "balance" => Ok(Strategy::Balance),
         _ => match text.strip_prefix("constant:").map(str::parse::<f32>) {
             Some(Ok(c)) if (0.0..=1.0).contains(&c) => Ok(Strategy::Constant(c)),
-            Some(Ok(c)) => Err(format!(
-                "strategy '{text}': the constant weight {c} is outside [0, 1] (w0 = 1 - w1 would be negative)"
-            )),
-            _ => Err(format!(
-                "strategy '{text}': expected fixed, optimal, optimal-box, balance or constant:C (C a number in [0, 1])"
-            )),
+            Some(Ok(c)) => Err(SettingsError::StrategyWeight {
+                text: text.into(),
+                weight: c,
+            }),
+            _ => Err(SettingsError::UnknownStrategy { text: text.into() }),
         },
     }
 }
@@ -148,62 +210,45 @@ impl RenderSettings {
     /// Checks the values, naming the offending one.
     ///
     /// # Errors
-    /// A message naming the setting and value.
-    pub fn validate(&self) -> Result<(), String> {
+    /// A [`SettingsError`] naming the setting and value.
+    pub fn validate(&self) -> Result<(), SettingsError> {
         if self.bdd == 0 || self.bdd > 16 {
-            return Err(format!("bdd {}: expected 1 to 16", self.bdd));
+            return Err(SettingsError::Bdd(self.bdd));
         }
         if !(self.radius.is_finite() && self.radius > 0.0) {
-            return Err(format!(
-                "radius {}: expected a finite value > 0",
-                self.radius
-            ));
+            return Err(SettingsError::Radius(self.radius));
         }
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {
-            return Err(format!("alpha {}: expected 0 < alpha <= 1", self.alpha));
+            return Err(SettingsError::Alpha(self.alpha));
         }
         if self.method == Method::Bdpm && (self.light_paths == 0 || self.light_paths > 1 << 30) {
-            return Err(format!(
-                "photons {}: expected 1 to 2^30 light paths per iteration",
-                self.light_paths
-            ));
+            return Err(SettingsError::Photons(self.light_paths));
         }
         if self.samples_per_pixel == 0 || self.samples_per_pixel > 1 << 16 {
-            return Err(format!(
-                "spp {}: expected 1 to 65536",
-                self.samples_per_pixel
-            ));
+            return Err(SettingsError::SamplesPerPixel(self.samples_per_pixel));
         }
         if self.threads == 0 || self.threads > 1024 {
-            return Err(format!("threads {}: expected 1 to 1024", self.threads));
+            return Err(SettingsError::Threads(self.threads));
         }
         if self.iterations == Some(0) {
-            return Err("iterations 0: expected at least 1".into());
+            return Err(SettingsError::ZeroIterations);
         }
         if self.iterations.is_none() && self.time.is_none() {
-            return Err("no budget: give iterations or time".into());
+            return Err(SettingsError::NoBudget);
         }
         if !(self.frozen_radius.is_finite() && self.frozen_radius >= 0.0) {
-            return Err(format!(
-                "frozen-radius {}: expected a finite value > 0 (0: default)",
-                self.frozen_radius
-            ));
+            return Err(SettingsError::FrozenRadius(self.frozen_radius));
         }
         if self.frozen_paths > 1 << 30 {
-            return Err(format!(
-                "frozen-photons {}: expected at most 2^30",
-                self.frozen_paths
-            ));
+            return Err(SettingsError::FrozenPhotons(self.frozen_paths));
         }
         if let Strategy::Constant(c) = self.strategy
             && !(0.0..=1.0).contains(&c)
         {
-            return Err(format!(
-                "strategy constant:{c}: expected a weight in [0, 1] (w0 = 1 - w1 would be negative)"
-            ));
+            return Err(SettingsError::ConstantWeight(c));
         }
         if self.strategy != Strategy::Fixed && self.method == Method::PathTracer {
-            return Err("strategy: mixing needs --method bdpm".into());
+            return Err(SettingsError::MixingNeedsBdpm);
         }
         Ok(())
     }

@@ -152,14 +152,38 @@ struct MaterialRepr {
     radiance: Option<[f32; 3]>,
 }
 
+/// Why a material table does not make a material (serde turns it into toml's message).
+#[derive(Debug, thiserror::Error)]
+enum MaterialReprError {
+    #[error("material '{name}' of type '{kind}' needs `{field}`")]
+    Needs {
+        name: String,
+        kind: String,
+        field: &'static str,
+    },
+    #[error("material '{name}' of type '{kind}' has no field `{field}`")]
+    Extra {
+        name: String,
+        kind: String,
+        field: &'static str,
+    },
+    #[error(
+        "material '{name}': unknown type '{kind}', expected lambert, phong, mirror, glass or emitter"
+    )]
+    UnknownType { name: String, kind: String },
+}
+
 impl TryFrom<MaterialRepr> for MaterialDesc {
-    type Error = String;
-    fn try_from(r: MaterialRepr) -> Result<Self, String> {
+    type Error = MaterialReprError;
+    fn try_from(r: MaterialRepr) -> Result<Self, MaterialReprError> {
         let name = r.name.clone();
-        let need = |v: Option<[f32; 3]>, field: &str| {
-            v.ok_or_else(|| format!("material '{name}' of type '{}' needs `{field}`", r.kind))
+        let needs = |field: &'static str| MaterialReprError::Needs {
+            name: name.clone(),
+            kind: r.kind.clone(),
+            field,
         };
-        let extra = |allowed: &[&str]| -> Result<(), String> {
+        let need = |v: Option<[f32; 3]>, field: &'static str| v.ok_or_else(|| needs(field));
+        let extra = |allowed: &[&str]| -> Result<(), MaterialReprError> {
             let present = [
                 ("kd", r.kd.is_some()),
                 ("ks", r.ks.is_some()),
@@ -168,10 +192,11 @@ impl TryFrom<MaterialRepr> for MaterialDesc {
                 ("radiance", r.radiance.is_some()),
             ];
             match present.iter().find(|(f, on)| *on && !allowed.contains(f)) {
-                Some((f, _)) => Err(format!(
-                    "material '{name}' of type '{}' has no field `{f}`",
-                    r.kind
-                )),
+                Some((f, _)) => Err(MaterialReprError::Extra {
+                    name: name.clone(),
+                    kind: r.kind.clone(),
+                    field: f,
+                }),
                 None => Ok(()),
             }
         };
@@ -187,9 +212,7 @@ impl TryFrom<MaterialRepr> for MaterialDesc {
                 MaterialKind::Phong {
                     kd: need(r.kd, "kd")?,
                     ks: need(r.ks, "ks")?,
-                    exponent: r.exponent.ok_or_else(|| {
-                        format!("material '{name}' of type 'phong' needs `exponent`")
-                    })?,
+                    exponent: r.exponent.ok_or_else(|| needs("exponent"))?,
                 }
             }
             "mirror" => {
@@ -199,9 +222,7 @@ impl TryFrom<MaterialRepr> for MaterialDesc {
             "glass" => {
                 extra(&["ior"])?;
                 MaterialKind::Glass {
-                    ior: r
-                        .ior
-                        .ok_or_else(|| format!("material '{name}' of type 'glass' needs `ior`"))?,
+                    ior: r.ior.ok_or_else(|| needs("ior"))?,
                 }
             }
             "emitter" => {
@@ -211,9 +232,10 @@ impl TryFrom<MaterialRepr> for MaterialDesc {
                 }
             }
             other => {
-                return Err(format!(
-                    "material '{name}': unknown type '{other}', expected lambert, phong, mirror, glass or emitter"
-                ));
+                return Err(MaterialReprError::UnknownType {
+                    name,
+                    kind: other.into(),
+                });
             }
         };
         Ok(MaterialDesc { name, kind })

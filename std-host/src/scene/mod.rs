@@ -13,6 +13,8 @@ pub mod obj;
 
 use std::path::{Path, PathBuf};
 
+use crate::input::InputError;
+
 use bdpm_core::bsdf::Bsdf;
 use bdpm_core::camera::Camera;
 use bdpm_core::geometry::{Aabb, Triangle};
@@ -24,8 +26,11 @@ pub use desc::{
     SphereDesc,
 };
 
-/// A scene could not be loaded or is invalid.
-#[derive(Clone, Debug, PartialEq)]
+/// A scene could not be loaded or is invalid: where (file, line, field) and what
+/// ([`SceneErrorKind`]). Displayed as `FILE:LINE: FIELD: MESSAGE` (`FILE: FIELD: MESSAGE`
+/// without a line).
+#[derive(Debug, thiserror::Error)]
+#[error("{file}{}: {field}: {message}", at_line(*.line))]
 pub struct SceneError {
     /// The file (or `builtin:NAME`).
     pub file: String,
@@ -33,20 +38,194 @@ pub struct SceneError {
     pub line: Option<usize>,
     /// The field path, e.g. `meshes[2].material`.
     pub field: String,
-    /// What is wrong and what was expected.
-    pub message: String,
+    /// What is wrong and what was expected (its `Display` is the message).
+    #[source]
+    pub message: SceneErrorKind,
 }
 
-impl std::fmt::Display for SceneError {
+fn at_line(line: Option<usize>) -> String {
+    line.map_or(String::new(), |l| format!(":{l}"))
+}
+
+/// What is wrong with a scene (the field it concerns is in [`SceneError`]).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SceneErrorKind {
+    /// No built-in scene has this name.
+    #[error("no built-in scene '{name}'; expected one of {}", builtin::NAMES.join(", "))]
+    UnknownBuiltin {
+        /// The name asked for.
+        name: String,
+    },
+    /// Neither a built-in name nor an existing file.
+    #[error("not a built-in scene ({}) and no such file", builtin::NAMES.join(", "))]
+    NotFound,
+    /// The scene file could not be read.
+    #[error(transparent)]
+    Read(InputError),
+    /// TOML syntax or a value of the wrong type (toml's message, naming a duplicate key).
+    #[error("{message}")]
+    Toml {
+        /// The message.
+        message: String,
+        /// toml's error.
+        #[source]
+        source: Box<toml::de::Error>,
+    },
+    /// An OBJ file could not be loaded.
+    #[error(transparent)]
+    Obj(Box<obj::ObjError>),
+    /// A material of an OBJ's MTL file breaks the scene file's rules.
+    #[error("{}: MTL material '{material}': {key} {source}", path.display())]
+    Mtl {
+        /// The OBJ file.
+        path: PathBuf,
+        /// The MTL material.
+        material: String,
+        /// Its offending value (`kd`, `ior`, …).
+        key: String,
+        /// What is wrong with it.
+        #[source]
+        source: Box<SceneErrorKind>,
+    },
+    /// Two materials have the same name.
+    #[error("duplicate material name '{name}'")]
+    DuplicateMaterial {
+        /// The name.
+        name: String,
+    },
+    /// A material name that no material has.
+    #[error("unknown material '{name}'; defined: {}", defined.join(", "))]
+    UnknownMaterial {
+        /// The name.
+        name: String,
+        /// The names defined.
+        defined: Vec<String>,
+    },
+    /// A mesh with both `obj` and inline geometry.
+    #[error("give either `obj` or inline `vertices`/`triangles`/`quads`, not both")]
+    ObjAndInline,
+    /// A mesh with neither `obj` nor inline geometry.
+    #[error("empty mesh: expected `vertices` with `triangles` or `quads`, or `obj`")]
+    EmptyMesh,
+    /// An inline mesh without `material`.
+    #[error("missing: inline meshes need a `material`")]
+    MissingMaterial,
+    /// An OBJ mesh without `material` whose OBJ has no MTL materials.
+    #[error("the OBJ has no MTL materials: give `material`")]
+    NoMtlMaterials,
+    /// An OBJ face without a material, and the mesh has no `material`.
+    #[error("OBJ face {face} has no material: give `material`")]
+    FaceWithoutMaterial {
+        /// The face (triangle) index.
+        face: usize,
+    },
+    /// An OBJ triangle's vertex beyond [`MAX_COORDINATE`].
+    #[error("{}: triangle {triangle}: {}", path.display(), range_message(*vertex))]
+    ObjVertexOutOfRange {
+        /// The OBJ file.
+        path: PathBuf,
+        /// The triangle index.
+        triangle: usize,
+        /// The vertex.
+        vertex: [f32; 3],
+    },
+    /// An inline vertex beyond [`MAX_COORDINATE`].
+    #[error("vertex {vertex}: {}", range_message(*value))]
+    VertexOutOfRange {
+        /// The vertex index.
+        vertex: usize,
+        /// Its coordinates.
+        value: [f32; 3],
+    },
+    /// A triangle or quad naming a vertex the mesh does not have.
+    #[error("entry {entry}: vertex index {index} out of range (the mesh has {vertices} vertices)")]
+    IndexOutOfRange {
+        /// The triangle or quad.
+        entry: usize,
+        /// The vertex index.
+        index: u32,
+        /// The vertices of the mesh.
+        vertices: u32,
+    },
+    /// More than [`MAX_SCENE_TRIANGLES`] triangles.
+    #[error(
+        "the scene would have {total} triangles ({from_meshes} from its meshes, {from_spheres} from {spheres} spheres), more than {MAX_SCENE_TRIANGLES}"
+    )]
+    TooManyTriangles {
+        /// All triangles.
+        total: u64,
+        /// Those of the meshes.
+        from_meshes: usize,
+        /// Those of the spheres.
+        from_spheres: u64,
+        /// The spheres.
+        spheres: usize,
+    },
+    /// Coordinates that are not finite or beyond [`MAX_COORDINATE`].
+    #[error("{}", range_message(*value))]
+    OutOfRange {
+        /// The coordinates.
+        value: [f32; 3],
+    },
+    /// A sphere radius beyond [`MAX_COORDINATE`] (or not finite).
+    #[error("expected a radius > 0 and at most {MAX_COORDINATE:e}, got {value}")]
+    RadiusOutOfRange {
+        /// The radius.
+        value: f32,
+    },
+    /// A value outside what the field accepts.
+    #[error("expected {expected}, got {value}")]
+    Invalid {
+        /// What the field accepts.
+        expected: &'static str,
+        /// The value.
+        value: SceneValue,
+    },
+    /// A direction that cannot be used (zero, or parallel to another).
+    #[error("expected {expected}")]
+    Degenerate {
+        /// What the field accepts.
+        expected: &'static str,
+    },
+    /// A `[render]` value outside what the matching flag accepts.
+    #[error("{value}: expected {expected}")]
+    InvalidSetting {
+        /// The value.
+        value: SceneValue,
+        /// What the field accepts.
+        expected: &'static str,
+    },
+    /// No mesh and no sphere.
+    #[error("the scene has no geometry: expected at least one mesh or sphere")]
+    NoGeometry,
+    /// No light and no emitter.
+    #[error(
+        "the scene has no light: expected a point/directional/environment light or an emitter material"
+    )]
+    NoLight,
+}
+
+/// A value named by a [`SceneErrorKind`], as the file gave it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SceneValue {
+    /// A number.
+    Number(f32),
+    /// A count (pixels, subdivisions, …).
+    Count(u32),
+    /// A vector or colour (shown as `[x, y, z]`).
+    Vector([f32; 3]),
+}
+
+impl std::fmt::Display for SceneValue {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.line {
-            Some(l) => write!(f, "{}:{}: {}: {}", self.file, l, self.field, self.message),
-            None => write!(f, "{}: {}: {}", self.file, self.field, self.message),
+        match self {
+            Self::Number(x) => write!(f, "{x}"),
+            Self::Count(n) => write!(f, "{n}"),
+            Self::Vector(v) => write!(f, "{v:?}"),
         }
     }
 }
-
-impl std::error::Error for SceneError {}
 
 /// What a scene contains: the core's [`TransportFeatures`] of its BSDFs and lights (one
 /// source for the passes and the summaries), computed once when the scene is built.
@@ -262,7 +441,7 @@ impl Ctx<'_> {
         table: &str,
         index: Option<usize>,
         key: Option<&str>,
-        message: impl Into<String>,
+        message: SceneErrorKind,
     ) -> SceneError {
         let field = match (index, key) {
             (Some(i), Some(k)) => format!("{table}[{i}].{k}"),
@@ -274,9 +453,14 @@ impl Ctx<'_> {
             file: self.file.to_string(),
             line: locate(self.text, table, index, key),
             field,
-            message: message.into(),
+            message,
         }
     }
+}
+
+/// [`SceneErrorKind::Invalid`].
+fn invalid(expected: &'static str, value: SceneValue) -> SceneErrorKind {
+    SceneErrorKind::Invalid { expected, value }
 }
 
 fn finite3(v: [f32; 3]) -> bool {
@@ -319,10 +503,7 @@ impl Scene {
             file: format!("builtin:{name}"),
             line: None,
             field: "scene".into(),
-            message: format!(
-                "no built-in scene '{name}'; expected one of {}",
-                builtin::NAMES.join(", ")
-            ),
+            message: SceneErrorKind::UnknownBuiltin { name: name.into() },
         })?;
         Scene::from_desc(desc, &format!("builtin:{name}"), None, None)
     }
@@ -341,10 +522,7 @@ impl Scene {
                 file: name_or_file.to_string(),
                 line: None,
                 field: "--scene".into(),
-                message: format!(
-                    "not a built-in scene ({}) and no such file",
-                    builtin::NAMES.join(", ")
-                ),
+                message: SceneErrorKind::NotFound,
             });
         }
         Scene::load(p)
@@ -363,7 +541,7 @@ impl Scene {
                     file: file.clone(),
                     line: None,
                     field: "file".into(),
-                    message: e,
+                    message: SceneErrorKind::Read(e),
                 })?;
         let desc = parse_toml(&text, &file)?;
         let base = path
@@ -394,7 +572,9 @@ impl Scene {
                     "materials",
                     Some(i),
                     Some("name"),
-                    format!("duplicate material name '{}'", m.name),
+                    SceneErrorKind::DuplicateMaterial {
+                        name: m.name.clone(),
+                    },
                 ));
             }
         }
@@ -404,12 +584,14 @@ impl Scene {
                     .position(|m| m.name == name)
                     .map(|k| k as u32)
                     .ok_or_else(|| {
-                        let known: Vec<&str> = mats.iter().map(|m| m.name.as_str()).collect();
                         cx.err(
                             table,
                             Some(i),
                             Some(key),
-                            format!("unknown material '{name}'; defined: {}", known.join(", ")),
+                            SceneErrorKind::UnknownMaterial {
+                                name: name.into(),
+                                defined: mats.iter().map(|m| m.name.clone()).collect(),
+                            },
                         )
                     })
             };
@@ -425,16 +607,11 @@ impl Scene {
                         "meshes",
                         Some(i),
                         Some("obj"),
-                        "give either `obj` or inline `vertices`/`triangles`/`quads`, not both",
+                        SceneErrorKind::ObjAndInline,
                     ));
                 }
                 (None, false) => {
-                    return Err(cx.err(
-                        "meshes",
-                        Some(i),
-                        None,
-                        "empty mesh: expected `vertices` with `triangles` or `quads`, or `obj`",
-                    ));
+                    return Err(cx.err("meshes", Some(i), None, SceneErrorKind::EmptyMesh));
                 }
                 _ => {}
             }
@@ -442,8 +619,14 @@ impl Scene {
                 let path = base
                     .map(|b| b.join(obj))
                     .unwrap_or_else(|| PathBuf::from(obj));
-                let loaded = obj::load_obj_with_materials(&path)
-                    .map_err(|e| cx.err("meshes", Some(i), Some("obj"), e))?;
+                let loaded = obj::load_obj_with_materials(&path).map_err(|e| {
+                    cx.err(
+                        "meshes",
+                        Some(i),
+                        Some("obj"),
+                        SceneErrorKind::Obj(Box::new(e)),
+                    )
+                })?;
                 // MTL values get the scene file's rules.
                 let mtl_cx = Ctx { file, text: None };
                 for (k, mm) in loaded.materials.iter().enumerate() {
@@ -452,13 +635,12 @@ impl Scene {
                             "meshes",
                             Some(i),
                             Some("obj"),
-                            format!(
-                                "{}: MTL material '{}': {} {}",
-                                path.display(),
-                                mm.name,
-                                e.field.rsplit('.').next().unwrap_or(""),
-                                e.message
-                            ),
+                            SceneErrorKind::Mtl {
+                                path: path.clone(),
+                                material: mm.name.clone(),
+                                key: e.field.rsplit('.').next().unwrap_or("").into(),
+                                source: Box::new(e.message),
+                            },
                         )
                     })?;
                 }
@@ -473,7 +655,7 @@ impl Scene {
                             "meshes",
                             Some(i),
                             Some("material"),
-                            "the OBJ has no MTL materials: give `material`",
+                            SceneErrorKind::NoMtlMaterials,
                         ));
                     }
                     for mm in &loaded.materials {
@@ -490,7 +672,11 @@ impl Scene {
                         "meshes",
                         Some(i),
                         Some("obj"),
-                        format!("{}: triangle {k}: {}", path.display(), range_message(v)),
+                        SceneErrorKind::ObjVertexOutOfRange {
+                            path: path.clone(),
+                            triangle: k,
+                            vertex: v,
+                        },
                     ));
                 }
                 for (k, t) in loaded.triangles.iter().enumerate() {
@@ -503,7 +689,7 @@ impl Scene {
                                     "meshes",
                                     Some(i),
                                     Some("material"),
-                                    format!("OBJ face {k} has no material: give `material`"),
+                                    SceneErrorKind::FaceWithoutMaterial { face: k },
                                 ));
                             }
                         },
@@ -519,7 +705,7 @@ impl Scene {
                     "meshes",
                     Some(i),
                     Some("material"),
-                    "missing: inline meshes need a `material`",
+                    SceneErrorKind::MissingMaterial,
                 ));
             };
             let mat = find(&cx, "meshes", i, "material", name, &desc.materials)?;
@@ -528,7 +714,10 @@ impl Scene {
                     "meshes",
                     Some(i),
                     Some("vertices"),
-                    format!("vertex {k}: {}", range_message(m.vertices[k])),
+                    SceneErrorKind::VertexOutOfRange {
+                        vertex: k,
+                        value: m.vertices[k],
+                    },
                 ));
             }
             let n = m.vertices.len() as u32;
@@ -538,9 +727,11 @@ impl Scene {
                         "meshes",
                         Some(i),
                         Some(what),
-                        format!(
-                            "entry {k}: vertex index {bad} out of range (the mesh has {n} vertices)"
-                        ),
+                        SceneErrorKind::IndexOutOfRange {
+                            entry: k,
+                            index: *bad,
+                            vertices: n,
+                        },
                     ));
                 }
                 let t = Triangle {
@@ -573,26 +764,29 @@ impl Scene {
                 "spheres",
                 None,
                 Some("subdivisions"),
-                format!(
-                    "the scene would have {total} triangles ({} from its meshes, {sphere_triangles} from {} spheres), more than {MAX_SCENE_TRIANGLES}",
-                    triangles.len(),
-                    desc.spheres.len()
-                ),
+                SceneErrorKind::TooManyTriangles {
+                    total,
+                    from_meshes: triangles.len(),
+                    from_spheres: sphere_triangles,
+                    spheres: desc.spheres.len(),
+                },
             ));
         }
         for (i, s) in desc.spheres.iter().enumerate() {
             if !in_range3(s.center) {
-                return Err(cx.err("spheres", Some(i), Some("center"), range_message(s.center)));
+                return Err(cx.err(
+                    "spheres",
+                    Some(i),
+                    Some("center"),
+                    SceneErrorKind::OutOfRange { value: s.center },
+                ));
             }
             if !(s.radius.is_finite() && s.radius <= MAX_COORDINATE) {
                 return Err(cx.err(
                     "spheres",
                     Some(i),
                     Some("radius"),
-                    format!(
-                        "expected a radius > 0 and at most {MAX_COORDINATE:e}, got {}",
-                        s.radius
-                    ),
+                    SceneErrorKind::RadiusOutOfRange { value: s.radius },
                 ));
             }
             if !(s.radius.is_finite() && s.radius > 0.0) {
@@ -600,7 +794,10 @@ impl Scene {
                     "spheres",
                     Some(i),
                     Some("radius"),
-                    format!("expected a finite radius > 0, got {}", s.radius),
+                    SceneErrorKind::Invalid {
+                        expected: "a finite radius > 0",
+                        value: SceneValue::Number(s.radius),
+                    },
                 ));
             }
             if s.subdivisions > 8 {
@@ -608,7 +805,10 @@ impl Scene {
                     "spheres",
                     Some(i),
                     Some("subdivisions"),
-                    format!("expected 0..=8 (20·4ⁿ triangles), got {}", s.subdivisions),
+                    SceneErrorKind::Invalid {
+                        expected: "0..=8 (20·4ⁿ triangles)",
+                        value: SceneValue::Count(s.subdivisions),
+                    },
                 ));
             }
             let main = find(&cx, "spheres", i, "material", &s.material, &desc.materials)?;
@@ -630,7 +830,10 @@ impl Scene {
                         "spheres",
                         Some(i),
                         Some("bands.below"),
-                        format!("expected a height in -1..=1 (radii), got {}", b.below),
+                        SceneErrorKind::Invalid {
+                            expected: "a height in -1..=1 (radii)",
+                            value: SceneValue::Number(b.below),
+                        },
                     ));
                 }
                 bands.push((
@@ -689,12 +892,7 @@ impl Scene {
             })
             .collect();
         if triangles.is_empty() {
-            return Err(cx.err(
-                "meshes",
-                None,
-                None,
-                "the scene has no geometry: expected at least one mesh or sphere",
-            ));
+            return Err(cx.err("meshes", None, None, SceneErrorKind::NoGeometry));
         }
         let mut scene = Scene {
             desc,
@@ -712,7 +910,7 @@ impl Scene {
             &scene.core_lights(),
         );
         if !scene.features.delta_lights && !scene.features.area_lights {
-            return Err(cx.err("lights", None, None, "the scene has no light: expected a point/directional/environment light or an emitter material"));
+            return Err(cx.err("lights", None, None, SceneErrorKind::NoLight));
         }
         Ok(scene)
     }
@@ -729,12 +927,20 @@ fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
                 "camera",
                 None,
                 Some(key),
-                format!("expected finite coordinates, got {v:?}"),
+                SceneErrorKind::Invalid {
+                    expected: "finite coordinates",
+                    value: SceneValue::Vector(v),
+                },
             ));
         }
     }
     if !in_range3(c.position) {
-        return Err(cx.err("camera", None, Some("position"), range_message(c.position)));
+        return Err(cx.err(
+            "camera",
+            None,
+            Some("position"),
+            SceneErrorKind::OutOfRange { value: c.position },
+        ));
     }
     // Directions are normalised in f64 first, so a long but valid `forward` (or `up`) is
     // not mistaken for a degenerate pair by an overflowing cross product.
@@ -748,11 +954,20 @@ fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
             "camera",
             None,
             Some("forward"),
-            "expected a non-zero direction",
+            SceneErrorKind::Degenerate {
+                expected: "a non-zero direction",
+            },
         ));
     };
     let Some(u) = unit(c.up) else {
-        return Err(cx.err("camera", None, Some("up"), "expected a non-zero direction"));
+        return Err(cx.err(
+            "camera",
+            None,
+            Some("up"),
+            SceneErrorKind::Degenerate {
+                expected: "a non-zero direction",
+            },
+        ));
     };
     let cr = [
         f[1] * u[2] - f[2] * u[1],
@@ -765,7 +980,9 @@ fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
             "camera",
             None,
             Some("up"),
-            "expected a direction not parallel to `forward`",
+            SceneErrorKind::Degenerate {
+                expected: "a direction not parallel to `forward`",
+            },
         ));
     }
     if !(c.hfov_deg > 0.0 && c.hfov_deg < 180.0) {
@@ -773,7 +990,10 @@ fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
             "camera",
             None,
             Some("hfov_deg"),
-            format!("expected degrees in (0, 180), got {}", c.hfov_deg),
+            SceneErrorKind::Invalid {
+                expected: "degrees in (0, 180)",
+                value: SceneValue::Number(c.hfov_deg),
+            },
         ));
     }
     for (key, v) in [("width", c.width), ("height", c.height)] {
@@ -782,7 +1002,10 @@ fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
                 "camera",
                 None,
                 Some(key),
-                format!("expected 1..=16384 pixels, got {v}"),
+                SceneErrorKind::Invalid {
+                    expected: "1..=16384 pixels",
+                    value: SceneValue::Count(v),
+                },
             ));
         }
     }
@@ -792,61 +1015,70 @@ fn validate_camera(cx: &Ctx, c: &CameraDesc) -> Result<(), SceneError> {
 /// The `[render]` table gets the rules of the matching command-line flags
 /// (`render::RenderSettings::validate`), reported as fields of the file.
 fn validate_render(cx: &Ctx, r: &RenderDesc) -> Result<(), SceneError> {
-    let bad = |key: &str, msg: String| Err(cx.err("render", None, Some(key), msg));
+    let bad = |key: &str, value: SceneValue, expected: &'static str| {
+        Err(cx.err(
+            "render",
+            None,
+            Some(key),
+            SceneErrorKind::InvalidSetting { value, expected },
+        ))
+    };
     if !(1..=16).contains(&r.bdd) {
-        return bad("bdd", format!("{}: expected 1 to 16", r.bdd));
+        return bad("bdd", SceneValue::Count(r.bdd), "1 to 16");
     }
     if !(r.radius.is_finite() && r.radius > 0.0) {
-        return bad(
-            "radius",
-            format!("{}: expected a finite value > 0", r.radius),
-        );
+        return bad("radius", SceneValue::Number(r.radius), "a finite value > 0");
     }
     if r.photons == 0 || u64::from(r.photons) > 1 << 30 {
         return bad(
             "photons",
-            format!(
-                "{}: expected 1 to 2^30 light paths per iteration",
-                r.photons
-            ),
+            SceneValue::Count(r.photons),
+            "1 to 2^30 light paths per iteration",
         );
     }
     if r.iterations == 0 {
-        return bad("iterations", "0: expected at least 1".into());
+        return bad("iterations", SceneValue::Count(0), "at least 1");
     }
     Ok(())
 }
 
 fn validate_material(cx: &Ctx, i: usize, m: &MaterialDesc) -> Result<(), SceneError> {
-    let bad = |key: &str, msg: String| Err(cx.err("materials", Some(i), Some(key), msg));
+    let bad =
+        |key: &str, message: SceneErrorKind| Err(cx.err("materials", Some(i), Some(key), message));
     match &m.kind {
         MaterialKind::Lambert { kd } => {
             if !nonneg3(*kd) {
-                return bad("kd", format!("expected finite values >= 0, got {kd:?}"));
+                return bad("kd", invalid("finite values >= 0", SceneValue::Vector(*kd)));
             }
         }
         MaterialKind::Phong { kd, ks, exponent } => {
             if !nonneg3(*kd) {
-                return bad("kd", format!("expected finite values >= 0, got {kd:?}"));
+                return bad("kd", invalid("finite values >= 0", SceneValue::Vector(*kd)));
             }
             if !nonneg3(*ks) {
-                return bad("ks", format!("expected finite values >= 0, got {ks:?}"));
+                return bad("ks", invalid("finite values >= 0", SceneValue::Vector(*ks)));
             }
             if !(exponent.is_finite() && *exponent >= 0.0 && *exponent <= 1e6) {
-                return bad("exponent", format!("expected 0..=1e6, got {exponent}"));
+                return bad(
+                    "exponent",
+                    invalid("0..=1e6", SceneValue::Number(*exponent)),
+                );
             }
         }
         MaterialKind::Mirror => {}
         MaterialKind::Glass { ior } => {
             if !(ior.is_finite() && *ior > 0.0) {
-                return bad("ior", format!("expected a finite index > 0, got {ior}"));
+                return bad(
+                    "ior",
+                    invalid("a finite index > 0", SceneValue::Number(*ior)),
+                );
             }
         }
         MaterialKind::Emitter { radiance } => {
             if !nonneg3(*radiance) {
                 return bad(
                     "radiance",
-                    format!("expected finite values >= 0, got {radiance:?}"),
+                    invalid("finite values >= 0", SceneValue::Vector(*radiance)),
                 );
             }
         }
@@ -855,19 +1087,20 @@ fn validate_material(cx: &Ctx, i: usize, m: &MaterialDesc) -> Result<(), SceneEr
 }
 
 fn validate_light(cx: &Ctx, i: usize, l: &LightDesc) -> Result<(), SceneError> {
-    let bad = |key: &str, msg: String| Err(cx.err("lights", Some(i), Some(key), msg));
+    let bad =
+        |key: &str, message: SceneErrorKind| Err(cx.err("lights", Some(i), Some(key), message));
     match l {
         LightDesc::Point {
             position,
             intensity,
         } => {
             if !in_range3(*position) {
-                return bad("position", range_message(*position));
+                return bad("position", SceneErrorKind::OutOfRange { value: *position });
             }
             if !nonneg3(*intensity) {
                 return bad(
                     "intensity",
-                    format!("expected finite values >= 0 (W/sr), got {intensity:?}"),
+                    invalid("finite values >= 0 (W/sr)", SceneValue::Vector(*intensity)),
                 );
             }
         }
@@ -878,13 +1111,16 @@ fn validate_light(cx: &Ctx, i: usize, l: &LightDesc) -> Result<(), SceneError> {
             if !finite3(*direction) || direction.iter().all(|&x| x == 0.0) {
                 return bad(
                     "direction",
-                    format!("expected a finite non-zero direction, got {direction:?}"),
+                    invalid(
+                        "a finite non-zero direction",
+                        SceneValue::Vector(*direction),
+                    ),
                 );
             }
             if !nonneg3(*irradiance) {
                 return bad(
                     "irradiance",
-                    format!("expected finite values >= 0 (W/m²), got {irradiance:?}"),
+                    invalid("finite values >= 0 (W/m²)", SceneValue::Vector(*irradiance)),
                 );
             }
         }
@@ -892,7 +1128,7 @@ fn validate_light(cx: &Ctx, i: usize, l: &LightDesc) -> Result<(), SceneError> {
             if !nonneg3(*radiance) {
                 return bad(
                     "radiance",
-                    format!("expected finite values >= 0, got {radiance:?}"),
+                    invalid("finite values >= 0", SceneValue::Vector(*radiance)),
                 );
             }
         }
@@ -922,7 +1158,10 @@ pub fn parse_toml(text: &str, file: &str) -> Result<SceneDesc, SceneError> {
             file: file.to_string(),
             line,
             field: "toml".into(),
-            message,
+            message: SceneErrorKind::Toml {
+                message,
+                source: Box::new(e),
+            },
         }
     })
 }
@@ -930,7 +1169,7 @@ pub fn parse_toml(text: &str, file: &str) -> Result<SceneDesc, SceneError> {
 /// The description as TOML (what `bdpm scenes --export NAME` prints).
 ///
 /// # Errors
-/// Serialisation failure (not expected for valid descriptions).
-pub fn export_toml(desc: &SceneDesc) -> Result<String, String> {
-    toml::to_string(desc).map_err(|e| e.to_string())
+/// toml's serialisation error (not expected for valid descriptions).
+pub fn export_toml(desc: &SceneDesc) -> Result<String, toml::ser::Error> {
+    toml::to_string(desc)
 }

@@ -4,7 +4,7 @@
 //! Every value is checked here (finite vertices, indices in range); the materials are then
 //! validated by the scene file's rules in [`super::Scene::from_desc`].
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use bdpm_core::geometry::Triangle;
 use bdpm_core::vector::normalize_or;
@@ -13,6 +13,74 @@ use super::{MaterialDesc, MaterialKind};
 
 fn normalize(v: [f32; 3]) -> [f32; 3] {
     normalize_or(v, [0.0, 0.0, 1.0])
+}
+
+/// Why an OBJ file could not be loaded; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ObjError {
+    /// The bounded read refused or failed.
+    #[error(transparent)]
+    Read(#[from] crate::input::InputError),
+    /// `tobj` could not parse it.
+    #[error("{}: {source}", path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// `tobj`'s error.
+        #[source]
+        source: tobj::LoadError,
+    },
+    /// A face names a vertex its model does not have.
+    #[error(
+        "{}: model '{model}': face vertex index {index} is outside its {vertices} vertices",
+        path.display()
+    )]
+    VertexIndex {
+        /// The file.
+        path: PathBuf,
+        /// The model.
+        model: String,
+        /// The vertex index.
+        index: u32,
+        /// The model's vertices.
+        vertices: usize,
+    },
+    /// A face has a vertex with a NaN or infinite coordinate.
+    #[error(
+        "{}: model '{model}': face {face} has a vertex that is not finite ({vertex:?})",
+        path.display()
+    )]
+    NotFinite {
+        /// The file.
+        path: PathBuf,
+        /// The model.
+        model: String,
+        /// The face (triangle) index in the model.
+        face: usize,
+        /// The vertex.
+        vertex: [f32; 3],
+    },
+    /// A face names a normal its model does not have.
+    #[error(
+        "{}: model '{model}': normal index {index} is outside its {normals} normals",
+        path.display()
+    )]
+    NormalIndex {
+        /// The file.
+        path: PathBuf,
+        /// The model.
+        model: String,
+        /// The normal index.
+        index: usize,
+        /// The model's normals.
+        normals: usize,
+    },
+    /// No triangle in the whole file.
+    #[error("{}: no triangles", path.display())]
+    NoTriangles {
+        /// The file.
+        path: PathBuf,
+    },
 }
 
 /// An OBJ file's triangles with per-vertex normals and MTL materials.
@@ -72,9 +140,9 @@ fn face_normal(t: &Triangle) -> [f32; 3] {
 /// have no material).
 ///
 /// # Errors
-/// A message naming the file and what `tobj` reported, a face index outside the vertex or
-/// normal list, or a file without triangles.
-pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, String> {
+/// An [`ObjError`] naming the file: unreadable, what `tobj` reported, a face index outside
+/// the vertex or normal list, a vertex that is not finite, or a file without triangles.
+pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, ObjError> {
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: false,
@@ -92,7 +160,10 @@ pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, String> {
             .map_err(|_| tobj::LoadError::OpenFileFailed)?;
         tobj::load_mtl_buf(&mut text.as_slice())
     })
-    .map_err(|e| format!("{}: {e}", path.display()))?;
+    .map_err(|source| ObjError::Parse {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let prefix = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -108,16 +179,16 @@ pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, String> {
     };
     for m in &models {
         let p = &m.mesh.positions;
-        let vert = |i: u32| -> Result<[f32; 3], String> {
+        let vert = |i: u32| -> Result<[f32; 3], ObjError> {
             let k = i as usize * 3;
-            p.get(k..k + 3).map(|s| [s[0], s[1], s[2]]).ok_or_else(|| {
-                format!(
-                    "{}: model '{}': face vertex index {i} is outside its {} vertices",
-                    path.display(),
-                    m.name,
-                    p.len() / 3
-                )
-            })
+            p.get(k..k + 3)
+                .map(|s| [s[0], s[1], s[2]])
+                .ok_or_else(|| ObjError::VertexIndex {
+                    path: path.to_path_buf(),
+                    model: m.name.clone(),
+                    index: i,
+                    vertices: p.len() / 3,
+                })
         };
         let nrm = &m.mesh.normals;
         let has_normals = !nrm.is_empty() && m.mesh.normal_indices.len() == m.mesh.indices.len();
@@ -135,24 +206,22 @@ pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, String> {
                 .iter()
                 .find(|v| !v.iter().all(|c| c.is_finite()))
             {
-                return Err(format!(
-                    "{}: model '{}': face {f} has a vertex that is not finite ({v:?})",
-                    path.display(),
-                    m.name
-                ));
+                return Err(ObjError::NotFinite {
+                    path: path.to_path_buf(),
+                    model: m.name.clone(),
+                    face: f,
+                    vertex: *v,
+                });
             }
             let n = if has_normals {
                 let mut ns = [[0.0f32; 3]; 3];
                 for (c, slot) in ns.iter_mut().enumerate() {
                     let k = m.mesh.normal_indices[f * 3 + c] as usize * 3;
-                    let v = nrm.get(k..k + 3).ok_or_else(|| {
-                        format!(
-                            "{}: model '{}': normal index {} is outside its {} normals",
-                            path.display(),
-                            m.name,
-                            k / 3,
-                            nrm.len() / 3
-                        )
+                    let v = nrm.get(k..k + 3).ok_or_else(|| ObjError::NormalIndex {
+                        path: path.to_path_buf(),
+                        model: m.name.clone(),
+                        index: k / 3,
+                        normals: nrm.len() / 3,
                     })?;
                     *slot = normalize([v[0], v[1], v[2]]);
                 }
@@ -166,7 +235,9 @@ pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, String> {
         }
     }
     if out.triangles.is_empty() {
-        return Err(format!("{}: no triangles", path.display()));
+        return Err(ObjError::NoTriangles {
+            path: path.to_path_buf(),
+        });
     }
     Ok(out)
 }
@@ -175,6 +246,6 @@ pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, String> {
 ///
 /// # Errors
 /// As [`load_obj_with_materials`].
-pub fn load_obj(path: &Path) -> Result<Vec<Triangle>, String> {
+pub fn load_obj(path: &Path) -> Result<Vec<Triangle>, ObjError> {
     load_obj_with_materials(path).map(|o| o.triangles)
 }
