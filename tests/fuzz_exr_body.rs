@@ -10,6 +10,6 @@ pub fn check(data: &[u8]) {
             assert_eq!(img.pixels.len(), img.width as usize * img.height as usize);
             assert!(img.pixels.len() <= MAX_EXR_PIXELS);
         }
-        Err(e) => assert!(!e.is_empty()),
+        Err(e) => assert!(!e.to_string().is_empty()),
     }
 }

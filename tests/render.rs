@@ -506,10 +506,16 @@ fn bad_settings_and_arrays_are_refused() {
     ];
     let prepared = Prepared::new(&scene, bdpm_host::accel::BuildQuality::Medium).unwrap();
     for (s, msg) in cases {
-        let e = s.validate().unwrap_err();
+        let e = s.validate().unwrap_err().to_string();
         assert!(e.starts_with(msg), "{e} should name {msg}");
         // The driver refuses them too, before any work.
-        assert_eq!(prepared.render(&s, |_| panic!("ran")).unwrap_err(), e);
+        assert_eq!(
+            prepared
+                .render(&s, |_| panic!("ran"))
+                .unwrap_err()
+                .to_string(),
+            e
+        );
     }
     // SceneView::new checks lengths and indices.
     let view = prepared.wide.view().unwrap();

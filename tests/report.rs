@@ -69,6 +69,7 @@ fn metrics_equal_an_independent_computation() {
     assert!(
         Window::parse("1,0,4,2", 3, 2)
             .unwrap_err()
+            .to_string()
             .contains("x1 <= 3")
     );
     assert!(Window::parse("1,0,3", 3, 2).is_err());
@@ -288,7 +289,7 @@ fn reference_exrs_from_other_renderers_are_read_and_bad_ones_are_named() {
         assert_eq!((img.width, img.height), (8, 4));
         assert_eq!(img.pixels[3 * 8 + 5], [1.25, 1.5, 1.0]);
         assert!(ReferenceImage::load(&p, 8, 4).is_ok());
-        let e = ReferenceImage::load(&p, 16, 16).unwrap_err();
+        let e = ReferenceImage::load(&p, 16, 16).unwrap_err().to_string();
         assert!(
             e.contains("is 8x4, the render is 16x16") && e.contains(&p.display().to_string()),
             "{e}"

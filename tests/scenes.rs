@@ -186,7 +186,7 @@ fn expect_err(text: &str, line: Option<usize>, field: &str, needle: &str) {
     assert!(e.file.ends_with("scene.toml"), "{e}");
     assert_eq!(e.line, line, "line of {e}");
     assert!(e.field.contains(field), "field of {e}");
-    assert!(e.message.contains(needle), "message of {e}");
+    assert!(e.message.to_string().contains(needle), "message of {e}");
 }
 
 #[test]
@@ -269,12 +269,13 @@ fn bad_files_name_file_line_and_field() {
     // An unreadable scene file.
     let e = Scene::load(std::path::Path::new("/nonexistent/scene.toml")).unwrap_err();
     assert!(
-        e.to_string().contains("/nonexistent/scene.toml") && e.message.contains("cannot read"),
+        e.to_string().contains("/nonexistent/scene.toml")
+            && e.message.to_string().contains("cannot read"),
         "{e}"
     );
     // An unknown built-in / missing file for --scene.
     let e = Scene::resolve("svcm-pint").unwrap_err();
-    assert!(e.message.contains("svcm-point"), "{e}");
+    assert!(e.message.to_string().contains("svcm-point"), "{e}");
 }
 
 #[test]
@@ -320,7 +321,9 @@ fn obj_with_quads_missing_normals_mtl_and_bad_indices() {
     assert!(s.features.glossy && s.features.area_lights);
     // Bad indices are an error that names the file.
     std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 9\n").unwrap();
-    let e = bdpm_host::scene::obj::load_obj_with_materials(&dir.join("bad.obj")).unwrap_err();
+    let e = bdpm_host::scene::obj::load_obj_with_materials(&dir.join("bad.obj"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("bad.obj"), "{e}");
 }
 

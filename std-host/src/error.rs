@@ -23,7 +23,7 @@ pub use crate::{
     render::{RenderError, SettingsError},
     report::ReportError,
     scene::obj::ObjError,
-    scene::{SceneError, SceneErrorKind, SceneValue},
+    scene::{MtlError, SceneError, SceneErrorKind, SceneValue},
     session::{ReferenceError, WriteError},
 };
 #[cfg(feature = "cli")]

@@ -27,7 +27,7 @@ pub enum InputError {
     #[error("{what} {}: cannot read it ({source})", path.display())]
     Unreadable {
         /// The kind of file.
-        what: String,
+        what: &'static str,
         /// The file.
         path: PathBuf,
         /// What the system reported.
@@ -41,7 +41,7 @@ pub enum InputError {
     )]
     NotAFile {
         /// The kind of file.
-        what: String,
+        what: &'static str,
         /// The path.
         path: PathBuf,
     },
@@ -49,7 +49,7 @@ pub enum InputError {
     #[error("{what} {}: {size} bytes, more than the limit of {limit} bytes", path.display())]
     TooLarge {
         /// The kind of file.
-        what: String,
+        what: &'static str,
         /// The file.
         path: PathBuf,
         /// Its size in bytes.
@@ -61,7 +61,7 @@ pub enum InputError {
     #[error("{what} {}: cannot open it ({source})", path.display())]
     Unopenable {
         /// The kind of file.
-        what: String,
+        what: &'static str,
         /// The file.
         path: PathBuf,
         /// What the system reported.
@@ -75,7 +75,7 @@ pub enum InputError {
     )]
     Grew {
         /// The kind of file.
-        what: String,
+        what: &'static str,
         /// The file.
         path: PathBuf,
         /// The limit in bytes.
@@ -85,7 +85,7 @@ pub enum InputError {
     #[error("{what} {}: not UTF-8 text (at byte {})", path.display(), source.valid_up_to())]
     NotUtf8 {
         /// The kind of file.
-        what: String,
+        what: &'static str,
         /// The file.
         path: PathBuf,
         /// Where the text stops being UTF-8.
@@ -99,29 +99,29 @@ pub enum InputError {
 /// # Errors
 /// An [`InputError`] naming `what` and the file: missing, not a regular file, larger than
 /// `limit` (with both sizes), or unreadable.
-pub fn read_bounded(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>, InputError> {
+pub fn read_bounded(path: &Path, limit: u64, what: &'static str) -> Result<Vec<u8>, InputError> {
     let unreadable = |source| InputError::Unreadable {
-        what: what.into(),
+        what,
         path: path.to_path_buf(),
         source,
     };
     let meta = std::fs::metadata(path).map_err(unreadable)?;
     if !meta.is_file() {
         return Err(InputError::NotAFile {
-            what: what.into(),
+            what,
             path: path.to_path_buf(),
         });
     }
     if meta.len() > limit {
         return Err(InputError::TooLarge {
-            what: what.into(),
+            what,
             path: path.to_path_buf(),
             size: meta.len(),
             limit,
         });
     }
     let file = std::fs::File::open(path).map_err(|source| InputError::Unopenable {
-        what: what.into(),
+        what,
         path: path.to_path_buf(),
         source,
     })?;
@@ -131,7 +131,7 @@ pub fn read_bounded(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>, Inpu
         .map_err(unreadable)?;
     if bytes.len() as u64 > limit {
         return Err(InputError::Grew {
-            what: what.into(),
+            what,
             path: path.to_path_buf(),
             limit,
         });
@@ -144,10 +144,14 @@ pub fn read_bounded(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>, Inpu
 /// # Errors
 /// As [`read_bounded`], or text that is not UTF-8 ([`InputError::NotUtf8`], with the byte
 /// offset).
-pub fn read_text_bounded(path: &Path, limit: u64, what: &str) -> Result<String, InputError> {
+pub fn read_text_bounded(
+    path: &Path,
+    limit: u64,
+    what: &'static str,
+) -> Result<String, InputError> {
     let bytes = read_bounded(path, limit, what)?;
     String::from_utf8(bytes).map_err(|e| InputError::NotUtf8 {
-        what: what.into(),
+        what,
         path: path.to_path_buf(),
         source: e.utf8_error(),
     })

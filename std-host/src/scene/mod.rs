@@ -38,9 +38,10 @@ pub struct SceneError {
     pub line: Option<usize>,
     /// The field path, e.g. `meshes[2].material`.
     pub field: String,
-    /// What is wrong and what was expected (its `Display` is the message).
+    /// What is wrong and what was expected (its `Display` is the message; boxed, so that
+    /// a `Result` with a `SceneError` stays small).
     #[source]
-    pub message: SceneErrorKind,
+    pub message: Box<SceneErrorKind>,
 }
 
 fn at_line(line: Option<usize>) -> String {
@@ -70,24 +71,14 @@ pub enum SceneErrorKind {
         message: String,
         /// toml's error.
         #[source]
-        source: Box<toml::de::Error>,
+        source: toml::de::Error,
     },
     /// An OBJ file could not be loaded.
     #[error(transparent)]
-    Obj(Box<obj::ObjError>),
+    Obj(obj::ObjError),
     /// A material of an OBJ's MTL file breaks the scene file's rules.
-    #[error("{}: MTL material '{material}': {key} {source}", path.display())]
-    Mtl {
-        /// The OBJ file.
-        path: PathBuf,
-        /// The MTL material.
-        material: String,
-        /// Its offending value (`kd`, `ior`, …).
-        key: String,
-        /// What is wrong with it.
-        #[source]
-        source: Box<SceneErrorKind>,
-    },
+    #[error(transparent)]
+    Mtl(Box<MtlError>),
     /// Two materials have the same name.
     #[error("duplicate material name '{name}'")]
     DuplicateMaterial {
@@ -204,6 +195,22 @@ pub enum SceneErrorKind {
         "the scene has no light: expected a point/directional/environment light or an emitter material"
     )]
     NoLight,
+}
+
+/// A material of an OBJ's MTL file that breaks the scene file's rules
+/// ([`SceneErrorKind::Mtl`]).
+#[derive(Debug, thiserror::Error)]
+#[error("{}: MTL material '{material}': {key} {problem}", path.display())]
+pub struct MtlError {
+    /// The OBJ file.
+    pub path: PathBuf,
+    /// The MTL material (`FILE.obj:NAME`).
+    pub material: String,
+    /// Its offending value (`kd`, `ior`, …).
+    pub key: String,
+    /// What is wrong with it.
+    #[source]
+    pub problem: SceneErrorKind,
 }
 
 /// A value named by a [`SceneErrorKind`], as the file gave it.
@@ -453,7 +460,7 @@ impl Ctx<'_> {
             file: self.file.to_string(),
             line: locate(self.text, table, index, key),
             field,
-            message,
+            message: Box::new(message),
         }
     }
 }
@@ -503,7 +510,7 @@ impl Scene {
             file: format!("builtin:{name}"),
             line: None,
             field: "scene".into(),
-            message: SceneErrorKind::UnknownBuiltin { name: name.into() },
+            message: Box::new(SceneErrorKind::UnknownBuiltin { name: name.into() }),
         })?;
         Scene::from_desc(desc, &format!("builtin:{name}"), None, None)
     }
@@ -522,7 +529,7 @@ impl Scene {
                 file: name_or_file.to_string(),
                 line: None,
                 field: "--scene".into(),
-                message: SceneErrorKind::NotFound,
+                message: Box::new(SceneErrorKind::NotFound),
             });
         }
         Scene::load(p)
@@ -541,7 +548,7 @@ impl Scene {
                     file: file.clone(),
                     line: None,
                     field: "file".into(),
-                    message: SceneErrorKind::Read(e),
+                    message: Box::new(SceneErrorKind::Read(e)),
                 })?;
         let desc = parse_toml(&text, &file)?;
         let base = path
@@ -619,14 +626,8 @@ impl Scene {
                 let path = base
                     .map(|b| b.join(obj))
                     .unwrap_or_else(|| PathBuf::from(obj));
-                let loaded = obj::load_obj_with_materials(&path).map_err(|e| {
-                    cx.err(
-                        "meshes",
-                        Some(i),
-                        Some("obj"),
-                        SceneErrorKind::Obj(Box::new(e)),
-                    )
-                })?;
+                let loaded = obj::load_obj_with_materials(&path)
+                    .map_err(|e| cx.err("meshes", Some(i), Some("obj"), SceneErrorKind::Obj(e)))?;
                 // MTL values get the scene file's rules.
                 let mtl_cx = Ctx { file, text: None };
                 for (k, mm) in loaded.materials.iter().enumerate() {
@@ -635,12 +636,12 @@ impl Scene {
                             "meshes",
                             Some(i),
                             Some("obj"),
-                            SceneErrorKind::Mtl {
+                            SceneErrorKind::Mtl(Box::new(MtlError {
                                 path: path.clone(),
                                 material: mm.name.clone(),
                                 key: e.field.rsplit('.').next().unwrap_or("").into(),
-                                source: Box::new(e.message),
-                            },
+                                problem: *e.message,
+                            })),
                         )
                     })?;
                 }
@@ -1158,10 +1159,7 @@ pub fn parse_toml(text: &str, file: &str) -> Result<SceneDesc, SceneError> {
             file: file.to_string(),
             line,
             field: "toml".into(),
-            message: SceneErrorKind::Toml {
-                message,
-                source: Box::new(e),
-            },
+            message: Box::new(SceneErrorKind::Toml { message, source: e }),
         }
     })
 }
