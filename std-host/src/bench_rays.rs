@@ -19,6 +19,7 @@ use crate::scene::obj::ObjError;
 
 /// Why a [`Setup`] could not be built.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum BenchError {
     /// The OBJ file could not be loaded.
     #[error(transparent)]

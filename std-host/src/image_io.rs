@@ -12,6 +12,7 @@ use crate::output::{OutputError, OutputSet};
 
 /// An image file could not be read or written; every variant names the file.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ImageError {
     /// The file to read does not exist.
     #[error("reading {}: no such file", path.display())]
@@ -47,6 +48,7 @@ pub enum ImageError {
 
 /// Why [`read_exr_bytes`] refused bytes (without a file name: [`ImageError::Decode`] adds it).
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ExrError {
     /// The data ends early.
     #[error("the file is truncated")]
@@ -97,6 +99,7 @@ impl From<exr::error::Error> for ExrError {
 
 /// Why pixels could not be encoded ([`encode_png`], [`encode_exr`]).
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum EncodeError {
     /// The pixel count is not width × height.
     #[error("{pixels} pixels for a {width}x{height} image")]

@@ -22,6 +22,7 @@ pub const MAX_EXR_FILE_BYTES: u64 = 1 << 30;
 /// Why [`read_bounded`] or [`read_text_bounded`] refused a file. Every variant carries
 /// `what` (the kind of file, as the caller named it: `scene file`, `OBJ`, …) and the path.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum InputError {
     /// Its metadata or its bytes could not be read.
     #[error("{what} {}: cannot read it ({source})", path.display())]

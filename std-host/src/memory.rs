@@ -50,6 +50,9 @@ pub enum MemoryError {
     NotASize {
         /// The text given.
         text: String,
+        /// Why its number did not parse.
+        #[source]
+        source: std::num::ParseFloatError,
     },
     /// A unit other than B, K, M, G or T.
     #[error("max-memory {text}: unknown unit '{unit}' (K, M, G or T)")]
@@ -118,9 +121,10 @@ pub fn parse_size(text: &str) -> Result<u64, MemoryError> {
         .find(|c: char| !(c.is_ascii_digit() || c == '.'))
         .unwrap_or(t.len());
     let (num, unit) = t.split_at(split);
-    let v: f64 = num
-        .parse()
-        .map_err(|_| MemoryError::NotASize { text: text.into() })?;
+    let v: f64 = num.parse().map_err(|source| MemoryError::NotASize {
+        text: text.into(),
+        source,
+    })?;
     let mult: u64 = match unit.trim().to_ascii_lowercase().as_str() {
         "" | "b" => 1,
         "k" | "kb" | "kib" => 1 << 10,

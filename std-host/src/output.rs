@@ -20,6 +20,7 @@ use std::path::{Component, Path, PathBuf};
 
 /// Why an output could not be checked, staged or committed; every variant names the path.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum OutputError {
     /// The path has no file name (`..`, `/`).
     #[error("{}: not a file name", path.display())]

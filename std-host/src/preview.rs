@@ -18,6 +18,7 @@ use crate::scene::{CameraDesc, MaterialKind, Scene, SceneError};
 
 /// Why a preview could not be made or written.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum PreviewError {
     /// The scene could not be loaded.
     #[error(transparent)]

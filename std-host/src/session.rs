@@ -18,6 +18,7 @@ use crate::report::{Checkpoint, Recorder, ReportError, Schedule, Window, plot_sv
 
 /// A reference image that cannot be used (`--reference`).
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ReferenceError {
     /// It could not be read.
     #[error("--reference: {0}")]
@@ -43,6 +44,7 @@ pub enum ReferenceError {
 
 /// The outputs of a render could not be written ([`write_outputs`]); the old files are kept.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum WriteError {
     /// The image could not be encoded.
     #[error(transparent)]

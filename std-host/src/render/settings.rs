@@ -12,6 +12,16 @@ use crate::scene::Scene;
 /// A setting refused by [`RenderSettings::validate`] or a strategy name refused by
 /// [`parse_strategy`]. Each message starts with the setting's name as the CLI's flag spells
 /// it without the dashes (`radius 0: expected a finite value > 0`).
+///
+/// # Examples
+/// ```
+/// use bdpm_host::render::{SettingsError, parse_strategy};
+/// let e = parse_strategy("constant:2").unwrap_err();
+/// assert!(matches!(e, SettingsError::StrategyWeight { weight, .. } if weight == 2.0));
+/// // Any host error converts into `bdpm_host::Error`, with the same message.
+/// let any = bdpm_host::Error::from(e);
+/// assert!(any.to_string().starts_with("strategy 'constant:2': the constant weight 2"));
+/// ```
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SettingsError {

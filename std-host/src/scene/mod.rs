@@ -29,6 +29,24 @@ pub use desc::{
 /// A scene could not be loaded or is invalid: where (file, line, field) and what
 /// ([`SceneErrorKind`]). Displayed as `FILE:LINE: FIELD: MESSAGE` (`FILE: FIELD: MESSAGE`
 /// without a line).
+///
+/// # Examples
+/// ```
+/// use bdpm_host::scene::{SceneErrorKind, SceneValue, parse_toml};
+/// let text = "name = \"t\"\n[camera]\nposition = [0.0, 0.0, -2.0]\nforward = [0.0, 0.0, 1.0]\n\
+///             up = [0.0, 1.0, 0.0]\nhfov_deg = 190.0\nwidth = 8\nheight = 8\n";
+/// let desc = parse_toml(text, "t.toml").unwrap();
+/// let e = bdpm_host::scene::Scene::from_desc(desc, "t.toml", Some(text), None).unwrap_err();
+/// assert_eq!((e.line, e.field.as_str()), (Some(6), "camera.hfov_deg"));
+/// assert!(matches!(
+///     *e.message,
+///     SceneErrorKind::Invalid { value: SceneValue::Number(v), .. } if v == 190.0
+/// ));
+/// assert_eq!(
+///     e.to_string(),
+///     "t.toml:6: camera.hfov_deg: expected degrees in (0, 180), got 190"
+/// );
+/// ```
 #[derive(Debug, thiserror::Error)]
 #[error("{file}{}: {field}: {message}", at_line(*.line))]
 pub struct SceneError {

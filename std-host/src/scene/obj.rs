@@ -17,6 +17,7 @@ fn normalize(v: [f32; 3]) -> [f32; 3] {
 
 /// Why an OBJ file could not be loaded; every variant names the file.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ObjError {
     /// The bounded read refused or failed.
     #[error(transparent)]
