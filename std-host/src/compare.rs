@@ -17,9 +17,31 @@ use bdpm_core::mis::Strategy;
 use bdpm_core::sampling::lum;
 
 use crate::render::{
-    ContinuationRule, FrozenStore, Prepared, RenderSettings, Weights, continuation_name,
-    parse_continuation, parse_strategy, parse_weights, strategy_name, weights_name,
+    ContinuationRule, FrozenStore, Prepared, RenderError, RenderSettings, SettingsError, Weights,
+    continuation_name, parse_continuation, parse_strategy, parse_weights, strategy_name,
+    weights_name,
 };
+
+/// An entry that does not parse, too few runs, or a failed render.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CompareError {
+    /// `fixed:M` with M not in 1..=16.
+    #[error("'{text}': expected fixed:M with M from 1 to 16")]
+    FixedBdd {
+        /// The text given.
+        text: String,
+    },
+    /// Not a strategy name.
+    #[error(transparent)]
+    Strategy(#[from] SettingsError),
+    /// Fewer than 4 runs per entry.
+    #[error("runs {0}: expected at least 4")]
+    Runs(u64),
+    /// A render (or a frozen map) failed.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+}
 
 /// One entry of a comparison: a strategy, its BDD and (optionally) how its continuation is
 /// traced.
@@ -41,8 +63,8 @@ impl Entry {
     /// the weights of [`parse_weights`] (`optimal-box+roulette:0.1+cached`).
     ///
     /// # Errors
-    /// A message naming the text.
-    pub fn parse(text: &str, default_bdd: u32) -> Result<Self, String> {
+    /// [`CompareError::FixedBdd`] or [`CompareError::Strategy`], naming the text.
+    pub fn parse(text: &str, default_bdd: u32) -> Result<Self, CompareError> {
         let mut parts = text.split('+');
         let head = parts.next().unwrap_or_default();
         let (mut continuation, mut weights) = (None, None);
@@ -57,7 +79,7 @@ impl Entry {
                 .parse::<u32>()
                 .ok()
                 .filter(|&b| (1..=16).contains(&b))
-                .ok_or_else(|| format!("'{text}': expected fixed:M with M from 1 to 16"))?;
+                .ok_or_else(|| CompareError::FixedBdd { text: text.into() })?;
             return Ok(Self {
                 strategy: Strategy::Fixed,
                 bdd,
@@ -130,7 +152,7 @@ pub struct Measurement {
 /// error bars (at least 2 runs per batch).
 ///
 /// # Errors
-/// Settings or render failures, as messages.
+/// [`CompareError::Runs`], or a render's error (invalid settings included).
 pub fn compare(
     prepared: &Prepared<'_>,
     base: &RenderSettings,
@@ -138,9 +160,9 @@ pub fn compare(
     runs: u64,
     batches: usize,
     mut progress: impl FnMut(&str),
-) -> Result<Vec<Measurement>, String> {
+) -> Result<Vec<Measurement>, CompareError> {
     if runs < 4 {
-        return Err(format!("runs {runs}: expected at least 4"));
+        return Err(CompareError::Runs(runs));
     }
     let batches = batches.clamp(1, (runs / 2) as usize);
     let mut out = Vec::new();

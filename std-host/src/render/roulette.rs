@@ -15,7 +15,7 @@ use bdpm_core::mis::BallTerm;
 use bdpm_core::scene::SceneView;
 use bdpm_core::transport::{Mixing, ZVertex};
 
-use super::{ROULETTE_OTHER_VARIANCE, RenderSettings};
+use super::{ROULETTE_OTHER_VARIANCE, RenderError, RenderSettings};
 
 /// Pixel centres per axis of the probe grid (at most this squared probes).
 pub const ROULETTE_PROBE_SIDE: u32 = 32;
@@ -25,12 +25,12 @@ pub const ROULETTE_PROBE_SIDE: u32 = 32;
 /// free, which is the plain mixture's behaviour).
 ///
 /// # Errors
-/// A message when the weight scratch cannot be sized (never for sane frozen maps).
+/// [`RenderError::RouletteProbe`] when a frozen ball holds more than 2^24 photons.
 pub fn roulette_exchange_rate(
     sv: &SceneView<'_>,
     mixing: &Mixing<'_>,
     cost_ratio: f32,
-) -> Result<f32, String> {
+) -> Result<f32, RenderError> {
     let (w, h) = (sv.camera.width(), sv.camera.height());
     let mut stack = vec![StackEntry::default(); sv.bvh.stack_len()];
     let mut scratch = vec![BallTerm::default(); 1 << 12];
@@ -59,7 +59,7 @@ pub fn roulette_exchange_rate(
                     Err(e) if e.needed <= 1 << 24 => {
                         scratch.resize(e.needed.next_power_of_two(), BallTerm::default())
                     }
-                    Err(e) => return Err(format!("roulette probe: {e}")),
+                    Err(e) => return Err(RenderError::RouletteProbe(e)),
                 }
             };
             if j0.is_finite() {
@@ -88,7 +88,7 @@ pub fn continuation_for(
     sv: &SceneView<'_>,
     mixing: &Mixing<'_>,
     settings: &RenderSettings,
-) -> Result<bdpm_core::transport::mixed::Continuation, String> {
+) -> Result<bdpm_core::transport::mixed::Continuation, RenderError> {
     use bdpm_core::transport::mixed::Continuation;
     Ok(match settings.continuation {
         super::ContinuationRule::Always => Continuation::Always,
