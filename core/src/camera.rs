@@ -152,6 +152,25 @@ impl Camera {
         Ray::new(self.position, [d[0] * inv, d[1] * inv, d[2] * inv])
     }
 
+    /// The solid-angle pdf of a primary ray in unit direction `dir` when the pixel and the
+    /// offset within it are uniform over the image: `1/(A cos³θ)`, `A` the image's area at
+    /// unit distance and θ the angle to the view direction; 0 behind the camera.
+    ///
+    /// # Examples
+    /// ```
+    /// use bdpm_core::camera::Camera;
+    /// let c = Camera::new([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0], 90.0, 4, 4).unwrap();
+    /// // 90° wide and square: the image spans 2 × 2 at unit distance.
+    /// assert!((c.direction_pdf([0.0, 0.0, 1.0]) - 0.25).abs() < 1e-5);
+    /// assert_eq!(c.direction_pdf([0.0, 0.0, -1.0]), 0.0);
+    /// ```
+    pub fn direction_pdf(&self, dir: [f32; 3]) -> f32 {
+        let c = dir[0] * self.forward[0] + dir[1] * self.forward[1] + dir[2] * self.forward[2];
+        let area = self.width as f32 * self.height as f32 * self.pitch * self.pitch;
+        let pdf = 1.0 / (area * c * c * c);
+        if c > 0.0 && pdf.is_finite() { pdf } else { 0.0 }
+    }
+
     /// The ray through pixel `(x, y)` at offset `u ∈ [0, 1)²` within it (box filter):
     /// `ray(x + u₀, y + u₁)`.
     #[inline]

@@ -70,6 +70,10 @@ pub enum Strategy {
     /// `w1 = C` wherever the camera can sample the direction (zero-pdf rule and Rule S still
     /// give 0).
     Constant(f32),
+    /// The correlation-aware balance heuristic of Grittmann, Georgiev and Slusallek (EG 2021)
+    /// between the two merges (at z_M and at z_{M+1}), without a frozen map
+    /// ([`WeightContext::camis`]).
+    Camis,
 }
 
 impl Strategy {
@@ -296,6 +300,17 @@ pub struct WeightContext {
     /// and divided by it (`docs/method.md` §3.9: the camera pdf becomes `p·q`, so
     /// `D′ = κf + h(λ + η)/p`); [`WeightContext::with_roulette`] chooses it.
     pub survival: f64,
+    /// [`Strategy::Camis`]: the camera prefix's acceptance product up to z_M,
+    /// `Π_m min(1, A_c p_m)` (`p_m` the area pdf of z_m, `A_c` the acceptance area); 1 for
+    /// the others.
+    pub prefix_acceptance: f64,
+    /// [`Strategy::Camis`]: the acceptance area `A_c = π (d₁ tan 1°)²` (`d₁` the primary
+    /// distance); 0 for the others.
+    pub acceptance_area: f64,
+    /// [`Strategy::Camis`]: `1/N`, the floor of a correlation ratio (N light paths), and
+    /// whether z_M is the primary vertex (its merges are not correlated) as its sign: negative
+    /// for a primary z_M. 0 for the others.
+    pub correlation_floor: f64,
 }
 
 impl WeightContext {
@@ -335,6 +350,9 @@ impl WeightContext {
             kappa,
             b,
             survival: 1.0,
+            prefix_acceptance: 1.0,
+            acceptance_area: 0.0,
+            correlation_floor: 0.0,
         }
     }
 
@@ -355,6 +373,9 @@ impl WeightContext {
             kappa,
             b: 0.0,
             survival: 1.0,
+            prefix_acceptance: 1.0,
+            acceptance_area: 0.0,
+            correlation_floor: 0.0,
         }
     }
 
@@ -376,6 +397,9 @@ impl WeightContext {
             kappa,
             b: 0.0,
             survival: 1.0,
+            prefix_acceptance: 1.0,
+            acceptance_area: 0.0,
+            correlation_floor: 0.0,
         })
     }
 
@@ -388,6 +412,9 @@ impl WeightContext {
             kappa,
             b: 0.0,
             survival: 1.0,
+            prefix_acceptance: 1.0,
+            acceptance_area: 0.0,
+            correlation_floor: 0.0,
         }
     }
 
@@ -468,12 +495,77 @@ impl WeightContext {
                 kappa,
                 b: 0.0,
                 survival: 0.0,
+                prefix_acceptance: 1.0,
+                acceptance_area: 0.0,
+                correlation_floor: 0.0,
             };
         }
         rescale_survival(terms, kappa, current, best_p);
         let mut ctx = solve(terms);
         ctx.survival = best_p;
         ctx
+    }
+
+    /// The correlation-aware balance heuristic (CAMIS: Grittmann, Georgiev, Slusallek,
+    /// *Correlation-Aware Multiple Importance Sampling for Bidirectional Rendering
+    /// Algorithms*, EG 2021) adapted to the two merges of the mixture: the merge at z_M
+    /// (density `N·S·p_L(y → z_M)`) and the merge at z_{M+1} after the camera sampled it
+    /// (`p_C(z_M → y)·N·S`), each merge count scaled by its correlation ratio
+    /// `R_i = c_i/(c_i + ℓ_i − c_i ℓ_i)`, floored at `1/N`: `c_i` the camera prefix's
+    /// acceptance product up to the merge vertex, `ℓ_i` the light suffix's. Here
+    ///
+    /// * `ℓ_i = 1` for both merges: the light subpath beyond the third vertex y is not an
+    ///   argument of the weight (the photon side does not know it), so it is taken as fully
+    ///   dense — then `R_i = max(c_i, 1/N)`;
+    /// * a primary z_M has `R_M = 1` (primary merges are not correlated, as in CAMIS);
+    /// * the light path's scattering pdf at y towards z_M is that of a cosine lobe
+    ///   (`|cos_y|/π`; exact for Lambertian y; the incoming direction at y is unknown to the
+    ///   camera side);
+    /// * the acceptance area is CAMIS's `π (d₁ tan 1°)²` with `d₁` the primary distance.
+    ///
+    /// `prefix` is `c_M`, `area` is `A_c`, `light_paths` is N. See [`Self::camis_weight`].
+    pub fn camis(prefix: f64, primary: bool, area: f64, light_paths: u64) -> Self {
+        let floor = 1.0 / (light_paths.max(1) as f64);
+        Self {
+            strategy: Strategy::Camis,
+            g: 0.0,
+            kappa: 1.0,
+            b: 0.0,
+            survival: 1.0,
+            prefix_acceptance: if prefix.is_finite() {
+                prefix.clamp(0.0, 1.0)
+            } else {
+                1.0
+            },
+            acceptance_area: if area.is_finite() { area.max(0.0) } else { 0.0 },
+            correlation_floor: if primary { -floor } else { floor },
+        }
+    }
+
+    /// w1 of [`Self::camis`] for a direction with camera pdf `q` (solid angle) and `|cos|`
+    /// at z_M, seen from y with `|cos_y|` at distance² `dist2`:
+    /// `w1 = a/(a + |cos_z|)`, `a = π q R_{M+1}/R_M` (the two merge densities' ratio
+    /// `p_C R_{M+1} / (p_L R_M)` with `p_C = q |cos_y|/d²`, `p_L = (|cos_y|/π) |cos_z|/d²`).
+    /// 0 for zero-pdf directions and for the other strategies.
+    pub fn camis_weight(&self, cos_z: f64, q: f64, cos_y: f64, dist2: f64) -> f64 {
+        if self.strategy != Strategy::Camis
+            || !(q > 0.0 && q.is_finite() && dist2 > 0.0 && dist2.is_finite())
+        {
+            return 0.0;
+        }
+        let floor = self.correlation_floor.abs();
+        let accept_y = (self.acceptance_area * q * cos_y.abs() / dist2).min(1.0);
+        let accept_y = if accept_y.is_finite() { accept_y } else { 1.0 };
+        let r_next = (self.prefix_acceptance * accept_y).max(floor);
+        let r_here = if self.correlation_floor < 0.0 {
+            1.0
+        } else {
+            self.prefix_acceptance.max(floor)
+        };
+        let a = core::f64::consts::PI * q * r_next / r_here;
+        let w = ratio(a, a + cos_z.abs());
+        invariant!((0.0..=1.0).contains(&w), "camis weight outside [0, 1]");
+        w.min(1.0)
     }
 
     /// The balance baseline `κf/(κf + hλ)`.
@@ -484,6 +576,9 @@ impl WeightContext {
             kappa,
             b: 0.0,
             survival: 1.0,
+            prefix_acceptance: 1.0,
+            acceptance_area: 0.0,
+            correlation_floor: 0.0,
         }
     }
 
@@ -495,6 +590,9 @@ impl WeightContext {
             kappa: 1.0,
             b: 0.0,
             survival: 1.0,
+            prefix_acceptance: 1.0,
+            acceptance_area: 0.0,
+            correlation_floor: 0.0,
         }
     }
 
@@ -516,6 +614,8 @@ impl WeightContext {
                     0.0
                 }
             }
+            // Needs the third vertex's geometry: `camis_weight`.
+            Strategy::Camis => 0.0,
             Strategy::Balance => {
                 let d = denominator(self.kappa, f, cos, q, lambda, 0.0);
                 ratio(self.kappa * f, d)

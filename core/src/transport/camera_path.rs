@@ -29,7 +29,7 @@ use crate::bvh::StackEntry;
 use crate::direct::direct_delta;
 use crate::error::CapacityError;
 use crate::geometry::{Hit, Ray};
-use crate::mis::{BallTerm, WeightContext};
+use crate::mis::{BallTerm, Strategy, WeightContext};
 use crate::photon::{KindMask, PhotonKind};
 use crate::rng::KeyedRng;
 use crate::scene::SceneView;
@@ -130,6 +130,15 @@ pub fn trace_camera_sample(
         None => scene.bvh.intersect1(&ray, stack),
     };
     let mut tail = Tail::Walking;
+    // CAMIS's camera prefix (`WeightContext::camis`): the acceptance product of the
+    // non-specular vertices so far and the acceptance area from the primary distance.
+    let camis = mixing.is_some_and(|mx| mx.strategy == Strategy::Camis);
+    let primary_pdf = if camis {
+        f64::from(scene.camera.direction_pdf(ray.dir))
+    } else {
+        0.0
+    };
+    let (mut prefix_acceptance, mut acceptance_area) = (1.0f64, 0.0f64);
     for depth in 0..MAX_CAMERA_VERTICES {
         if depth > 0 {
             hit = scene.bvh.intersect1(&ray, stack);
@@ -217,6 +226,22 @@ pub fn trace_camera_sample(
             break;
         }
         m += 1;
+        if camis {
+            let cos = f64::from(wo[2].abs());
+            if m == 1 {
+                let tan = libm::tan(core::f64::consts::PI / 180.0);
+                let d1 = f64::from(sp.distance);
+                acceptance_area = core::f64::consts::PI * d1 * d1 * tan * tan;
+                // A_c · p_area(z_1) with p_area = p_dir |cos|/d₁²: the distance cancels.
+                prefix_acceptance =
+                    (core::f64::consts::PI * tan * tan * primary_pdf * cos).min(1.0);
+            } else if let Came::NonSpecular(pdf) = came {
+                let d = f64::from(sp.distance);
+                let p_area = f64::from(pdf) * cos / (d * d);
+                let step = (acceptance_area * p_area).min(1.0);
+                prefix_acceptance *= if step.is_finite() { step } else { 1.0 };
+            }
+        }
         // z_m: direct light (weight 1, m ≤ M).
         add_direct(
             scene,
@@ -258,7 +283,16 @@ pub fn trace_camera_sample(
                 }
                 Some(mx) => {
                     let z = ZVertex { sp, bsdf, wo };
-                    let ctx = mx.context_at(scene, &z, scratch)?;
+                    let ctx = if camis {
+                        WeightContext::camis(
+                            prefix_acceptance,
+                            m == 1,
+                            acceptance_area,
+                            maps.light_paths,
+                        )
+                    } else {
+                        mx.context_at(scene, &z, scratch)?
+                    };
                     if ctx.survival.is_nan() || ctx.survival <= 0.0 {
                         // The roulette chose fixed BDD M here (w1 ≡ 0): gather as fixed BDD M,
                         // no weights, no continuation beyond the BSDF half of z_M's NEE.

@@ -528,23 +528,33 @@ impl Mixing<'_> {
             Strategy::Fixed => return Ok(WeightContext::constant(0.0)),
             Strategy::Constant(c) => return Ok(WeightContext::constant(c)),
             Strategy::Balance => return Ok(WeightContext::balance(kappa)),
+            // The camera pass builds CAMIS's context from its prefix (`WeightContext::camis`).
+            Strategy::Camis => return Ok(WeightContext::camis(1.0, true, 0.0, 1)),
             Strategy::Optimal | Strategy::OptimalBox => {}
         }
         let Some(cache) = &self.cache else {
             return self.context_exact(z, scratch);
         };
         let wo = depends_on_outgoing(&z.bsdf).then_some(z.wo);
-        let Some((key, sp, wo)) = cache.canonical(scene, EntryKind::Context, &z.sp, wo) else {
+        let Some(key) = cache.key(EntryKind::Context, &z.sp, wo) else {
             return self.context_exact(z, scratch);
         };
-        let canon = ZVertex {
-            sp,
-            bsdf: z.bsdf,
-            wo,
-        };
-        let (g, lobe) = cache.get_or_compute(key, || {
-            self.context_exact(&canon, scratch)
-                .map(|c| (c.g.to_bits(), c.survival.to_bits()))
+        let (g, lobe) = cache.get_or_compute(key.key, || {
+            // A point the key cannot place has no canonical context: the exact one stands
+            // in (the same for every caller of this key, since it depends on the key only
+            // through the surface — never reached for surfaces inside the scene).
+            let ctx = match cache.canonical_point(scene, &z.sp, &key) {
+                Some((sp, wo)) => self.context_exact(
+                    &ZVertex {
+                        sp,
+                        bsdf: z.bsdf,
+                        wo,
+                    },
+                    scratch,
+                ),
+                None => self.context_exact(z, scratch),
+            };
+            ctx.map(|c| (c.g.to_bits(), c.survival.to_bits()))
         })?;
         Ok(WeightContext {
             strategy: self.strategy,
@@ -552,6 +562,9 @@ impl Mixing<'_> {
             kappa,
             b: 0.0,
             survival: f64::from_bits(lobe),
+            prefix_acceptance: 1.0,
+            acceptance_area: 0.0,
+            correlation_floor: 0.0,
         })
     }
 
@@ -770,6 +783,11 @@ impl Mixing<'_> {
         // photon's contribution altogether.)
         if wo_y[2] <= 0.0 {
             return 0.0;
+        }
+        if self.strategy == Strategy::Camis {
+            let d = sub(z.sp.position, y.position);
+            let dist2 = f64::from(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            return ctx.camis_weight(f64::from(wi[2]), q, f64::from(wo_y[2]), dist2);
         }
         // Sums pass through f32 on both paths (the caches are f32), so the cached and the
         // on-demand evaluation of one y give the same bits.

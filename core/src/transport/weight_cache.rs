@@ -26,7 +26,7 @@
 use core::sync::atomic::{AtomicU64, Ordering};
 
 use crate::scene::{SceneView, SurfacePoint};
-use crate::vector::{dot, sub};
+use crate::vector::{cross, dot, normalize, sub};
 
 /// Direction bins per axis of the projected hemisphere (32 × 32: about 3.6° at the pole).
 pub const DIRECTION_BINS: u32 = 32;
@@ -91,6 +91,17 @@ impl CacheKey {
     }
 }
 
+/// A key with its cell and the canonical outgoing direction (see [`WeightCache::key`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellKey {
+    /// The exact key.
+    pub key: CacheKey,
+    /// Integer cell coordinates.
+    pub cell: [i64; 3],
+    /// The bin-centre direction (local), `(0, 0, 1)` for one bin.
+    pub wo: [f32; 3],
+}
+
 /// The memo: caller-lent slots and the cell edge of the canonical points.
 ///
 /// # Examples
@@ -146,16 +157,11 @@ impl<'a> WeightCache<'a> {
             .count()
     }
 
-    /// The key and canonical point of `sp` with local outgoing direction `wo` (`None` for
-    /// `wo` when the BSDF does not depend on it: one bin). `None` when the cell coordinates
-    /// do not fit a key (then the caller evaluates at the exact point).
-    pub fn canonical(
-        &self,
-        scene: &SceneView<'_>,
-        kind: EntryKind,
-        sp: &SurfacePoint,
-        wo: Option<[f32; 3]>,
-    ) -> Option<(CacheKey, SurfacePoint, [f32; 3])> {
+    /// The key of `sp` with local outgoing direction `wo` (`None` for `wo` when the BSDF does
+    /// not depend on it: one bin), and what [`Self::canonical_point`] needs to place its
+    /// canonical point. `None` when the cell coordinates do not fit a key (then the caller
+    /// evaluates at the exact point). Cheap: the canonical point is only built on a miss.
+    pub fn key(&self, kind: EntryKind, sp: &SurfacePoint, wo: Option<[f32; 3]>) -> Option<CellKey> {
         let mut cell = [0i64; 3];
         for (slot, &x) in cell.iter_mut().zip(&sp.position) {
             let c = libm::floorf(x * self.inv_cell);
@@ -168,18 +174,47 @@ impl<'a> WeightCache<'a> {
             None => (0u32, [0.0, 0.0, 1.0]),
             Some(w) => direction_bin(w)?,
         };
-        let centre = [0, 1, 2].map(|a| (cell[a] as f32 + 0.5) * self.cell);
-        // Project the centre onto the triangle's plane.
-        let n = sp.geometric_normal;
-        let off = dot(sub(centre, sp.position), n);
-        let point = [0, 1, 2].map(|a| centre[a] - off * n[a]);
-        let canon = scene.surface_at(sp.prim, point)?;
         let pack = |c: i64| (c + CELL_LIMIT) as u64 & ((1 << 21) - 1);
-        let key = CacheKey {
-            a: (kind as u64) | (u64::from(bin) << 1) | (u64::from(sp.prim) << 12),
-            b: pack(cell[0]) | (pack(cell[1]) << 21) | (pack(cell[2]) << 42),
-        };
-        Some((key, canon, wo_canon))
+        Some(CellKey {
+            key: CacheKey {
+                a: (kind as u64) | (u64::from(bin) << 1) | (u64::from(sp.prim) << 12),
+                b: pack(cell[0]) | (pack(cell[1]) << 21) | (pack(cell[2]) << 42),
+            },
+            cell,
+            wo: wo_canon,
+        })
+    }
+
+    /// The canonical point of a key from [`Self::key`] for the surface `sp` it was made
+    /// from: its cell's centre projected onto `sp`'s triangle plane, with the bin-centre
+    /// direction.
+    pub fn canonical_point(
+        &self,
+        scene: &SceneView<'_>,
+        sp: &SurfacePoint,
+        key: &CellKey,
+    ) -> Option<(SurfacePoint, [f32; 3])> {
+        let centre = [0, 1, 2].map(|a| (key.cell[a] as f32 + 0.5) * self.cell);
+        // The plane from the triangle's own vertices, never from the hit point: every caller
+        // of a key must get the same bits.
+        let tri = scene.arrays.triangles.get(sp.prim as usize)?;
+        let n = normalize(cross(sub(tri.v1, tri.v0), sub(tri.v2, tri.v0)))?;
+        let off = dot(sub(centre, tri.v0), n);
+        let point = [0, 1, 2].map(|a| centre[a] - off * n[a]);
+        Some((scene.surface_at(sp.prim, point)?, key.wo))
+    }
+
+    /// [`Self::key`] and [`Self::canonical_point`] together.
+    pub fn canonical(
+        &self,
+        scene: &SceneView<'_>,
+        kind: EntryKind,
+        sp: &SurfacePoint,
+        wo: Option<[f32; 3]>,
+    ) -> Option<(CacheKey, SurfacePoint, [f32; 3])> {
+        let k = self.key(kind, sp, wo)?;
+        let (canon, wo) = self.canonical_point(scene, sp, &k)?;
+        Some((k.key, canon, wo))
     }
 
     /// The value of `key`, computing it with `compute` when absent (and storing it when a

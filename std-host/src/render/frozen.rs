@@ -150,6 +150,17 @@ impl FrozenStore {
     /// # Errors
     /// A [`RenderError`] if a pass or the grid fails.
     pub fn build(sv: &SceneView<'_>, settings: &RenderSettings) -> Result<Self, RenderError> {
+        if settings.strategy == bdpm_core::mis::Strategy::Camis {
+            // CAMIS needs no frozen map: no pilot pass, no caches.
+            return Ok(Self {
+                photons: Vec::new(),
+                cache: Vec::new(),
+                radius: settings.frozen_radius_used(),
+                paths: 0,
+                // The smallest valid grid (one bucket) over no photons.
+                storage: GridStorage::new(1),
+            });
+        }
         let (paths, radius) = if settings.frozen_paths == 0 && settings.frozen_radius == 0.0 {
             default_frozen_size(sv, settings)?
         } else {

@@ -273,8 +273,10 @@ impl<'s> Prepared<'s> {
         stats.frozen_photons = store.as_ref().map_or(0, |f| f.photons.len() as u64);
         let frozen_paths = store.as_ref().map_or(0, |f| f.paths);
         stats.frozen_paths = frozen_paths;
+        // CAMIS reads no frozen map: an empty one stands in (its weights never query it).
+        let camis = settings.strategy == Strategy::Camis;
         let frozen_map = match store {
-            Some(f) if !f.photons.is_empty() => Some(f.map()?),
+            Some(f) if !f.photons.is_empty() || camis => Some(f.map()?),
             _ => None,
         };
         stats.frozen_build = fs.elapsed();
@@ -383,7 +385,9 @@ impl<'s> Prepared<'s> {
                     // The exact Lambertian-origin shortcut (`docs/method.md` rule 4) pays when
                     // more photon lookups are expected (samples × photons per gather, probed
                     // at up to 256 photon positions) than there are photons. The weights are
-                    // the same bits either way, so this choice cannot change the image.
+                    // the same bits either way, so this choice cannot change the image. With
+                    // `--weights cached` the memo already makes origin weights cheap, and the
+                    // precompute measured slower (5.34 against 5.00 CPU-s on svcm-point).
                     let samples = npix as u64 * u64::from(settings.samples_per_pixel);
                     let per_gather = dgrid.as_ref().map_or(0.0, |g| {
                         let stride = (diffuse.len() / 256).max(1);
@@ -400,7 +404,10 @@ impl<'s> Prepared<'s> {
                         found as f64 / probes.max(1) as f64
                     });
                     let origin_cache: Vec<FrozenEntry> = match &mixing {
-                        Some(mx) if samples as f64 * per_gather >= diffuse.len() as f64 => {
+                        Some(mx)
+                            if mx.cache.is_none()
+                                && samples as f64 * per_gather >= diffuse.len() as f64 =>
+                        {
                             parallel_map(&diffuse, settings.threads, |p| mx.origin_entry(sv, p))
                         }
                         _ => Vec::new(),

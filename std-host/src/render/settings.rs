@@ -73,7 +73,7 @@ pub enum SettingsError {
     },
     /// Not a strategy name.
     #[error(
-        "strategy '{text}': expected fixed, optimal, optimal-box, balance or constant:C (C a number in [0, 1])"
+        "strategy '{text}': expected fixed, optimal, optimal-box, balance, camis or constant:C (C a number in [0, 1])"
     )]
     UnknownStrategy {
         /// The text given.
@@ -106,6 +106,7 @@ pub fn parse_strategy(text: &str) -> Result<Strategy, SettingsError> {
         "optimal" => Ok(Strategy::Optimal),
         "optimal-box" => Ok(Strategy::OptimalBox),
         "balance" => Ok(Strategy::Balance),
+        "camis" => Ok(Strategy::Camis),
         _ => match text.strip_prefix("constant:").map(str::parse::<f32>) {
             Some(Ok(c)) if (0.0..=1.0).contains(&c) => Ok(Strategy::Constant(c)),
             Some(Ok(c)) => Err(SettingsError::StrategyWeight {
@@ -205,6 +206,7 @@ pub fn strategy_name(s: Strategy) -> String {
         Strategy::Optimal => "optimal".into(),
         Strategy::OptimalBox => "optimal-box".into(),
         Strategy::Balance => "balance".into(),
+        Strategy::Camis => "camis".into(),
         Strategy::Constant(c) => format!("constant:{c}"),
     }
 }
