@@ -19,7 +19,7 @@
 //! roulette (the BDD bounds their non-specular length; [`MAX_CAMERA_VERTICES`] bounds
 //! specular chains).
 
-use super::mixed::{Mixing, ZVertex};
+use super::mixed::{Continuation, Mixing, ZVertex};
 use super::{
     AreaDirect, MAX_CAMERA_VERTICES, PhotonMaps, add_scaled, emission_found, emission_mis_weight,
     gather_sum, gathered_direct_or_caustic, mul3, nee_area, within_depth_cap,
@@ -29,7 +29,7 @@ use crate::bvh::StackEntry;
 use crate::direct::direct_delta;
 use crate::error::CapacityError;
 use crate::geometry::{Hit, Ray};
-use crate::mis::{BallTerm, WeightContext};
+use crate::mis::{BallTerm, Strategy, WeightContext};
 use crate::photon::{KindMask, PhotonKind};
 use crate::rng::KeyedRng;
 use crate::scene::SceneView;
@@ -130,6 +130,15 @@ pub fn trace_camera_sample(
         None => scene.bvh.intersect1(&ray, stack),
     };
     let mut tail = Tail::Walking;
+    // CAMIS's camera prefix (`WeightContext::camis`): the acceptance product of the
+    // non-specular vertices so far and the acceptance area from the primary distance.
+    let camis = mixing.is_some_and(|mx| mx.strategy == Strategy::Camis);
+    let primary_pdf = if camis {
+        f64::from(scene.camera.direction_pdf(ray.dir))
+    } else {
+        0.0
+    };
+    let (mut prefix_acceptance, mut acceptance_area) = (1.0f64, 0.0f64);
     for depth in 0..MAX_CAMERA_VERTICES {
         if depth > 0 {
             hit = scene.bvh.intersect1(&ray, stack);
@@ -217,6 +226,22 @@ pub fn trace_camera_sample(
             break;
         }
         m += 1;
+        if camis {
+            let cos = f64::from(wo[2].abs());
+            if m == 1 {
+                let tan = libm::tan(core::f64::consts::PI / 180.0);
+                let d1 = f64::from(sp.distance);
+                acceptance_area = core::f64::consts::PI * d1 * d1 * tan * tan;
+                // A_c · p_area(z_1) with p_area = p_dir |cos|/d₁²: the distance cancels.
+                prefix_acceptance =
+                    (core::f64::consts::PI * tan * tan * primary_pdf * cos).min(1.0);
+            } else if let Came::NonSpecular(pdf) = came {
+                let d = f64::from(sp.distance);
+                let p_area = f64::from(pdf) * cos / (d * d);
+                let step = (acceptance_area * p_area).min(1.0);
+                prefix_acceptance *= if step.is_finite() { step } else { 1.0 };
+            }
+        }
         // z_m: direct light (weight 1, m ≤ M).
         add_direct(
             scene,
@@ -258,19 +283,44 @@ pub fn trace_camera_sample(
                 }
                 Some(mx) => {
                     let z = ZVertex { sp, bsdf, wo };
-                    let ctx = mx.context_at(&z, scratch)?;
-                    if let Some(grid) = maps.diffuse {
-                        let kinds = KindMask::only(PhotonKind::Diffuse);
-                        let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |i, p| {
-                            if !within_depth_cap(p.bounces, m) {
-                                return 0.0;
-                            }
-                            let cached = mx.origin_cache.and_then(|c| c.get(i as usize));
-                            mx.photon_w0_cached(scene, &ctx, &z, p, cached) as f32
-                        });
-                        add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+                    let ctx = if camis {
+                        WeightContext::camis(
+                            prefix_acceptance,
+                            m == 1,
+                            acceptance_area,
+                            maps.light_paths,
+                        )
+                    } else {
+                        mx.context_at(scene, &z, scratch)?
+                    };
+                    if ctx.survival.is_nan() || ctx.survival <= 0.0 {
+                        // The roulette chose fixed BDD M here (w1 ≡ 0): gather as fixed BDD M,
+                        // no weights, no continuation beyond the BSDF half of z_M's NEE.
+                        if let Some(grid) = maps.diffuse {
+                            let kinds = KindMask::only(PhotonKind::Diffuse);
+                            let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |_, p| {
+                                f32::from(u8::from(within_depth_cap(p.bounces, m)))
+                            });
+                            add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+                        }
+                        if !nee_on {
+                            break;
+                        }
+                        tail = Tail::NeeHalf;
+                    } else {
+                        if let Some(grid) = maps.diffuse {
+                            let kinds = KindMask::only(PhotonKind::Diffuse);
+                            let s = gather_sum(grid, maps.radius, kinds, &sp, &bsdf, wo, |i, p| {
+                                if !within_depth_cap(p.bounces, m) {
+                                    return 0.0;
+                                }
+                                let cached = mx.origin_cache.and_then(|c| c.get(i as usize));
+                                mx.photon_w0_cached(scene, &ctx, &z, p, cached) as f32
+                            });
+                            add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
+                        }
+                        tail = Tail::Mixed(ctx, z);
                     }
-                    tail = Tail::Mixed(ctx, z);
                 }
             }
         }
@@ -279,6 +329,18 @@ pub fn trace_camera_sample(
             break;
         };
         throughput = mul3(throughput, s.weight());
+        // The continuation roulette (`mixed::Continuation`): drawn after the direction, so
+        // a surviving continuation follows the same direction as without roulette (paired
+        // comparisons at equal seeds stay correlated); a survivor carries 1/p.
+        if let (Tail::Mixed(ctx, _), Some(mx)) = (&tail, mixing) {
+            let p = ctx.survival as f32;
+            if p < 1.0 && mx.continuation != Continuation::Always {
+                if rng.next_f32() >= p {
+                    break;
+                }
+                throughput = throughput.map(|c| c / p);
+            }
+        }
         came = Came::NonSpecular(s.pdf);
         ray = sp.scatter(wo, s.wi);
     }

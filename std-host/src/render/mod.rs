@@ -26,20 +26,25 @@ use bdpm_core::light::Light;
 use bdpm_core::mis::{BallTerm, Strategy};
 use bdpm_core::photon::Photon;
 use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
-use bdpm_core::transport::mixed::{density_ratio, origin_entry};
+use bdpm_core::transport::mixed::density_ratio;
+use bdpm_core::transport::weight_cache::{CacheSlot, WeightCache};
 use bdpm_core::transport::{
     AreaDirect, CameraConfig, FrozenEntry, FrozenMap, LightPathConfig, Mixing, PhotonMaps,
     path_trace_sample, trace_camera_sample,
 };
 
-use crate::accel::{BuildQuality, Bvh, WideBvh};
+use crate::accel::{AccelError, BuildQuality, Bvh, WideBvh};
 use crate::scene::{MaterialKind, Scene};
+use bdpm_core::photon::GridError;
+use bdpm_core::scene::SceneViewError;
+use bdpm_core::{BvhError, CapacityError};
 
 mod camera_pass;
 mod frozen;
 mod light_pass;
 mod maps;
 mod parallel;
+mod roulette;
 mod settings;
 mod stats;
 
@@ -48,8 +53,49 @@ pub use frozen::*;
 pub use light_pass::*;
 pub use maps::*;
 pub use parallel::*;
+pub use roulette::*;
 pub use settings::*;
 pub use stats::*;
+
+/// Why a scene could not be prepared or rendered.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RenderError {
+    /// The settings are invalid (checked before any work).
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    /// The BVH could not be built.
+    #[error(transparent)]
+    Accel(#[from] AccelError),
+    /// The core rejected the BVH.
+    #[error(transparent)]
+    Bvh(#[from] BvhError),
+    /// The scene's camera is invalid (does not happen for a loaded scene).
+    #[error("{scene}: the camera is invalid")]
+    Camera {
+        /// The scene's source.
+        scene: String,
+    },
+    /// The core rejected the scene arrays.
+    #[error("{scene}: {source}")]
+    SceneView {
+        /// The scene's source.
+        scene: String,
+        /// The core's error.
+        #[source]
+        source: SceneViewError,
+    },
+    /// A photon grid could not be built.
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    /// The core refused a light-path chunk (does not happen: chunks are retraced at the
+    /// size it reports).
+    #[error("photon pass: {0}")]
+    PhotonPass(#[source] CapacityError),
+    /// A frozen ball too large for the roulette probe's scratch (more than 2^24 photons).
+    #[error("roulette probe: {0}")]
+    RouletteProbe(#[source] CapacityError),
+}
 
 /// A scene with its acceleration structure and core arrays, ready to render many times.
 #[derive(Debug)]
@@ -72,11 +118,11 @@ impl<'s> Prepared<'s> {
     /// Builds the BVH and the core arrays.
     ///
     /// # Errors
-    /// A message if the BVH cannot be built.
-    pub fn new(scene: &'s Scene, quality: BuildQuality) -> Result<Self, String> {
+    /// [`RenderError::Accel`] if the BVH cannot be built.
+    pub fn new(scene: &'s Scene, quality: BuildQuality) -> Result<Self, RenderError> {
         let start = Instant::now();
-        let bvh = Bvh::build(&scene.triangles, quality).map_err(|e| e.to_string())?;
-        let wide = WideBvh::from_bvh2(&bvh).map_err(|e| e.to_string())?;
+        let bvh = Bvh::build(&scene.triangles, quality)?;
+        let wide = WideBvh::from_bvh2(&bvh)?;
         let build_time = start.elapsed();
         let lights = scene.core_lights();
         let mut light_of_triangle = vec![NO_LIGHT; scene.triangles.len()];
@@ -102,13 +148,15 @@ impl<'s> Prepared<'s> {
     /// the passes themselves).
     ///
     /// # Errors
-    /// A message if the core rejects the scene.
-    pub fn with_view<R>(&self, f: impl FnOnce(&SceneView<'_>) -> R) -> Result<R, String> {
-        let view = self.wide.view().map_err(|e| e.to_string())?;
+    /// A [`RenderError`] if the core rejects the scene.
+    pub fn with_view<R>(&self, f: impl FnOnce(&SceneView<'_>) -> R) -> Result<R, RenderError> {
+        let view = self.wide.view()?;
         let camera = self
             .scene
             .core_camera()
-            .ok_or_else(|| format!("{}: the camera is invalid", self.scene.source))?;
+            .ok_or_else(|| RenderError::Camera {
+                scene: self.scene.source.clone(),
+            })?;
         let arrays = SceneArrays {
             triangles: &self.scene.triangles,
             shading_normals: &self.scene.normals,
@@ -128,19 +176,22 @@ impl<'s> Prepared<'s> {
             &mut cdf_nee,
             &mut resolved,
         )
-        .map_err(|e| format!("{}: {e}", self.scene.source))?;
+        .map_err(|source| RenderError::SceneView {
+            scene: self.scene.source.clone(),
+            source,
+        })?;
         Ok(f(&sv))
     }
 
     /// Renders with `settings`, calling `on_iteration` after every iteration.
     ///
     /// # Errors
-    /// A message for invalid settings or a scene the core rejects.
+    /// A [`RenderError`]: invalid settings or a scene the core rejects.
     pub fn render(
         &self,
         settings: &RenderSettings,
         mut on_iteration: impl FnMut(&IterationReport<'_>),
-    ) -> Result<RenderOutput, String> {
+    ) -> Result<RenderOutput, RenderError> {
         settings.validate()?;
         self.with_view(|sv| self.render_view(sv, settings, None, &mut on_iteration))?
     }
@@ -155,7 +206,7 @@ impl<'s> Prepared<'s> {
         settings: &RenderSettings,
         frozen: &mut FrozenStore,
         mut on_iteration: impl FnMut(&IterationReport<'_>),
-    ) -> Result<RenderOutput, String> {
+    ) -> Result<RenderOutput, RenderError> {
         settings.validate()?;
         self.with_view(|sv| self.render_view(sv, settings, Some(frozen), &mut on_iteration))?
     }
@@ -164,7 +215,7 @@ impl<'s> Prepared<'s> {
     ///
     /// # Errors
     /// As [`Self::render`].
-    pub fn build_frozen(&self, settings: &RenderSettings) -> Result<FrozenStore, String> {
+    pub fn build_frozen(&self, settings: &RenderSettings) -> Result<FrozenStore, RenderError> {
         settings.validate()?;
         self.with_view(|sv| FrozenStore::build(sv, settings))?
     }
@@ -175,7 +226,7 @@ impl<'s> Prepared<'s> {
         settings: &RenderSettings,
         frozen: Option<&mut FrozenStore>,
         on_iteration: &mut impl FnMut(&IterationReport<'_>),
-    ) -> Result<RenderOutput, String> {
+    ) -> Result<RenderOutput, RenderError> {
         let start = Instant::now();
         let camera = sv.camera;
         let (w, h) = (camera.width(), camera.height());
@@ -222,11 +273,24 @@ impl<'s> Prepared<'s> {
         stats.frozen_photons = store.as_ref().map_or(0, |f| f.photons.len() as u64);
         let frozen_paths = store.as_ref().map_or(0, |f| f.paths);
         stats.frozen_paths = frozen_paths;
+        // CAMIS reads no frozen map: an empty one stands in (its weights never query it).
+        let camis = settings.strategy == Strategy::Camis;
         let frozen_map = match store {
-            Some(f) if !f.photons.is_empty() => Some(f.map()?),
+            Some(f) if !f.photons.is_empty() || camis => Some(f.map()?),
             _ => None,
         };
         stats.frozen_build = fs.elapsed();
+        // The cheap-weights memo (`bdpm_core::transport::weight_cache`), kept across
+        // iterations and emptied whenever ν changes (a shrinking radius).
+        let memo_slots: Vec<CacheSlot> = match (&frozen_map, settings.weights) {
+            (Some(_), Weights::Cached) if settings.strategy.uses_frozen_map() => (0
+                ..weight_cache_slots(stats.frozen_photons))
+                .map(|_| CacheSlot::new())
+                .collect(),
+            _ => Vec::new(),
+        };
+        let memo = WeightCache::new(&memo_slots, WEIGHT_CACHE_CELL_FACTOR * frozen_radius);
+        let mut memo_tag: Option<(u64, u32)> = None;
         let mut t = 0u32;
         loop {
             let radius = settings.radius_at(t);
@@ -289,11 +353,41 @@ impl<'s> Prepared<'s> {
                             frozen_radius,
                         ),
                         origin_cache: None,
+                        continuation: bdpm_core::transport::mixed::Continuation::Always,
+                        cache: memo,
                     });
+                    if let Some(mx) = mixing.as_mut() {
+                        mx.continuation = continuation_for(sv, mx, settings)?;
+                        stats.roulette_lambda = match mx.continuation {
+                            bdpm_core::transport::mixed::Continuation::Roulette {
+                                lambda, ..
+                            } => lambda,
+                            _ => 0.0,
+                        };
+                    }
+                    // The memo's contexts depend on ν and the roulette's λ: empty it when
+                    // either changes (every iteration with a shrinking radius).
+                    if let (Some(mx), Some(m)) = (&mixing, &memo) {
+                        let lambda = match mx.continuation {
+                            bdpm_core::transport::mixed::Continuation::Roulette {
+                                lambda, ..
+                            } => lambda,
+                            _ => 0.0,
+                        };
+                        let tag = (mx.nu.to_bits(), lambda.to_bits());
+                        if memo_tag != Some(tag) {
+                            if memo_tag.is_some() {
+                                m.clear();
+                            }
+                            memo_tag = Some(tag);
+                        }
+                    }
                     // The exact Lambertian-origin shortcut (`docs/method.md` rule 4) pays when
                     // more photon lookups are expected (samples × photons per gather, probed
                     // at up to 256 photon positions) than there are photons. The weights are
-                    // the same bits either way, so this choice cannot change the image.
+                    // the same bits either way, so this choice cannot change the image. With
+                    // `--weights cached` the memo already makes origin weights cheap, and the
+                    // precompute measured slower (5.34 against 5.00 CPU-s on svcm-point).
                     let samples = npix as u64 * u64::from(settings.samples_per_pixel);
                     let per_gather = dgrid.as_ref().map_or(0.0, |g| {
                         let stride = (diffuse.len() / 256).max(1);
@@ -310,10 +404,11 @@ impl<'s> Prepared<'s> {
                         found as f64 / probes.max(1) as f64
                     });
                     let origin_cache: Vec<FrozenEntry> = match &mixing {
-                        Some(mx) if samples as f64 * per_gather >= diffuse.len() as f64 => {
-                            parallel_map(&diffuse, settings.threads, |p| {
-                                origin_entry(sv, &mx.frozen, p)
-                            })
+                        Some(mx)
+                            if mx.cache.is_none()
+                                && samples as f64 * per_gather >= diffuse.len() as f64 =>
+                        {
+                            parallel_map(&diffuse, settings.threads, |p| mx.origin_entry(sv, p))
                         }
                         _ => Vec::new(),
                     };
@@ -392,6 +487,10 @@ impl<'s> Prepared<'s> {
         }
         let inv = 1.0 / f64::from(t);
         let image = sum.iter().map(|s| s.map(|c| (c * inv) as f32)).collect();
+        if let Some(m) = &memo {
+            stats.memo_entries = m.occupied();
+            stats.memo_slots = memo_slots.len();
+        }
         stats.total = start.elapsed();
         Ok(RenderOutput {
             width: w,

@@ -1,5 +1,5 @@
 //! Render settings: what a render is asked to do (method, BDD, radius schedule, budget,
-//! strategy, frozen-map size), their validation, and strategy names.
+//! strategy, frozen-map size), their validation ([`SettingsError`]), and strategy names.
 
 use std::time::Duration;
 
@@ -9,25 +9,193 @@ use bdpm_core::transport::AreaDirect;
 use crate::accel::BuildQuality;
 use crate::scene::Scene;
 
+/// A setting refused by [`RenderSettings::validate`] or a strategy name refused by
+/// [`parse_strategy`]. Each message starts with the setting's name as the CLI's flag spells
+/// it without the dashes (`radius 0: expected a finite value > 0`).
+///
+/// # Examples
+/// ```
+/// use bdpm_host::render::{SettingsError, parse_strategy};
+/// let e = parse_strategy("constant:2").unwrap_err();
+/// assert!(matches!(e, SettingsError::StrategyWeight { weight, .. } if weight == 2.0));
+/// // Any host error converts into `bdpm_host::Error`, with the same message.
+/// let any = bdpm_host::Error::from(e);
+/// assert!(any.to_string().starts_with("strategy 'constant:2': the constant weight 2"));
+/// ```
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SettingsError {
+    /// BDD outside 1..=16.
+    #[error("bdd {0}: expected 1 to 16")]
+    Bdd(u32),
+    /// A radius that is not finite and positive.
+    #[error("radius {0}: expected a finite value > 0")]
+    Radius(f32),
+    /// α outside (0, 1].
+    #[error("alpha {0}: expected 0 < alpha <= 1")]
+    Alpha(f32),
+    /// Light paths per iteration outside 1..=2^30 (photon mapping).
+    #[error("photons {0}: expected 1 to 2^30 light paths per iteration")]
+    Photons(u64),
+    /// Samples per pixel outside 1..=65536.
+    #[error("spp {0}: expected 1 to 65536")]
+    SamplesPerPixel(u32),
+    /// Threads outside 1..=1024.
+    #[error("threads {0}: expected 1 to 1024")]
+    Threads(usize),
+    /// An iteration budget of 0.
+    #[error("iterations 0: expected at least 1")]
+    ZeroIterations,
+    /// Neither an iteration nor a time budget.
+    #[error("no budget: give iterations or time")]
+    NoBudget,
+    /// A frozen-map radius that is negative or not finite.
+    #[error("frozen-radius {0}: expected a finite value > 0 (0: default)")]
+    FrozenRadius(f32),
+    /// More than 2^30 frozen-map light paths.
+    #[error("frozen-photons {0}: expected at most 2^30")]
+    FrozenPhotons(u64),
+    /// A constant weight outside [0, 1].
+    #[error("strategy constant:{0}: expected a weight in [0, 1] (w0 = 1 - w1 would be negative)")]
+    ConstantWeight(f32),
+    /// A mixed strategy with the path tracer.
+    #[error("strategy: mixing needs --method bdpm")]
+    MixingNeedsBdpm,
+    /// `constant:C` with C outside [0, 1].
+    #[error(
+        "strategy '{text}': the constant weight {weight} is outside [0, 1] (w0 = 1 - w1 would be negative)"
+    )]
+    StrategyWeight {
+        /// The text given.
+        text: String,
+        /// Its weight.
+        weight: f32,
+    },
+    /// Not a strategy name.
+    #[error(
+        "strategy '{text}': expected fixed, optimal, optimal-box, balance, camis or constant:C (C a number in [0, 1])"
+    )]
+    UnknownStrategy {
+        /// The text given.
+        text: String,
+    },
+    /// Not a continuation rule.
+    #[error(
+        "continuation '{text}': expected always, roulette, roulette:FLOOR or roulette:FLOOR:COST (FLOOR in (0, 1], COST >= 0)"
+    )]
+    Continuation {
+        /// The text given.
+        text: String,
+    },
+    /// Not a weights mode.
+    #[error("weights '{text}': expected exact or cached")]
+    Weights {
+        /// The text given.
+        text: String,
+    },
+}
+
 /// Parses a strategy name: `fixed`, `optimal`, `optimal-box`, `balance` or `constant:C`.
 ///
 /// # Errors
-/// A message naming the value and the accepted forms.
-pub fn parse_strategy(text: &str) -> Result<Strategy, String> {
+/// [`SettingsError::StrategyWeight`] or [`SettingsError::UnknownStrategy`], naming the value
+/// and the accepted forms.
+pub fn parse_strategy(text: &str) -> Result<Strategy, SettingsError> {
     match text {
         "fixed" => Ok(Strategy::Fixed),
         "optimal" => Ok(Strategy::Optimal),
         "optimal-box" => Ok(Strategy::OptimalBox),
         "balance" => Ok(Strategy::Balance),
+        "camis" => Ok(Strategy::Camis),
         _ => match text.strip_prefix("constant:").map(str::parse::<f32>) {
             Some(Ok(c)) if (0.0..=1.0).contains(&c) => Ok(Strategy::Constant(c)),
-            Some(Ok(c)) => Err(format!(
-                "strategy '{text}': the constant weight {c} is outside [0, 1] (w0 = 1 - w1 would be negative)"
-            )),
-            _ => Err(format!(
-                "strategy '{text}': expected fixed, optimal, optimal-box, balance or constant:C (C a number in [0, 1])"
-            )),
+            Some(Ok(c)) => Err(SettingsError::StrategyWeight {
+                text: text.into(),
+                weight: c,
+            }),
+            _ => Err(SettingsError::UnknownStrategy { text: text.into() }),
         },
+    }
+}
+
+/// How a mixed strategy traces the camera continuation from z_M (`--continuation`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContinuationRule {
+    /// Always (the plain mixture).
+    Always,
+    /// The efficiency-aware roulette of `bdpm_core::transport::mixed::Continuation`, with
+    /// the exchange rate `λ = cost_ratio · (1 + ROULETTE_OTHER_VARIANCE) · mean J_0` over
+    /// the image's directly seen Lambertian points (`roulette_exchange_rate`).
+    Roulette {
+        /// Smallest positive survival probability.
+        floor: f32,
+        /// A continuation's cost relative to the camera path up to z_M.
+        cost_ratio: f32,
+    },
+}
+
+/// The default survival floor of `--continuation roulette`: a surviving continuation is
+/// scaled by at most 16.
+pub const ROULETTE_FLOOR: f32 = 1.0 / 16.0;
+
+/// The default cost of a continuation relative to the camera path up to z_M: fixed BDD 2
+/// costs 1.5–2× fixed BDD 1 per sample on the canonical scenes (one incoherent ray, a
+/// shadow ray and two gathers more), and the mixture adds the weights.
+pub const ROULETTE_COST_RATIO: f32 = 1.0;
+
+/// The pixel variance the mixture cannot change (direct light, caustics at z_1..z_M, the
+/// pixel footprint), in units of fixed BDD M's photon noise at z_M: the image's variance per
+/// vertex is taken as `(1 + this) · mean J_0`. On svcm-point the measured ratio of the
+/// mixture's variance to fixed BDD 1's (0.67) against the ball sums' prediction of the
+/// photon noise alone (0.22) puts it at about 1.4; 1 is the stated default.
+pub const ROULETTE_OTHER_VARIANCE: f32 = 1.0;
+
+/// Parses `--continuation`: `always`, `roulette` (floor [`ROULETTE_FLOOR`], cost
+/// [`ROULETTE_COST_RATIO`]), `roulette:FLOOR` or `roulette:FLOOR:COST`.
+///
+/// # Errors
+/// [`SettingsError::Continuation`], naming the value.
+pub fn parse_continuation(text: &str) -> Result<ContinuationRule, SettingsError> {
+    let bad = || SettingsError::Continuation { text: text.into() };
+    if text == "always" {
+        return Ok(ContinuationRule::Always);
+    }
+    let Some(rest) = text.strip_prefix("roulette") else {
+        return Err(bad());
+    };
+    if !(rest.is_empty() || rest.starts_with(':')) {
+        return Err(bad());
+    }
+    let mut fields = rest.split(':').skip(1);
+    let floor = match fields.next() {
+        None => ROULETTE_FLOOR,
+        Some(f) => f
+            .parse::<f32>()
+            .ok()
+            .filter(|f| *f > 0.0 && *f <= 1.0)
+            .ok_or_else(bad)?,
+    };
+    let cost_ratio = match fields.next() {
+        None => ROULETTE_COST_RATIO,
+        Some(c) => c
+            .parse::<f32>()
+            .ok()
+            .filter(|c| c.is_finite() && *c >= 0.0)
+            .ok_or_else(bad)?,
+    };
+    if fields.next().is_some() {
+        return Err(bad());
+    }
+    Ok(ContinuationRule::Roulette { floor, cost_ratio })
+}
+
+/// The name [`parse_continuation`] reads back.
+pub fn continuation_name(c: ContinuationRule) -> String {
+    match c {
+        ContinuationRule::Always => "always".into(),
+        ContinuationRule::Roulette { floor, cost_ratio } => {
+            format!("roulette:{floor}:{cost_ratio}")
+        }
     }
 }
 
@@ -38,6 +206,7 @@ pub fn strategy_name(s: Strategy) -> String {
         Strategy::Optimal => "optimal".into(),
         Strategy::OptimalBox => "optimal-box".into(),
         Strategy::Balance => "balance".into(),
+        Strategy::Camis => "camis".into(),
         Strategy::Constant(c) => format!("constant:{c}"),
     }
 }
@@ -92,6 +261,55 @@ pub struct RenderSettings {
     /// Seed of the pilot pass (`None`: `seed`). Fixing it lets independent renders share one
     /// frozen map (the image is unbiased conditional on it).
     pub frozen_seed: Option<u64>,
+    /// Whether a mixed strategy always traces the camera continuation from z_M or by
+    /// efficiency-aware roulette (unbiased either way).
+    pub continuation: ContinuationRule,
+    /// How the optimal strategies evaluate their frozen-map inputs: exactly per call, or
+    /// memoised at canonical points (`bdpm_core::transport::weight_cache`).
+    pub weights: Weights,
+}
+
+/// How the optimal weights read the frozen map (`--weights`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Weights {
+    /// A ball query per context and per third vertex, at the exact point.
+    Exact,
+    /// Memoised at the centres of cells of edge [`WEIGHT_CACHE_CELL_FACTOR`] · r′ and of
+    /// direction bins, computed once per key (per render with a fixed radius).
+    Cached,
+}
+
+/// The memo's cell edge in units of the frozen radius r′.
+pub const WEIGHT_CACHE_CELL_FACTOR: f32 = 1.0;
+
+/// Slots of the weights memo for a frozen map of `frozen_photons` photons: four per photon
+/// (a power of two, 2¹⁶ to 2²²; 40 bytes each). The keys are (triangle, cell, direction
+/// bin) of the vertices the camera pass meets, far fewer than that on surfaces the frozen
+/// map covers; a full table only means recomputation, never a different weight.
+pub fn weight_cache_slots(frozen_photons: u64) -> usize {
+    (frozen_photons.saturating_mul(4) as usize)
+        .clamp(1 << 16, 1 << 22)
+        .next_power_of_two()
+}
+
+/// Parses `--weights`: `exact` or `cached`.
+///
+/// # Errors
+/// [`SettingsError::Weights`], naming the value.
+pub fn parse_weights(text: &str) -> Result<Weights, SettingsError> {
+    match text {
+        "exact" => Ok(Weights::Exact),
+        "cached" => Ok(Weights::Cached),
+        _ => Err(SettingsError::Weights { text: text.into() }),
+    }
+}
+
+/// The name [`parse_weights`] reads back.
+pub fn weights_name(w: Weights) -> &'static str {
+    match w {
+        Weights::Exact => "exact",
+        Weights::Cached => "cached",
+    }
 }
 
 /// The frozen map's default radius, in units of the render radius.
@@ -118,6 +336,8 @@ impl RenderSettings {
             frozen_paths: 0,
             frozen_radius: 0.0,
             frozen_seed: None,
+            continuation: ContinuationRule::Always,
+            weights: Weights::Exact,
         }
     }
 
@@ -148,62 +368,45 @@ impl RenderSettings {
     /// Checks the values, naming the offending one.
     ///
     /// # Errors
-    /// A message naming the setting and value.
-    pub fn validate(&self) -> Result<(), String> {
+    /// A [`SettingsError`] naming the setting and value.
+    pub fn validate(&self) -> Result<(), SettingsError> {
         if self.bdd == 0 || self.bdd > 16 {
-            return Err(format!("bdd {}: expected 1 to 16", self.bdd));
+            return Err(SettingsError::Bdd(self.bdd));
         }
         if !(self.radius.is_finite() && self.radius > 0.0) {
-            return Err(format!(
-                "radius {}: expected a finite value > 0",
-                self.radius
-            ));
+            return Err(SettingsError::Radius(self.radius));
         }
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {
-            return Err(format!("alpha {}: expected 0 < alpha <= 1", self.alpha));
+            return Err(SettingsError::Alpha(self.alpha));
         }
         if self.method == Method::Bdpm && (self.light_paths == 0 || self.light_paths > 1 << 30) {
-            return Err(format!(
-                "photons {}: expected 1 to 2^30 light paths per iteration",
-                self.light_paths
-            ));
+            return Err(SettingsError::Photons(self.light_paths));
         }
         if self.samples_per_pixel == 0 || self.samples_per_pixel > 1 << 16 {
-            return Err(format!(
-                "spp {}: expected 1 to 65536",
-                self.samples_per_pixel
-            ));
+            return Err(SettingsError::SamplesPerPixel(self.samples_per_pixel));
         }
         if self.threads == 0 || self.threads > 1024 {
-            return Err(format!("threads {}: expected 1 to 1024", self.threads));
+            return Err(SettingsError::Threads(self.threads));
         }
         if self.iterations == Some(0) {
-            return Err("iterations 0: expected at least 1".into());
+            return Err(SettingsError::ZeroIterations);
         }
         if self.iterations.is_none() && self.time.is_none() {
-            return Err("no budget: give iterations or time".into());
+            return Err(SettingsError::NoBudget);
         }
         if !(self.frozen_radius.is_finite() && self.frozen_radius >= 0.0) {
-            return Err(format!(
-                "frozen-radius {}: expected a finite value > 0 (0: default)",
-                self.frozen_radius
-            ));
+            return Err(SettingsError::FrozenRadius(self.frozen_radius));
         }
         if self.frozen_paths > 1 << 30 {
-            return Err(format!(
-                "frozen-photons {}: expected at most 2^30",
-                self.frozen_paths
-            ));
+            return Err(SettingsError::FrozenPhotons(self.frozen_paths));
         }
         if let Strategy::Constant(c) = self.strategy
             && !(0.0..=1.0).contains(&c)
         {
-            return Err(format!(
-                "strategy constant:{c}: expected a weight in [0, 1] (w0 = 1 - w1 would be negative)"
-            ));
+            return Err(SettingsError::ConstantWeight(c));
         }
         if self.strategy != Strategy::Fixed && self.method == Method::PathTracer {
-            return Err("strategy: mixing needs --method bdpm".into());
+            return Err(SettingsError::MixingNeedsBdpm);
         }
         Ok(())
     }

@@ -25,7 +25,8 @@ use bdpm_core::vector::normalize_or;
 use serde::{Deserialize, Serialize};
 
 use super::desc::{MaterialDesc, MeshDesc};
-use super::obj::LoadedObj;
+use super::obj::{LoadedObj, ObjError};
+use crate::input::InputError;
 
 /// How a mesh gets its shading normals.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -43,37 +44,184 @@ pub enum ShadingNormals {
 
 /// A mesh file could not be read or is invalid.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum MeshFileError {
     /// The bounded reader refused or failed.
-    #[error("{0}")]
-    Read(String),
+    #[error(transparent)]
+    Read(InputError),
+    /// The OBJ/MTL loader of a plain OBJ mesh ([`super::obj`]) failed.
+    #[error(transparent)]
+    Obj(ObjError),
+    /// `tobj` could not parse an OBJ mesh read as an indexed mesh.
+    #[error("OBJ {}: {source}", path.display())]
+    ObjParse {
+        /// The file.
+        path: PathBuf,
+        /// `tobj`'s error.
+        #[source]
+        source: tobj::LoadError,
+    },
     /// The PLY parser failed (syntax, truncated payload, bad types).
-    #[error("PLY {path}: {message}")]
+    #[error("PLY {}: {part}: {source}", path.display())]
+    PlyParse {
+        /// The file.
+        path: PathBuf,
+        /// What was being read: `header` or `element 'NAME'`.
+        part: String,
+        /// What `ply-rs-bw` reported.
+        #[source]
+        source: ply_rs_bw::parser::ParseError,
+    },
+    /// A PLY file that parses but is not a usable mesh.
+    #[error("PLY {}: {problem}", path.display())]
     Ply {
         /// The file.
-        path: String,
-        /// What `ply-rs-bw` reported, or what is missing.
-        message: String,
-    },
-    /// `tobj` failed.
-    #[error("OBJ {path}: {message}")]
-    Obj {
-        /// The file.
-        path: String,
-        /// What `tobj` reported.
-        message: String,
+        path: PathBuf,
+        /// What is missing or wrong.
+        problem: PlyProblem,
     },
     /// A value of the mesh is invalid (index out of range, non-finite position, …).
-    #[error("{what}: {message}")]
+    #[error("{what}: {problem}")]
     Invalid {
         /// The file, or `inline mesh`.
         what: String,
         /// What is wrong.
-        message: String,
+        problem: MeshProblem,
     },
     /// The transform is not an invertible affine matrix of finite numbers.
     #[error("transform: {0}")]
-    Transform(String),
+    Transform(TransformError),
+}
+
+/// What makes a parsed PLY file unusable ([`MeshFileError::Ply`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlyProblem {
+    /// The `vertex` element lacks one of `x`, `y`, `z`.
+    #[error("the vertex element has no x, y and z")]
+    NoCoordinates,
+    /// No `vertex` element.
+    #[error("no vertex element")]
+    NoVertexElement,
+    /// No `face` element.
+    #[error("no face element (point clouds and triangle strips are not meshes)")]
+    NoFaceElement,
+    /// A face without a `vertex_indices` (or `vertex_index`) list.
+    #[error("face {face} has no vertex_indices (or vertex_index) list")]
+    NoIndexList {
+        /// The face.
+        face: usize,
+    },
+    /// A face whose index list is signed with a negative entry, or not integers.
+    #[error("face {face}: the vertex indices are not non-negative integers")]
+    BadIndexList {
+        /// The face.
+        face: usize,
+    },
+    /// A face with fewer than 3 corners.
+    #[error("face {face} has {corners} corners; expected at least 3")]
+    TooFewCorners {
+        /// The face.
+        face: usize,
+        /// Its corners.
+        corners: usize,
+    },
+    /// A face corner beyond the vertices.
+    #[error("face {face}: vertex index {index} out of range (the file has {vertices} vertices)")]
+    IndexOutOfRange {
+        /// The face.
+        face: usize,
+        /// The index.
+        index: u32,
+        /// The vertices of the file.
+        vertices: usize,
+    },
+}
+
+/// What is wrong with a mesh's values ([`MeshFileError::Invalid`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MeshProblem {
+    /// An inline triangle or quad names a vertex the mesh does not have.
+    #[error(
+        "{list} entry {entry}: vertex index {index} out of range (the mesh has {vertices} vertices)"
+    )]
+    EntryIndex {
+        /// `triangles` or `quads`.
+        list: &'static str,
+        /// The entry.
+        entry: usize,
+        /// The index.
+        index: u32,
+        /// The vertices of the mesh.
+        vertices: u32,
+    },
+    /// An OBJ face names a vertex its model does not have.
+    #[error("model '{model}': face {face} vertex index {index} is outside its {vertices} vertices")]
+    ModelIndex {
+        /// The model.
+        model: String,
+        /// The face.
+        face: usize,
+        /// The index.
+        index: u32,
+        /// The model's vertices.
+        vertices: usize,
+    },
+    /// A position that is not finite.
+    #[error("vertex {vertex} is not finite ({value:?})")]
+    NotFinite {
+        /// The vertex.
+        vertex: usize,
+        /// Its position.
+        value: [f32; 3],
+    },
+    /// A position that is not finite once transformed.
+    #[error("vertex {vertex} is not finite after the transform ({value:?})")]
+    NotFiniteTransformed {
+        /// The vertex.
+        vertex: usize,
+        /// Its transformed position.
+        value: [f32; 3],
+    },
+    /// Normals given, but not one per vertex.
+    #[error("{normals} normals for {vertices} vertices")]
+    NormalCount {
+        /// The normals.
+        normals: usize,
+        /// The vertices.
+        vertices: usize,
+    },
+    /// A triangle names a vertex the mesh does not have.
+    #[error(
+        "face {face} {corners:?}: vertex index out of range (the mesh has {vertices} vertices)"
+    )]
+    FaceIndex {
+        /// The triangle.
+        face: usize,
+        /// Its corners.
+        corners: [u32; 3],
+        /// The vertices of the mesh.
+        vertices: usize,
+    },
+    /// No triangles at all.
+    #[error("no triangles")]
+    NoTriangles,
+}
+
+/// Why a `transform` cannot place a mesh ([`MeshFileError::Transform`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TransformError {
+    /// An entry that is not finite.
+    #[error("expected finite entries, got {0:?}")]
+    NotFinite(Box<[[f64; 4]; 4]>),
+    /// A last row other than `[0, 0, 0, 1]`.
+    #[error("the last row must be [0, 0, 0, 1] (an affine map), got {0:?}")]
+    NotAffine([f64; 4]),
+    /// A singular linear part.
+    #[error("the linear part is singular (determinant {0:e})")]
+    Singular(f64),
 }
 
 /// An indexed triangle mesh as read from a file, before placement.
@@ -120,7 +268,7 @@ pub fn load_mesh(m: &MeshDesc, base: Option<&Path>) -> Result<(PathBuf, LoadedOb
         && let Some(obj) = &m.obj
     {
         let path = resolve(obj);
-        let loaded = super::obj::load_obj_with_materials(&path).map_err(MeshFileError::Read)?;
+        let loaded = super::obj::load_obj_with_materials(&path).map_err(MeshFileError::Obj)?;
         return Ok((path, loaded));
     }
     let (path, mesh) = if let Some(ply) = &m.ply {
@@ -153,12 +301,15 @@ pub fn load_mesh(m: &MeshDesc, base: Option<&Path>) -> Result<(PathBuf, LoadedOb
 fn inline_mesh(m: &MeshDesc) -> Result<IndexedMesh, MeshFileError> {
     let n = m.vertices.len() as u32;
     let mut faces = Vec::with_capacity(m.triangles.len() + 2 * m.quads.len());
-    let check = |idx: &[u32], what: &str, k: usize| match idx.iter().find(|&&x| x >= n) {
-        Some(bad) => Err(MeshFileError::Invalid {
+    let check = |idx: &[u32], list: &'static str, k: usize| match idx.iter().find(|&&x| x >= n) {
+        Some(&bad) => Err(MeshFileError::Invalid {
             what: "inline mesh".into(),
-            message: format!(
-                "{what} entry {k}: vertex index {bad} out of range (the mesh has {n} vertices)"
-            ),
+            problem: MeshProblem::EntryIndex {
+                list,
+                entry: k,
+                index: bad,
+                vertices: n,
+            },
         }),
         None => Ok(()),
     };
@@ -200,15 +351,12 @@ impl Affine {
     /// singular linear part.
     pub fn new(t: &[[f64; 4]; 4]) -> Result<Self, MeshFileError> {
         if t.iter().flatten().any(|x| !x.is_finite()) {
-            return Err(MeshFileError::Transform(format!(
-                "expected finite entries, got {t:?}"
+            return Err(MeshFileError::Transform(TransformError::NotFinite(
+                Box::new(*t),
             )));
         }
         if t[3] != [0.0, 0.0, 0.0, 1.0] {
-            return Err(MeshFileError::Transform(format!(
-                "the last row must be [0, 0, 0, 1] (an affine map), got {:?}",
-                t[3]
-            )));
+            return Err(MeshFileError::Transform(TransformError::NotAffine(t[3])));
         }
         let a = |r: usize, c: usize| t[r][c];
         let cof = [
@@ -234,9 +382,7 @@ impl Affine {
             .flat_map(|r| r[..3].iter())
             .fold(0.0f64, |s, x| s.max(x.abs()));
         if !(det.is_finite() && det.abs() > 1e-12 * scale.powi(3) && scale > 0.0) {
-            return Err(MeshFileError::Transform(format!(
-                "the linear part is singular (determinant {det:e})"
-            )));
+            return Err(MeshFileError::Transform(TransformError::Singular(det)));
         }
         // The inverse transpose is the cofactor matrix over the determinant.
         let normal = cof.map(|r| r.map(|x| x / det));
@@ -323,28 +469,27 @@ fn place(
     flip: bool,
     what: &str,
 ) -> Result<LoadedObj, MeshFileError> {
-    let invalid = |message: String| MeshFileError::Invalid {
+    let invalid = |problem: MeshProblem| MeshFileError::Invalid {
         what: what.to_string(),
-        message,
+        problem,
     };
     if let Some(k) = mesh
         .positions
         .iter()
         .position(|p| !p.iter().all(|c| c.is_finite()))
     {
-        return Err(invalid(format!(
-            "vertex {k} is not finite ({:?})",
-            mesh.positions[k]
-        )));
+        return Err(invalid(MeshProblem::NotFinite {
+            vertex: k,
+            value: mesh.positions[k],
+        }));
     }
     if let Some(n) = &mesh.normals
         && n.len() != mesh.positions.len()
     {
-        return Err(invalid(format!(
-            "{} normals for {} vertices",
-            n.len(),
-            mesh.positions.len()
-        )));
+        return Err(invalid(MeshProblem::NormalCount {
+            normals: n.len(),
+            vertices: mesh.positions.len(),
+        }));
     }
     let nv = mesh.positions.len();
     if let Some((k, f)) = mesh
@@ -353,12 +498,14 @@ fn place(
         .enumerate()
         .find(|(_, f)| f.iter().any(|&i| i as usize >= nv))
     {
-        return Err(invalid(format!(
-            "face {k} {f:?}: vertex index out of range (the mesh has {nv} vertices)"
-        )));
+        return Err(invalid(MeshProblem::FaceIndex {
+            face: k,
+            corners: *f,
+            vertices: nv,
+        }));
     }
     if mesh.faces.is_empty() {
-        return Err(invalid("no triangles".into()));
+        return Err(invalid(MeshProblem::NoTriangles));
     }
     let positions: Vec<[f32; 3]> = match t {
         Some(t) => mesh
@@ -372,10 +519,10 @@ fn place(
         .iter()
         .position(|p| !p.iter().all(|c| c.is_finite()))
     {
-        return Err(invalid(format!(
-            "vertex {k} is not finite after the transform ({:?})",
-            positions[k]
-        )));
+        return Err(invalid(MeshProblem::NotFiniteTransformed {
+            vertex: k,
+            value: positions[k],
+        }));
     }
     // Normals in object space (the file's, or computed), then mapped like Mitsuba's.
     let vertex_normals: Option<Vec<[f32; 3]>> = match shading {
@@ -450,9 +597,9 @@ pub fn load_obj_indexed(path: &Path, with_mtl: bool) -> Result<IndexedMesh, Mesh
             .map_err(|_| tobj::LoadError::OpenFileFailed)?;
         tobj::load_mtl_buf(&mut text.as_slice())
     })
-    .map_err(|e| MeshFileError::Obj {
-        path: path.display().to_string(),
-        message: e.to_string(),
+    .map_err(|source| MeshFileError::ObjParse {
+        path: path.to_path_buf(),
+        source,
     })?;
     let prefix = path
         .file_name()
@@ -495,10 +642,12 @@ pub fn load_obj_indexed(path: &Path, with_mtl: bool) -> Result<IndexedMesh, Mesh
             if let Some(bad) = idx.iter().find(|&&i| i as usize >= count) {
                 return Err(MeshFileError::Invalid {
                     what: path.display().to_string(),
-                    message: format!(
-                        "model '{}': face {f} vertex index {bad} is outside its {count} vertices",
-                        m.name
-                    ),
+                    problem: MeshProblem::ModelIndex {
+                        model: m.name.clone(),
+                        face: f,
+                        index: *bad,
+                        vertices: count,
+                    },
                 });
             }
             out.faces
@@ -599,17 +748,23 @@ pub fn load_ply(path: &Path) -> Result<IndexedMesh, MeshFileError> {
     use crate::input::{MAX_MESH_FILE_BYTES, read_bounded};
     use ply_rs_bw::parser::{Parser, Reader};
     let bytes = read_bounded(path, MAX_MESH_FILE_BYTES, "PLY").map_err(MeshFileError::Read)?;
-    let file = path.display().to_string();
-    let err = |message: String| MeshFileError::Ply {
-        path: file.clone(),
-        message,
+    let err = |problem: PlyProblem| MeshFileError::Ply {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let parse = |part: String| {
+        move |source| MeshFileError::PlyParse {
+            path: path.to_path_buf(),
+            part,
+            source,
+        }
     };
     let mut reader = Reader::new(std::io::BufReader::new(bytes.as_slice()));
     let vparser = Parser::<PlyVertex>::new();
     let fparser = Parser::<PlyFace>::new();
     let header = vparser
         .read_header(&mut reader)
-        .map_err(|e| err(format!("header: {e}")))?;
+        .map_err(parse("header".into()))?;
     let mut vertices: Option<Vec<PlyVertex>> = None;
     let mut faces: Option<Vec<PlyFace>> = None;
     let mut vertex_props = (false, false);
@@ -618,37 +773,35 @@ pub fn load_ply(path: &Path) -> Result<IndexedMesh, MeshFileError> {
             "vertex" => {
                 let has = |k: &str| element.properties.contains_key(k);
                 if !(has("x") && has("y") && has("z")) {
-                    return Err(err("the vertex element has no x, y and z".into()));
+                    return Err(err(PlyProblem::NoCoordinates));
                 }
                 vertex_props = (true, has("nx") && has("ny") && has("nz"));
                 vertices = Some(
                     vparser
                         .read_payload_for_element(&mut reader, element, &header)
-                        .map_err(|e| err(format!("element 'vertex': {e}")))?,
+                        .map_err(parse("element 'vertex'".into()))?,
                 );
             }
             "face" => {
                 faces = Some(
                     fparser
                         .read_payload_for_element(&mut reader, element, &header)
-                        .map_err(|e| err(format!("element 'face': {e}")))?,
+                        .map_err(parse("element 'face'".into()))?,
                 );
             }
             _ => {
                 // Skipped, but read through: later elements follow it in the payload.
                 let _: Vec<PlyFace> = fparser
                     .read_payload_for_element(&mut reader, element, &header)
-                    .map_err(|e| err(format!("element '{name}': {e}")))?;
+                    .map_err(parse(format!("element '{name}'")))?;
             }
         }
     }
     let (Some(vertices), true) = (vertices, vertex_props.0) else {
-        return Err(err("no vertex element".into()));
+        return Err(err(PlyProblem::NoVertexElement));
     };
     let Some(faces) = faces else {
-        return Err(err(
-            "no face element (point clouds and triangle strips are not meshes)".into(),
-        ));
+        return Err(err(PlyProblem::NoFaceElement));
     };
     let mut out = IndexedMesh {
         positions: vertices.iter().map(|v| v.p).collect(),
@@ -660,25 +813,23 @@ pub fn load_ply(path: &Path) -> Result<IndexedMesh, MeshFileError> {
     let nv = vertices.len();
     for (k, f) in faces.iter().enumerate() {
         if !f.has {
-            return Err(err(format!(
-                "face {k} has no vertex_indices (or vertex_index) list"
-            )));
+            return Err(err(PlyProblem::NoIndexList { face: k }));
         }
         if f.bad {
-            return Err(err(format!(
-                "face {k}: the vertex indices are not non-negative integers"
-            )));
+            return Err(err(PlyProblem::BadIndexList { face: k }));
         }
         if f.corners.len() < 3 {
-            return Err(err(format!(
-                "face {k} has {} corners; expected at least 3",
-                f.corners.len()
-            )));
+            return Err(err(PlyProblem::TooFewCorners {
+                face: k,
+                corners: f.corners.len(),
+            }));
         }
         if let Some(bad) = f.corners.iter().find(|&&i| i as usize >= nv) {
-            return Err(err(format!(
-                "face {k}: vertex index {bad} out of range (the file has {nv} vertices)"
-            )));
+            return Err(err(PlyProblem::IndexOutOfRange {
+                face: k,
+                index: *bad,
+                vertices: nv,
+            }));
         }
         for i in 1..f.corners.len() - 1 {
             out.faces

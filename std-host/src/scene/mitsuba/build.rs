@@ -35,7 +35,7 @@ impl Origins {
     }
 
     /// The XML form of a validation error of [`crate::scene::Scene::from_desc`].
-    pub fn map(&self, e: &SceneError) -> XmlError {
+    pub fn map(&self, e: SceneError) -> XmlError {
         let entry = e.field.split_once('[').and_then(|(table, rest)| {
             let index: usize = rest.split(']').next()?.parse().ok()?;
             self.entries
@@ -55,7 +55,7 @@ impl Origins {
         XmlError::Validation {
             loc,
             element,
-            message: format!("{}: {}", e.field, e.message),
+            source: Box::new(e),
         }
     }
 }

@@ -28,7 +28,8 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use super::{Scene, SceneDesc, SceneError};
+use super::{Scene, SceneDesc, SceneError, SceneErrorKind};
+use crate::input::InputError;
 
 /// Where an element is: file and 1-based line.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -45,24 +46,46 @@ impl std::fmt::Display for Loc {
     }
 }
 
-/// A Mitsuba scene could not be loaded.
+/// A Mitsuba scene could not be loaded. Every variant but [`XmlError::Read`] names the
+/// file and line (`FILE:LINE: ...`); [`XmlError::detail`] is the message without them.
+///
+/// # Examples
+/// ```
+/// use bdpm_host::scene::mitsuba::{LoadOptions, XmlError, load_str};
+/// let text = "<scene version=\"3.0.0\">\n<shape type=\"sphere\">\n\
+///             <bsdf type=\"principled\"/>\n</shape>\n</scene>\n";
+/// let e = load_str(text, "scene.xml", None, &LoadOptions::default()).unwrap_err();
+/// assert!(matches!(&e, XmlError::UnsupportedType { kind, .. } if kind == "principled"));
+/// assert_eq!(e.loc().map(|l| l.line), Some(3));
+/// assert!(e.to_string().starts_with("scene.xml:3: bsdf type 'principled' is not supported"));
+/// // Through `Scene::load` the same text is a `SceneError` with the XML error as its kind.
+/// let s = bdpm_host::scene::SceneError::from(e);
+/// assert_eq!((s.file.as_str(), s.line), ("scene.xml", Some(3)));
+/// assert!(s.to_string().starts_with("scene.xml:3: bsdf type 'principled'"));
+/// ```
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum XmlError {
     /// The scene file cannot be read (missing, not a regular file, too large, not UTF-8).
-    #[error("{file}: {message}")]
-    Read {
-        /// The file.
-        file: String,
+    #[error(transparent)]
+    Read(InputError),
+    /// An `<include>`d file cannot be read.
+    #[error("{loc}: <include>: {source}")]
+    Include {
+        /// The `<include>` element.
+        loc: Loc,
         /// What the bounded reader said.
-        message: String,
+        #[source]
+        source: InputError,
     },
     /// Not well-formed XML.
-    #[error("{loc}: XML syntax error: {message}")]
+    #[error("{loc}: XML syntax error: {source}")]
     Syntax {
         /// Where.
         loc: Loc,
         /// What `roxmltree` reported.
-        message: String,
+        #[source]
+        source: roxmltree::Error,
     },
     /// A plugin type outside the subset.
     #[error("{loc}: {element} type '{kind}' is not supported (supported: {supported})")]
@@ -93,14 +116,15 @@ pub enum XmlError {
         message: String,
     },
     /// The description failed the scene validation of [`Scene::from_desc`].
-    #[error("{loc}: {element}: {message}")]
+    #[error("{loc}: {element}: {}: {}", source.field, source.message)]
     Validation {
         /// The element the failing description entry came from.
         loc: Loc,
         /// That element, e.g. `shape type 'ply'`.
         element: String,
-        /// The validation message (it names the description field).
-        message: String,
+        /// The validation error (its field names the description entry).
+        #[source]
+        source: Box<SceneError>,
     },
 }
 
@@ -108,41 +132,65 @@ impl XmlError {
     /// The location of the error, when it has one.
     pub fn loc(&self) -> Option<&Loc> {
         match self {
-            XmlError::Read { .. } => None,
-            XmlError::Syntax { loc, .. }
+            XmlError::Read(_) => None,
+            XmlError::Include { loc, .. }
+            | XmlError::Syntax { loc, .. }
             | XmlError::UnsupportedType { loc, .. }
             | XmlError::Unsupported { loc, .. }
             | XmlError::Invalid { loc, .. }
             | XmlError::Validation { loc, .. } => Some(loc),
         }
     }
-}
 
-impl From<XmlError> for SceneError {
-    fn from(e: XmlError) -> Self {
-        let (file, line) = match e.loc() {
-            Some(l) => (l.file.to_string(), Some(l.line as usize)),
-            None => match &e {
-                XmlError::Read { file, .. } => (file.clone(), None),
-                _ => (String::new(), None),
-            },
-        };
-        let message = e.to_string();
-        // The message already starts with `file:line: `; keep only what follows.
-        let prefix = match line {
-            Some(l) => format!("{file}:{l}: "),
-            None => format!("{file}: "),
-        };
-        let message = message
-            .strip_prefix(&prefix)
-            .map_or(message.clone(), str::to_string);
-        SceneError {
-            file,
-            line,
-            field: "xml".into(),
-            message,
+    /// The message without the `FILE:LINE: ` of [`XmlError::loc`].
+    pub fn detail(&self) -> String {
+        let full = self.to_string();
+        match self.loc() {
+            Some(loc) => full
+                .strip_prefix(&format!("{loc}: "))
+                .map_or_else(|| full.clone(), str::to_string),
+            None => full,
         }
     }
+}
+
+/// A [`SceneError`] with the file and line of the XML error, no field, and
+/// [`SceneErrorKind::Xml`] (an unreadable file: field `file` and [`SceneErrorKind::Read`], as
+/// for a TOML file). Its `Display` is the XML error's.
+impl From<XmlError> for SceneError {
+    fn from(e: XmlError) -> Self {
+        match e {
+            XmlError::Read(r) => SceneError {
+                file: r.path().display().to_string(),
+                line: None,
+                field: "file".into(),
+                message: Box::new(SceneErrorKind::Read(r)),
+            },
+            e => {
+                let (file, line) = e.loc().map_or((String::new(), None), |l| {
+                    (l.file.to_string(), Some(l.line as usize))
+                });
+                SceneError {
+                    file,
+                    line,
+                    field: String::new(),
+                    message: Box::new(SceneErrorKind::Xml(e)),
+                }
+            }
+        }
+    }
+}
+
+/// A `-D NAME=VALUE` argument that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DefineError {
+    /// No `=`.
+    #[error("-D {0}: expected NAME=VALUE")]
+    NoValue(String),
+    /// An empty name, or one with other characters than letters, digits and underscores.
+    #[error("-D {0}: the name must be letters, digits and underscores")]
+    BadName(String),
 }
 
 /// Something outside the subset that `--lenient` replaced instead of refusing.
@@ -199,14 +247,12 @@ pub fn is_xml(path: &Path) -> bool {
 ///
 /// # Errors
 /// No `=`, or an empty or non-identifier name.
-pub fn parse_define(text: &str) -> Result<(String, String), String> {
+pub fn parse_define(text: &str) -> Result<(String, String), DefineError> {
     let Some((name, value)) = text.split_once('=') else {
-        return Err(format!("-D {text}: expected NAME=VALUE"));
+        return Err(DefineError::NoValue(text.into()));
     };
     if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-        return Err(format!(
-            "-D {text}: the name must be letters, digits and underscores"
-        ));
+        return Err(DefineError::BadName(text.into()));
     }
     Ok((name.to_string(), value.to_string()))
 }
@@ -220,10 +266,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, XmlError> {
     let file = path.display().to_string();
     let text =
         crate::input::read_text_bounded(path, crate::input::MAX_SCENE_FILE_BYTES, "scene file")
-            .map_err(|message| XmlError::Read {
-                file: file.clone(),
-                message,
-            })?;
+            .map_err(XmlError::Read)?;
     let dir = path.parent().unwrap_or(Path::new(""));
     load_str(&text, &file, Some(dir), opts)
 }
@@ -269,7 +312,7 @@ impl Described {
             notes,
             origins,
         } = self;
-        let mut scene = Scene::from_desc(desc, label, None, dir).map_err(|e| origins.map(&e))?;
+        let mut scene = Scene::from_desc(desc, label, None, dir).map_err(|e| origins.map(e))?;
         let d = scene.bounds().diagonal();
         if d.is_finite() && d > 0.0 {
             scene.desc.render.radius = RADIUS_OF_DIAGONAL * d;

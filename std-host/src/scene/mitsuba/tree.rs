@@ -269,7 +269,7 @@ impl Expander {
                     file: file.clone(),
                     line: e.pos().row,
                 },
-                message: e.to_string(),
+                source: e,
             })?;
         let lines = Lines::new(text);
         let root = doc.root_element();
@@ -433,9 +433,9 @@ impl Expander {
             crate::input::MAX_SCENE_FILE_BYTES,
             "included file",
         )
-        .map_err(|e| XmlError::Invalid {
+        .map_err(|source| XmlError::Include {
             loc: loc.clone(),
-            message: e,
+            source,
         })?;
         self.stack.push(canon);
         let sub_dir = path.parent().map(Path::to_path_buf);

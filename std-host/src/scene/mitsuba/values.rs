@@ -418,7 +418,8 @@ mod tests {
 
     #[test]
     fn mapping_rules() {
-        assert_eq!(phong_exponent(0.1), 2.0 / 0.01 - 2.0);
+        // 2/α² − 2 (0.1² is not exact in f64, hence the tolerance).
+        assert!((phong_exponent(0.1) - 198.0).abs() < 1e-9);
         assert_eq!(phong_exponent(1.0), 0.0);
         assert_eq!(phong_exponent(0.0), MAX_PHONG_EXPONENT);
         assert_eq!(conductor_f0(0.0, 1.0), 1.0);
