@@ -203,7 +203,7 @@ enum Command {
         /// Owner of area/environment direct light.
         #[arg(long, value_enum, default_value = "nee")]
         direct: DirectArg,
-        /// Continuation of the mixed entries without a `+...` suffix: always or roulette[:FLOOR].
+        /// Continuation of the mixed entries without a `+...` suffix: always, roulette or roulette:FLOOR.
         #[arg(long, default_value = "always")]
         continuation: String,
         /// Frozen-map inputs of the optimal weights: exact or cached.
@@ -282,7 +282,7 @@ enum Command {
 /// Options of Mitsuba XML scenes.
 #[derive(clap::Args, Clone, Default)]
 struct XmlArgs {
-    /// Mitsuba XML parameter NAME=VALUE (overrides the file's <default>; repeatable).
+    /// Mitsuba XML parameter NAME=VALUE (overrides the file's `default` elements; repeatable).
     #[arg(short = 'D', value_name = "NAME=VALUE")]
     define: Vec<String>,
     /// Mitsuba XML: replace what bdpm does not support by a stated substitute and warn,
@@ -344,7 +344,7 @@ struct RenderArgs {
     #[arg(long, allow_negative_numbers = true)]
     frozen_radius: Option<f32>,
     /// Camera continuation of a mixed strategy: always (traced at every z_M) or
-    /// roulette[:FLOOR] (traced with probability max(FLOOR, mean w1 of the context),
+    /// roulette or roulette:FLOOR (traced with probability max(FLOOR, mean w1 of the context),
     /// survivors divided by it; unbiased).
     #[arg(long, default_value = "always")]
     continuation: String,

@@ -14,8 +14,8 @@
 //! `twosided`, a box pixel filter where Mitsuba defaults to a Gaussian) are listed in
 //! [`Loaded::notes`].
 //!
-//! Layers: [`tree`] reads files (bounded), substitutes `$parameters`, applies `<default>`
-//! and `<include>`; [`build`] maps plugins onto the description; [`values`] holds the
+//! Layers: `tree` reads files (bounded), substitutes `$parameters`, applies `<default>`
+//! and `<include>`; `build` maps plugins onto the description; [`values`] holds the
 //! numeric rules; [`shapes`] the built-in shapes' meshes.
 
 mod build;
