@@ -25,6 +25,8 @@
 //!   across thread counts, and what a scene leaves out;
 //! * `adaptive` — the mixed strategies' weights from the frozen map against closed forms
 //!   (furnace, two-albedo sphere), w0 + w1 = 1 on join paths;
+//! * `continuation` — the continuation roulette keeps the mixture's mean (bias-free sphere,
+//!   paired seeds), the weight memo keeps w0 + w1 = 1, CAMIS weights, determinism;
 //! * `mis` — the weight solver against brute force and its limits;
 //! * `stiff` — stiff and extreme cases: the three-zone sphere's variance bars, inputs that
 //!   used to panic, leaks, the diffuse-depth cap, no negative pixel on any scene;
@@ -38,6 +40,7 @@ mod support;
 mod adaptive;
 mod bad_input;
 mod bvh_vs_bruteforce;
+mod continuation;
 mod direct_light;
 mod dirty_buffers;
 mod fuzz_replay;

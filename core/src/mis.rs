@@ -427,7 +427,8 @@ impl WeightContext {
     /// vertex by vertex is how the whole image's cost × variance is minimised when `λ` is
     /// the image's variance per unit of cost (a Lagrange multiplier).
     ///
-    /// `J(p) = ν Σ_k e′_k f_k [(1 − w_k)² κ f_k + w_k² (D′_k(p) − κ f_k)/p] − G²`,
+    /// `J(p) = ν Σ_k e′_k f_k [(1 − w_k)² κ f_k + w_k² (D′_k(p) − κ f_k)] − G²`, with
+    /// `D′_k(p) = κ f_k + h_k(λ_k + η_k)/p` (the camera pdf is `p·q`, `docs/method.md` §3.9),
     /// `G = ν Σ_k e′_k f_k w_k`, is the weight-dependent part of the variance at z_M given
     /// the camera path (§3.5 with `I = L`: the photon noise of the w0 branch, the photon and
     /// sampling noise of the w1 branch inflated by `1/p`, minus the square of the w1 branch's
@@ -470,7 +471,7 @@ impl WeightContext {
         // each term's b + p (its share of the lit lobe).
         let norm = LobeNormalisation::of(terms, nu, known_unlit);
         // p = 0: no continuation and w1 ≡ 0 here — fixed BDD M at this z_M, at its cost.
-        let fixed = roulette_objective(terms, norm.nu, kappa, 0.0, 1.0, Strategy::Fixed);
+        let fixed = roulette_objective(terms, norm.nu, kappa, 0.0, Strategy::Fixed);
         let (mut best_p, mut best_e) = (0.0f64, fixed.max(0.0));
         let mut current = 1.0f64;
         let mut p = 1.0f64;
@@ -478,7 +479,7 @@ impl WeightContext {
             rescale_survival(terms, kappa, current, p);
             current = p;
             let ctx = solve(terms);
-            let j = roulette_objective(terms, norm.nu, kappa, ctx.g, p, strategy);
+            let j = roulette_objective(terms, norm.nu, kappa, ctx.g, strategy);
             let e = j.max(0.0) + lambda * p;
             if e < best_e {
                 (best_p, best_e) = (p, e);
@@ -655,7 +656,7 @@ pub struct RouletteModel {
 /// terms (with the self-normalisation of [`LobeNormalisation`]).
 pub fn fixed_noise(terms: &[BallTerm], nu: f64, kappa: f64, known_unlit: f64) -> f64 {
     let norm = LobeNormalisation::of(terms, nu, known_unlit);
-    let j = roulette_objective(terms, norm.nu, kappa, 0.0, 1.0, Strategy::Fixed);
+    let j = roulette_objective(terms, norm.nu, kappa, 0.0, Strategy::Fixed);
     if j.is_finite() { j.max(0.0) } else { 0.0 }
 }
 
@@ -682,14 +683,7 @@ fn rescale_survival(terms: &mut [BallTerm], kappa: f64, from: f64, to: f64) {
 }
 
 /// `J(p)` of [`WeightContext::with_roulette`] for the context `g` over `terms` at survival `p`.
-fn roulette_objective(
-    terms: &[BallTerm],
-    nu: f64,
-    kappa: f64,
-    g: f64,
-    p: f64,
-    strategy: Strategy,
-) -> f64 {
+fn roulette_objective(terms: &[BallTerm], nu: f64, kappa: f64, g: f64, strategy: Strategy) -> f64 {
     let (mut j, mut big_g) = (0.0f64, 0.0f64);
     for t in terms {
         if !(t.d.is_finite() && t.d > 0.0 && t.f > 0.0 && t.e > 0.0) {
@@ -703,7 +697,9 @@ fn roulette_objective(
             0.0
         };
         let ef = t.e * t.f;
-        j += ef * ((1.0 - w) * (1.0 - w) * kf + w * w * (t.d - kf) / p);
+        // `t.d − κf = h(λ + η)/p` already carries the survival's 1/p (the terms were
+        // rescaled to `p`): the w1 branch's noise has one factor 1/p, as its pdf has one p.
+        j += ef * ((1.0 - w) * (1.0 - w) * kf + w * w * (t.d - kf));
         big_g += ef * w;
     }
     let (j, big_g) = (nu * j, nu * big_g);
@@ -957,6 +953,146 @@ mod tests {
             );
             assert!((a - b).abs() <= 1e-9 * (1.0 + a), "case {case}: {a} vs {b}");
         }
+    }
+
+    /// Random ball terms with consistent `d` and lit-lobe excess `p` (as the renderer forms
+    /// them from f, |cos|, q, λ, η).
+    fn random_terms(seed: &mut u64, n: usize) -> Vec<BallTerm> {
+        (0..n)
+            .map(|_| {
+                let f = 10f64.powf(-2.0 + 3.0 * lcg(seed));
+                let cos = 0.05 + 0.95 * lcg(seed);
+                let q = 10f64.powf(-1.0 + 2.0 * lcg(seed));
+                let lam = lcg(seed);
+                let eta = 10f64.powf(-3.0 + 3.0 * lcg(seed));
+                let d = denominator(1.0, f, cos, q, lam, eta);
+                BallTerm {
+                    f,
+                    d,
+                    e: 1.0,
+                    p: lit_excess(1.0, f, d, cos, q, lam, eta, 1.0),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn rescaled_survival_keeps_each_terms_lit_share() {
+        // b + p (a term's share of the lit lobe) does not depend on the survival, and
+        // D′ − κf scales as 1/p.
+        let mut seed = 11u64;
+        let terms = random_terms(&mut seed, 64);
+        let mut t = terms.clone();
+        rescale_survival(&mut t, 1.0, 1.0, 0.25);
+        for (a, b) in terms.iter().zip(&t) {
+            let share = |x: &BallTerm| x.e * x.f / x.d + x.p;
+            assert!(
+                (share(a) - share(b)).abs() <= 1e-12 * share(a),
+                "{a:?} → {b:?}"
+            );
+            assert!(((b.d - b.f) - 4.0 * (a.d - a.f)).abs() <= 1e-12 * (a.d - a.f) * 4.0);
+        }
+        rescale_survival(&mut t, 1.0, 0.25, 1.0);
+        for (a, b) in terms.iter().zip(&t) {
+            assert!((a.d - b.d).abs() <= 1e-12 * a.d && (a.p - b.p).abs() <= 1e-9 * (a.p + 1e-300));
+        }
+    }
+
+    #[test]
+    fn roulette_survival_follows_the_exchange_rate() {
+        // For each random ball: λ = 0 never does worse than fixed BDD M; a huge λ skips the
+        // continuation; the chosen p is 0 or a power of two down to the floor; and p never
+        // grows with λ (the minimiser of J(p) + λp over a fixed set is monotone in λ). With
+        // the objective's single 1/p (camera pdf p·q), interior choices 0 < p < 1 occur.
+        let mut seed = 5u64;
+        let mut interior = 0;
+        for case in 0..200 {
+            let n = 2 + (lcg(&mut seed) * 120.0) as usize;
+            let nu = 10f64.powf(-2.0 + 3.0 * lcg(&mut seed));
+            let terms = random_terms(&mut seed, n);
+            let j0 = fixed_noise(&terms, nu, 1.0, 0.0);
+            let mut last = 1.0f64;
+            for k in 0..40 {
+                let lambda = if k == 0 {
+                    0.0
+                } else {
+                    j0 * 1e-3 * 1.3f64.powi(k)
+                };
+                let model = RouletteModel {
+                    floor: 1.0 / 64.0,
+                    lambda,
+                };
+                let mut t = terms.clone();
+                let ctx =
+                    WeightContext::with_roulette(Strategy::OptimalBox, &mut t, nu, 1.0, 0.0, model);
+                let p = ctx.survival;
+                assert!(
+                    p == 0.0 || ((1.0 / 64.0..=1.0).contains(&p) && p.log2().fract() == 0.0),
+                    "case {case}: survival {p}"
+                );
+                assert!(
+                    p <= last,
+                    "case {case}: p grew from {last} to {p} at λ {lambda}"
+                );
+                last = p;
+                if p > 0.0 && p < 1.0 {
+                    interior += 1;
+                }
+                if k == 0 && p > 0.0 {
+                    // J at the chosen p, from the rescaled terms the context was solved on.
+                    let mut t1 = terms.clone();
+                    let usable = compact_usable(&mut t1);
+                    let t1 = &mut t1[..usable];
+                    rescale_survival(t1, 1.0, 1.0, p);
+                    let norm = LobeNormalisation::of(t1, nu, 0.0);
+                    let j = roulette_objective(t1, norm.nu, 1.0, ctx.g, Strategy::OptimalBox);
+                    assert!(
+                        j <= j0 * (1.0 + 1e-9) + 1e-300,
+                        "case {case}: J {j} > J0 {j0}"
+                    );
+                }
+            }
+            let mut t = terms.clone();
+            let huge = RouletteModel {
+                floor: 1.0 / 64.0,
+                lambda: 1e300,
+            };
+            let ctx =
+                WeightContext::with_roulette(Strategy::OptimalBox, &mut t, nu, 1.0, 0.0, huge);
+            assert_eq!(ctx.survival, 0.0);
+            assert_eq!(ctx.weight(1.0, 1.0, 1.0, 0.1, 0.1), 0.0);
+        }
+        assert!(interior > 0, "no interior survival in any case");
+    }
+
+    #[test]
+    fn camis_weight_is_a_bounded_ratio_of_merge_densities() {
+        let primary = WeightContext::camis(1.0, true, 1e-3, 1000);
+        let sparse = WeightContext::camis(1e-9, false, 1e-3, 1000);
+        let mut last = 0.0;
+        for k in 0..50 {
+            let q = 1e-3 * 1.3f64.powi(k);
+            let w = primary.camis_weight(0.5, q, 0.7, 0.3);
+            assert!((0.0..=1.0).contains(&w));
+            // A larger camera pdf makes the z_{M+1} merge the denser one.
+            assert!(w >= last, "w1 fell from {last} to {w} at q {q}");
+            last = w;
+            // A sparse prefix (correlated merges at its floor 1/N) never gets more weight
+            // on the continuation than the primary one.
+            assert!(sparse.camis_weight(0.5, q, 0.7, 0.3) <= 1.0);
+        }
+        for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0] {
+            assert_eq!(primary.camis_weight(0.5, bad, 0.7, 0.3), 0.0);
+            assert_eq!(primary.camis_weight(0.5, 1.0, 0.7, bad), 0.0);
+            let w = primary.camis_weight(bad, 1.0, bad, 0.3);
+            assert!((0.0..=1.0).contains(&w), "{w}");
+        }
+        assert_eq!(
+            WeightContext::balance(1.0).camis_weight(0.5, 1.0, 0.7, 0.3),
+            0.0
+        );
+        let nan = WeightContext::camis(f64::NAN, false, f64::NAN, 0);
+        assert!((0.0..=1.0).contains(&nan.camis_weight(0.5, 1.0, 0.7, 0.3)));
     }
 
     #[test]

@@ -439,6 +439,26 @@ pub fn with_mixing<R>(
     store: &mut bdpm_host::render::FrozenStore,
     f: impl FnOnce(&bdpm_core::scene::SceneView<'_>, &bdpm_core::transport::Mixing<'_>) -> R,
 ) -> R {
+    with_mixing_opts(
+        prepared,
+        settings,
+        store,
+        bdpm_core::transport::mixed::Continuation::Always,
+        None,
+        f,
+    )
+}
+
+/// [`with_mixing`] with a continuation rule and, when `memo` is given, the cheap-weights
+/// memo over those slots (cells of the host's `WEIGHT_CACHE_CELL_FACTOR` · r′).
+pub fn with_mixing_opts<R>(
+    prepared: &bdpm_host::render::Prepared<'_>,
+    settings: &bdpm_host::render::RenderSettings,
+    store: &mut bdpm_host::render::FrozenStore,
+    continuation: bdpm_core::transport::mixed::Continuation,
+    memo: Option<&[bdpm_core::transport::weight_cache::CacheSlot]>,
+    f: impl FnOnce(&bdpm_core::scene::SceneView<'_>, &bdpm_core::transport::Mixing<'_>) -> R,
+) -> R {
     let radius = store.radius;
     let paths = store.paths;
     let (grid, cache) = store.map().unwrap();
@@ -461,8 +481,13 @@ pub fn with_mixing<R>(
                     radius,
                 ),
                 origin_cache: None,
-                continuation: bdpm_core::transport::mixed::Continuation::Always,
-                cache: None,
+                continuation,
+                cache: memo.and_then(|slots| {
+                    bdpm_core::transport::weight_cache::WeightCache::new(
+                        slots,
+                        bdpm_host::render::WEIGHT_CACHE_CELL_FACTOR * radius,
+                    )
+                }),
             };
             f(sv, &mx)
         })
