@@ -531,6 +531,60 @@ fn emitters_and_integrator() {
         e.starts_with("test.xml:8:") && e.contains("do not reflect"),
         "{e}"
     );
+    // A scene-level area emitter with an id is a declaration: the shapes that <ref> it emit
+    // (as in mitsuba-data's cbox-rgb.xml); without a shape referring to it, it emits nothing,
+    // as in Mitsuba.
+    let two = r#"<emitter type="area" id="lamp"><rgb name="radiance" value="3"/></emitter>
+        <bsdf type="diffuse" id="black"><rgb name="reflectance" value="0"/></bsdf>
+        <shape type="rectangle"><ref id="black"/><ref id="lamp"/></shape>
+        <shape type="rectangle"><transform name="to_world"><translate z="-1"/></transform><ref id="black"/><ref id="lamp"/></shape>"#;
+    let l = strict(&scene_xml(two));
+    assert_eq!(l.scene.emitters.len(), 4);
+    let radiances: Vec<_> = l
+        .scene
+        .desc
+        .materials
+        .iter()
+        .filter_map(|m| match m.kind {
+            MaterialKind::Emitter { radiance } => Some(radiance),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        radiances,
+        vec![[3.0; 3]],
+        "one emitter material for both shapes"
+    );
+    let l = strict(&scene_xml(
+        r#"<emitter type="area" id="lamp"/><shape type="rectangle"/>"#,
+    ));
+    assert!(l.scene.emitters.is_empty());
+    // Without an id a scene-level area emitter is a mistake, and refused.
+    let e = strict_err(&scene_xml(
+        r#"<emitter type="area"/><shape type="rectangle"/>"#,
+    ));
+    assert!(e.contains("must be nested in a <shape>"), "{e}");
+}
+
+#[test]
+fn perspective_focus_distance_is_read_and_changes_nothing() {
+    let with = scene_xml(r#"<shape type="rectangle"/>"#).replace(
+        r#"<float name="fov" value="45"/>"#,
+        r#"<float name="fov" value="45"/><float name="focus_distance" value="7"/>"#,
+    );
+    let a = strict(&with);
+    let b = strict(&scene_xml(r#"<shape type="rectangle"/>"#));
+    assert_eq!(a.scene.desc.camera, b.scene.desc.camera);
+    assert!(
+        a.notes.iter().all(|n| !n.contains("focus")),
+        "{:?}",
+        a.notes
+    );
+    let e = strict_err(&with.replace(r#"value="7""#, r#"value="-1""#));
+    assert!(
+        e.contains("focus_distance -1: expected a finite distance > 0"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -4,7 +4,6 @@
 //! option never disappears silently.
 
 use std::collections::{HashMap, HashSet};
-use std::path::Path;
 
 use super::tree::Elem;
 use super::values::{self, Mat4};
@@ -678,7 +677,6 @@ struct Builder<'e> {
     emitter_material: Vec<([f32; 3], usize)>,
     default_material: Option<usize>,
     names: HashSet<String>,
-    dir: Option<&'e Path>,
     camera: Option<CameraDesc>,
 }
 
@@ -687,12 +685,7 @@ fn f32x3(v: [f64; 3]) -> [f32; 3] {
 }
 
 /// Translates the expanded `<scene>` into a description.
-pub fn describe(
-    root: &Elem,
-    name: &str,
-    dir: Option<&Path>,
-    lenient: bool,
-) -> Result<Described, XmlError> {
+pub fn describe(root: &Elem, name: &str, lenient: bool) -> Result<Described, XmlError> {
     let mut map = HashMap::new();
     Ids::gather(root, &mut map)?;
     for c in root.children.iter().filter(|c| c.tag == "alias") {
@@ -740,12 +733,14 @@ pub fn describe(
         emitter_material: Vec::new(),
         default_material: None,
         names: HashSet::new(),
-        dir,
         camera: None,
     };
     for c in &root.children {
         match c.tag.as_str() {
             "shape" => b.shape(c)?,
+            // An area emitter with an id is a declaration: the shapes that `<ref>` it emit
+            // (Mitsuba leaves an unreferenced one out too).
+            "emitter" if c.attr("type") == Some("area") && c.attr("id").is_some() => {}
             "emitter" => b.emitter(c)?,
             "sensor" => b.sensor(c)?,
             "integrator" => b.integrator(c)?,
@@ -1016,26 +1011,6 @@ impl<'e> Builder<'e> {
         i
     }
 
-    /// A relative mesh file name as the description stores it (relative to the main
-    /// file's directory when it can be).
-    fn mesh_path(&self, e: &Elem, filename: &str) -> String {
-        let file = Path::new(filename);
-        if file.is_absolute() {
-            return filename.to_string();
-        }
-        let here = e
-            .dir
-            .as_deref()
-            .map_or_else(|| file.to_path_buf(), |d| d.join(file));
-        match self.dir {
-            Some(main) => here
-                .strip_prefix(main)
-                .map(|p| p.to_string_lossy().into_owned())
-                .unwrap_or_else(|_| here.to_string_lossy().into_owned()),
-            None => here.to_string_lossy().into_owned(),
-        }
-    }
-
     fn shape(&mut self, e: &'e Elem) -> Result<(), XmlError> {
         let mut o = collect(e, &self.ids)?;
         o.ignore(&["id"]);
@@ -1097,7 +1072,12 @@ impl<'e> Builder<'e> {
                 })?;
                 let face = o.boolean("face_normals")?.unwrap_or(false);
                 o.ignore(&["flip_tex_coords"]);
-                let path = self.mesh_path(e, &filename);
+                // Relative to the main file's directory, which the description's mesh
+                // paths are relative to: Mitsuba resolves mesh file names when it
+                // instantiates the shapes, after parsing, against the main file's
+                // directory, also for shapes in included files (mitsuba-data's
+                // `cbox-rgb.xml` names `meshes/…` from `fragments/shapes.xml`).
+                let path = filename;
                 let mesh = MeshDesc {
                     material: Some(material_name),
                     obj: (kind == "obj").then(|| path.clone()),
@@ -1507,6 +1487,16 @@ impl<'e> Builder<'e> {
                     "sensor: {p} {v} is not applied (the core's pinhole has no clip planes)"
                 ));
             }
+        }
+        // Mitsuba's perspective sensor reads `focus_distance` (its projective-camera base
+        // does) and renders a pinhole all the same: exact.
+        if let Some(v) = o.float("focus_distance")?
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(invalid(
+                &e.loc,
+                format!("{label}: focus_distance {v}: expected a finite distance > 0"),
+            ));
         }
         let m = o.transform("to_world")?.unwrap_or(values::IDENTITY);
         let cols = [0, 1, 2].map(|c| values::column(&m, c));

@@ -345,5 +345,5 @@ pub fn describe_str(
         || "mitsuba".to_string(),
         |s| s.to_string_lossy().into_owned(),
     );
-    build::describe(&root, &name, dir, opts.lenient)
+    build::describe(&root, &name, opts.lenient)
 }

@@ -7,8 +7,9 @@
 //! * `<default name value>` adds a parameter unless it is already set (a `-D` definition or
 //!   an earlier default wins) and is then dropped from the tree;
 //! * `<include filename>` is replaced by the included file's elements (the children of its
-//!   `<scene>` root, or the root itself), read relative to the including file's directory,
-//!   at most [`MAX_INCLUDE_DEPTH`] deep and never recursively;
+//!   `<scene>` root, or the root itself), read relative to the including file's directory
+//!   (or, when it is not there, the main file's), at most [`MAX_INCLUDE_DEPTH`] deep and
+//!   never recursively;
 //! * every file's root must carry `version`; versions before 2.0 (Mitsuba 0.6's camelCase
 //!   names) are refused.
 //!
@@ -44,8 +45,6 @@ pub struct Elem {
     pub children: Vec<Elem>,
     /// Where it is.
     pub loc: Loc,
-    /// Directory of its file (relative file names inside it resolve there).
-    pub dir: Option<Arc<Path>>,
 }
 
 impl Elem {
@@ -206,6 +205,8 @@ pub struct Expander {
     pub params: Params,
     stack: Vec<PathBuf>,
     elements: usize,
+    /// The main file's directory: includes fall back to it, as in Mitsuba's file resolver.
+    main_dir: Option<PathBuf>,
 }
 
 impl Expander {
@@ -215,6 +216,7 @@ impl Expander {
             params: Params::new(defines),
             stack: Vec::new(),
             elements: 0,
+            main_dir: None,
         }
     }
 
@@ -229,6 +231,7 @@ impl Expander {
         label: &str,
         dir: Option<&Path>,
     ) -> Result<Elem, XmlError> {
+        self.main_dir = dir.map(Path::to_path_buf);
         let root = self.expand_text(text, label, dir)?;
         if root.tag != "scene" {
             return Err(XmlError::Invalid {
@@ -396,7 +399,6 @@ impl Expander {
             attrs,
             children,
             loc,
-            dir: dir.clone(),
         }])
     }
 
@@ -414,7 +416,11 @@ impl Expander {
                 ),
             });
         };
-        let path = d.join(name);
+        // Mitsuba's resolver: the including file's directory first, then the main file's.
+        let path = match &self.main_dir {
+            Some(main) if !d.join(name).exists() && main.join(name).exists() => main.join(name),
+            _ => d.join(name),
+        };
         if self.stack.len() >= MAX_INCLUDE_DEPTH {
             return Err(XmlError::Invalid {
                 loc: loc.clone(),
