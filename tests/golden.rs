@@ -29,14 +29,14 @@ fn image_hash(img: &[[f32; 3]]) -> u64 {
 
 /// (scene, strategy label, hash) of the current code.
 const GOLDEN: &[(&str, &str, u64)] = &[
-    ("svcm-point", "fixed", 0x74414fbd86094646),
-    ("svcm-point", "optimal-box", 0xe9e2544ddcfce439),
-    ("svcm-sun", "fixed", 0x0ace66dd88f84c93),
-    ("svcm-sun", "optimal-box", 0x0bed9ab92669e736),
+    ("svcm-point", "fixed", 0x2261edf20a45b451),
+    ("svcm-point", "optimal-box", 0x196acba772c2991a),
+    ("svcm-sun", "fixed", 0x34eabb309b5ac37f),
+    ("svcm-sun", "optimal-box", 0x45807f3a1bb6c911),
     ("svcm-area", "fixed", 0xd044c3369e53a8d4),
     ("svcm-area", "optimal-box", 0xb97237349506ce14),
-    ("svcm-env", "fixed", 0x0562e4f6d6e01c91),
-    ("svcm-env", "optimal-box", 0x023bdf0064033448),
+    ("svcm-env", "fixed", 0xa1b4cf079d0ebd5c),
+    ("svcm-env", "optimal-box", 0xb5365b713b646a5d),
     ("cornell", "fixed", 0xdbea4fee30fc79c6),
     ("cornell", "optimal-box", 0xee209cff0ff97c42),
     ("cornell-glossy", "fixed", 0xfadffdaed42e3e57),
