@@ -3,9 +3,12 @@
 
 * glass-ball.ply   binary_little_endian: a unit icosphere (3 subdivisions, 1280 triangles)
                    with its exact normals;
-* mirror.ply       ascii: the square [-1, 1]² at z = 0 as one quad (normal +z);
+* mirror.ply       ascii: the square [-1, 1]² at z = 0 as two triangles (normal +z);
 * pedestal.ply     binary_big_endian: a hexagonal prism of radius 1 from y = 0 to y = 1,
-                   hexagon caps as 6-corner faces and quad sides, no normals.
+                   triangles, no normals.
+
+Mitsuba 3's PLY reader takes triangle faces only (a quad is "incompatible contents"), so
+every face here is a triangle, although bdpm's reader fans polygons of any size.
 
 Faces wind counter-clockwise seen from outside (bdpm's and Mitsuba's front side). Run from
 the repository root: python3 tools/make_caustics_meshes.py
@@ -81,18 +84,20 @@ def main():
     write_binary(OUT + "glass-ball.ply", "binary_little_endian", "<", v, f, True)
 
     with open(OUT + "mirror.ply", "w") as out:
-        out.write(header("ascii", 4, 1, False).decode())
+        out.write(header("ascii", 4, 2, False).decode())
         for p in [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]:
             out.write(" ".join(str(x) for x in p) + "\n")
-        out.write("4 0 1 2 3\n")
+        out.write("3 0 1 2\n3 0 2 3\n")
 
     ring = [(math.cos(k * math.pi / 3), math.sin(k * math.pi / 3)) for k in range(6)]
     verts = [(x, 0.0, -z) for x, z in ring] + [(x, 1.0, -z) for x, z in ring]
-    faces = [tuple(range(5, -1, -1)),  # bottom, seen from below
-             tuple(range(6, 12))]  # top, seen from above
+    faces = []
+    for k in range(1, 5):
+        faces.append((0, k + 1, k))  # bottom, seen from below
+        faces.append((6, 6 + k, 7 + k))  # top, seen from above
     for k in range(6):
         j = (k + 1) % 6
-        faces.append((k, j, 6 + j, 6 + k))
+        faces += [(k, j, 6 + j), (k, 6 + j, 6 + k)]
     write_binary(OUT + "pedestal.ply", "binary_big_endian", ">", verts, faces, False)
 
 
