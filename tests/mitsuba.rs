@@ -398,6 +398,35 @@ fn bsdf_mappings() {
         }
     );
     assert_eq!(kind(r#"<bsdf type="conductor"/>"#), MaterialKind::Mirror);
+    // A twosided conductor is exact (the core's mirror reflects on both sides): neither the
+    // twosided note nor the one-sided conductor's. A twosided dielectric is refused, as
+    // Mitsuba's twosided refuses transmitting BSDFs.
+    let notes = |bsdf: &str| {
+        strict(&scene_xml(&format!(
+            r#"<shape type="rectangle">{bsdf}</shape>"#
+        )))
+        .notes
+    };
+    let two_mirror = r#"<bsdf type="twosided"><bsdf type="conductor"/></bsdf>"#;
+    assert_eq!(kind(two_mirror), MaterialKind::Mirror);
+    let n = notes(two_mirror);
+    assert!(
+        n.iter()
+            .all(|n| !n.starts_with("twosided") && !n.starts_with("conductor")),
+        "{n:?}"
+    );
+    assert!(
+        notes(r#"<bsdf type="conductor"/>"#)
+            .iter()
+            .any(|n| n.contains("reflecting on both sides"))
+    );
+    let e = strict_err(&scene_xml(
+        r#"<shape type="rectangle"><bsdf type="twosided"><bsdf type="dielectric"/></bsdf></shape>"#,
+    ));
+    assert!(
+        e.starts_with("test.xml:8:") && e.contains("twosided: the nested BSDF transmits"),
+        "{e}"
+    );
     assert_eq!(
         kind(
             r#"<bsdf type="conductor"><rgb name="eta" value="0"/><rgb name="k" value="1"/></bsdf>"#
@@ -779,6 +808,22 @@ fn ply_round_trips_in_every_format() {
         }
     }
     assert!(loaded.windows(2).all(|w| w[0] == w[1]));
+    // A mesh named in an included file in a subdirectory resolves against the main file's
+    // directory, as Mitsuba resolves it (after parsing, with the main file's directory
+    // on its resolver path); the include itself is found beside the including file.
+    std::fs::create_dir_all(dir.join("frag")).unwrap();
+    std::fs::write(
+        dir.join("frag/shapes.xml"),
+        r#"<scene version="3.0.0"><shape type="ply"><string name="filename" value="m-ascii-false.ply"/><boolean name="face_normals" value="true"/></shape></scene>"#,
+    )
+    .unwrap();
+    let l = load_text(
+        &scene_xml(r#"<include filename="frag/shapes.xml"/>"#),
+        Some(&dir),
+        &LoadOptions::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(l.scene.triangles, loaded[0]);
     // Bad files: truncated binary, index out of range, a two-corner face, no faces.
     let mut bytes = Vec::new();
     write_ply(&mut bytes, "binary_little_endian", &p, None, &faces).unwrap();

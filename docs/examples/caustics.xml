@@ -1,14 +1,16 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- Caustics in a Mitsuba 3 scene: a box room lit by a small area light, a glass ball
-     (dielectric, a PLY mesh with normals) on the floor, a mirror (conductor, a PLY quad)
-     leaning against the right wall, and a diffuse hexagonal pedestal (a PLY mesh with
-     hexagon faces). The ball focuses the light into a bright caustic on the floor beside it,
-     and the mirror throws a reflected patch of light onto the floor and the left wall:
-     light - specular - diffuse - camera paths, which photon mapping renders directly.
+<!-- Caustics in a Mitsuba 3 scene: a box room lit by a small area light near the back of
+     the ceiling, a glass ball (dielectric, a PLY mesh with normals) on the floor, a mirror
+     (conductor, a PLY quad of two triangles) leaning against the right wall, and a diffuse
+     hexagonal pedestal (a PLY mesh without normals) carrying a smaller glass ball. The ball
+     focuses the light into a bright caustic on the floor in front of it (inside its shadow,
+     towards the camera), and the mirror throws a reflected image of the light onto the
+     lower left wall: light - specular - diffuse - camera paths, which photon mapping renders
+     directly and a path tracer only finds when a BSDF sample happens to hit the light.
 
      The meshes come from tools/make_caustics_meshes.py (one PLY encoding each: the ball
      binary little endian, the mirror ASCII, the pedestal binary big endian). How to
-     render it, and the picture: docs/mitsuba.md. -->
+     render it, the picture and the comparison with Mitsuba: docs/mitsuba.md. -->
 <scene version="3.0.0">
     <default name="res" value="256"/>
     <default name="spp" value="32"/>
@@ -38,7 +40,8 @@
         <string name="int_ior" value="bk7"/>
         <string name="ext_ior" value="air"/>
     </bsdf>
-    <bsdf type="conductor" id="mirror"/>
+    <!-- twosided: the back of the mirror reflects too, as the core's mirror does -->
+    <bsdf type="twosided" id="mirror"><bsdf type="conductor"/></bsdf>
 
     <!-- The room spans [-1, 1] x [0, 2] x [-1, 4]; every wall faces the inside. -->
     <shape type="rectangle"> <!-- floor, normal +y -->
@@ -87,24 +90,24 @@
         <ref id="green"/>
     </shape>
 
-    <!-- Glass ball of radius 0.3 resting on the floor. -->
+    <!-- Glass ball of radius 0.3 resting on the floor, in front of the light. -->
     <shape type="ply">
         <string name="filename" value="caustics/glass-ball.ply"/>
         <transform name="to_world">
             <scale value="0.3"/>
-            <translate x="-0.3" y="0.3" z="0.2"/>
+            <translate x="-0.2" y="0.3" z="0.9"/>
         </transform>
         <ref id="glass"/>
     </shape>
 
-    <!-- A 0.9 x 0.6 mirror leaning against the right wall, facing left and up. -->
+    <!-- A 0.9 x 0.6 mirror leaning against the right wall, facing left and 35 degrees up. -->
     <shape type="ply">
         <string name="filename" value="caustics/mirror.ply"/>
         <transform name="to_world">
             <scale x="0.45" y="0.3" z="1"/>
             <rotate y="1" angle="-90"/>
-            <rotate z="1" angle="-20"/>
-            <translate x="0.88" y="0.3" z="-0.35"/>
+            <rotate z="1" angle="-35"/>
+            <translate x="0.8" y="0.25" z="-0.2"/>
         </transform>
         <ref id="mirror"/>
     </shape>
@@ -128,16 +131,16 @@
         <ref id="glass"/>
     </shape>
 
-    <!-- The light: 0.4 x 0.4 just below the ceiling, facing down. -->
+    <!-- The light: 0.24 x 0.24 just below the ceiling near the back wall, facing down. -->
     <shape type="rectangle">
         <transform name="to_world">
-            <scale value="0.2"/>
+            <scale value="0.12"/>
             <rotate x="1" angle="90"/>
-            <translate x="0.15" y="1.99" z="0.1"/>
+            <translate x="0" y="1.99" z="-0.8"/>
         </transform>
         <ref id="black"/>
         <emitter type="area">
-            <rgb name="radiance" value="40, 34, 24"/>
+            <rgb name="radiance" value="62, 53, 37"/>
         </emitter>
     </shape>
 </scene>

@@ -849,10 +849,8 @@ impl<'e> Builder<'e> {
                         ),
                     ));
                 }
-                cx.note(
-                    "twosided: the core's Lambert and Phong are one-sided, so the back of a twosided surface renders black (exact where only front sides are seen and lit, e.g. a closed room)".into(),
-                );
                 o.finish(cx)?;
+                let notes_before = self.cx.notes.len();
                 let front = self.bsdf(inner[0])?;
                 if inner.len() == 2 {
                     let back = self.bsdf(inner[1])?;
@@ -864,6 +862,22 @@ impl<'e> Builder<'e> {
                             "the front BSDF".into(),
                         )?;
                     }
+                }
+                match front {
+                    MaterialKind::Lambert { .. } | MaterialKind::Phong { .. } => self.cx.note(
+                        "twosided: the core's Lambert and Phong are one-sided, so the back of a twosided surface renders black (exact where only front sides are seen and lit, e.g. a closed room)".into(),
+                    ),
+                    // The core's mirror reflects on both sides: a twosided conductor is
+                    // exact, and the one-sided conductor's note (if new here) does not apply.
+                    MaterialKind::Mirror if self.cx.notes.len() > notes_before => {
+                        self.cx.notes.truncate(notes_before);
+                    }
+                    MaterialKind::Glass { .. } => self.cx.refuse(
+                        &inner[0].loc,
+                        "twosided: the nested BSDF transmits, and Mitsuba's twosided takes only BSDFs without transmission".into(),
+                        "the nested BSDF".into(),
+                    )?,
+                    _ => {}
                 }
                 return Ok(front);
             }
