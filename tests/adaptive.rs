@@ -13,7 +13,7 @@ use bdpm_core::scene::spawn_ray;
 use bdpm_core::transport::mixed::origin_entry;
 use bdpm_core::transport::{AreaDirect, ZVertex};
 use bdpm_host::accel::BuildQuality;
-use bdpm_host::render::{FrozenStore, Method, Prepared, RenderSettings};
+use bdpm_host::render::{ContinuationRule, FrozenStore, Method, Prepared, RenderSettings, Weights};
 use bdpm_host::scene::{MaterialKind, Scene, triangle_area};
 
 use crate::support::{small_builtin as small, with_mixing};
@@ -318,6 +318,7 @@ fn every_strategy_keeps_the_fixed_bdd_mean_on_the_bias_free_spheres() {
             Strategy::Optimal,
             Strategy::OptimalBox,
             Strategy::Balance,
+            Strategy::Camis,
             Strategy::Constant(1.0),
         ] {
             let mut s = base.clone();
@@ -386,6 +387,9 @@ fn variance_ratios_on_the_two_albedo_sphere_match_the_table() {
     s.frozen_seed = Some(7);
     s.threads = 2;
     s.strategy = Strategy::Optimal;
+    // The table is of the plain mixture with exact weights (not the default roulette/memo).
+    s.continuation = ContinuationRule::Always;
+    s.weights = Weights::Exact;
     let mut store = prepared.build_frozen(&s).unwrap();
     let runs = 480u64;
     let batches = 12usize;

@@ -183,6 +183,10 @@ fn roulette_keeps_the_mixture_mean_at_equal_seeds_on_svcm_point() {
     s.iterations = Some(2);
     s.threads = 2;
     s.frozen_seed = Some(7);
+    // The plain mixture (the defaults are the roulette and the memo), against the roulette
+    // with the same exact weights: only the continuation differs.
+    s.continuation = ContinuationRule::Always;
+    s.weights = Weights::Exact;
     let mut store = prepared.build_frozen(&s).unwrap();
     let (zero, fractional) = with_mixing_opts(
         &prepared,

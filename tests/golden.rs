@@ -9,7 +9,7 @@
 
 use bdpm_core::mis::Strategy;
 use bdpm_host::accel::BuildQuality;
-use bdpm_host::render::{Prepared, RenderSettings};
+use bdpm_host::render::{ContinuationRule, Prepared, RenderSettings, Weights};
 
 use crate::support::small_builtin;
 
@@ -31,27 +31,83 @@ fn image_hash(img: &[[f32; 3]]) -> u64 {
 const GOLDEN: &[(&str, &str, u64)] = &[
     ("svcm-point", "fixed", 0x74414fbd86094646),
     ("svcm-point", "optimal-box", 0xe9e2544ddcfce439),
+    (
+        "svcm-point",
+        "optimal-box+roulette+cached",
+        0x362e8f3804c0f89e,
+    ),
+    ("svcm-point", "camis", 0x647ca27808147b42),
     ("svcm-sun", "fixed", 0x0ace66dd88f84c93),
     ("svcm-sun", "optimal-box", 0x0bed9ab92669e736),
+    (
+        "svcm-sun",
+        "optimal-box+roulette+cached",
+        0xcc8a68da3bebdf1d,
+    ),
+    ("svcm-sun", "camis", 0xe5fd31ae0d117e42),
     ("svcm-area", "fixed", 0xd044c3369e53a8d4),
     ("svcm-area", "optimal-box", 0xb97237349506ce14),
+    (
+        "svcm-area",
+        "optimal-box+roulette+cached",
+        0x4091de92566d6af8,
+    ),
+    ("svcm-area", "camis", 0xa48960e4465402e2),
     ("svcm-env", "fixed", 0x0562e4f6d6e01c91),
     ("svcm-env", "optimal-box", 0x023bdf0064033448),
+    (
+        "svcm-env",
+        "optimal-box+roulette+cached",
+        0xc7b9de0e97411019,
+    ),
+    ("svcm-env", "camis", 0xccf8ac55c7f549f1),
     ("cornell", "fixed", 0xdbea4fee30fc79c6),
     ("cornell", "optimal-box", 0xee209cff0ff97c42),
+    ("cornell", "optimal-box+roulette+cached", 0x146ba55aae68e494),
+    ("cornell", "camis", 0x6d8be0490de0bfc9),
     ("cornell-glossy", "fixed", 0xfadffdaed42e3e57),
     ("cornell-glossy", "optimal-box", 0x33385b0f7ff55c9a),
+    (
+        "cornell-glossy",
+        "optimal-box+roulette+cached",
+        0xb5720bc1a94963da,
+    ),
+    ("cornell-glossy", "camis", 0x56e2d49baf3e593c),
     ("cornell-point", "fixed", 0x1dd14910a8d353f1),
     ("cornell-point", "optimal-box", 0x3b190f8336d4e912),
+    (
+        "cornell-point",
+        "optimal-box+roulette+cached",
+        0xa64c095bb26a1d3f,
+    ),
+    ("cornell-point", "camis", 0x7fcefc711b7e8a83),
     ("furnace-sphere", "fixed", 0xf70391b70b64f46c),
     ("furnace-sphere", "optimal-box", 0x6b4c7bb7a92ee6ba),
+    (
+        "furnace-sphere",
+        "optimal-box+roulette+cached",
+        0xf70391b70b64f46c,
+    ),
+    ("furnace-sphere", "camis", 0xecaf8a67106c0d78),
     ("two-albedo-sphere", "fixed", 0x5b715a151e75d508),
     ("two-albedo-sphere", "optimal-box", 0x83c5869d43c964da),
+    (
+        "two-albedo-sphere",
+        "optimal-box+roulette+cached",
+        0x5b715a151e75d508,
+    ),
+    ("two-albedo-sphere", "camis", 0x6b09a14f31256f44),
     ("three-zone-sphere", "fixed", 0x037bf79d5759193b),
     ("three-zone-sphere", "optimal-box", 0x31424d819680aebe),
+    (
+        "three-zone-sphere",
+        "optimal-box+roulette+cached",
+        0x037bf79d5759193b,
+    ),
+    ("three-zone-sphere", "camis", 0xd341f71ca8234937),
 ];
 
-fn render_hash(name: &str, strategy: Strategy) -> u64 {
+fn render_hash(name: &str, strategy: Strategy, plain: bool) -> u64 {
     let scene = small_builtin(name, 12);
     let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
     let mut s = RenderSettings::from_scene(&scene);
@@ -59,6 +115,11 @@ fn render_hash(name: &str, strategy: Strategy) -> u64 {
     s.light_paths = 4000;
     s.threads = 2;
     s.strategy = strategy;
+    if plain {
+        // The paper's plain mixture: every continuation traced, exact frozen-map queries.
+        s.continuation = ContinuationRule::Always;
+        s.weights = Weights::Exact;
+    }
     image_hash(&prepared.render(&s, |_| {}).unwrap().image)
 }
 
@@ -68,11 +129,13 @@ fn canonical_images_keep_their_bits() {
     let mut table = String::new();
     let mut wrong = Vec::new();
     for name in bdpm_host::scene::builtin::NAMES {
-        for (label, strategy) in [
-            ("fixed", Strategy::Fixed),
-            ("optimal-box", Strategy::OptimalBox),
+        for (label, strategy, plain) in [
+            ("fixed", Strategy::Fixed, false),
+            ("optimal-box", Strategy::OptimalBox, true),
+            ("optimal-box+roulette+cached", Strategy::OptimalBox, false),
+            ("camis", Strategy::Camis, false),
         ] {
-            let h = render_hash(name, strategy);
+            let h = render_hash(name, strategy, plain);
             table.push_str(&format!("    (\"{name}\", \"{label}\", 0x{h:016x}),\n"));
             match GOLDEN.iter().find(|(n, l, _)| *n == name && *l == label) {
                 Some(&(_, _, g)) if g == h => {}

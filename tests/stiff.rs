@@ -619,6 +619,7 @@ fn no_strategy_writes_a_negative_or_non_finite_pixel_on_any_canonical_scene() {
             Strategy::Optimal,
             Strategy::OptimalBox,
             Strategy::Balance,
+            Strategy::Camis,
             Strategy::Constant(1.0),
         ] {
             let mut s = RenderSettings::from_scene(&scene);
@@ -628,6 +629,13 @@ fn no_strategy_writes_a_negative_or_non_finite_pixel_on_any_canonical_scene() {
             s.strategy = strategy;
             let out = prepared.render(&s, |_| {}).unwrap();
             assert_clean(&format!("{name} {strategy:?}"), &out.image);
+            if strategy == Strategy::OptimalBox {
+                // The defaults are the roulette and the memo; the plain mixture too.
+                s.continuation = bdpm_host::render::ContinuationRule::Always;
+                s.weights = bdpm_host::render::Weights::Exact;
+                let out = prepared.render(&s, |_| {}).unwrap();
+                assert_clean(&format!("{name} {strategy:?} always exact"), &out.image);
+            }
         }
     }
 }

@@ -266,6 +266,16 @@ pub struct RenderSummary {
     pub alpha: f32,
     /// The strategy as `--strategy` names it.
     pub strategy: String,
+    /// The continuation rule as `--continuation` names it.
+    pub continuation: String,
+    /// The weights as `--weights` names them.
+    pub weights: &'static str,
+    /// The roulette's exchange rate λ of the last iteration (0 without the roulette).
+    pub roulette_lambda: f32,
+    /// Weight-memo entries filled, of its slots (0 and 0 without the memo).
+    pub memo_entries: usize,
+    /// Weight-memo slots.
+    pub memo_slots: usize,
     /// Frozen-map photons.
     pub frozen_photons: u64,
     /// Frozen-map light paths N′.
@@ -330,6 +340,11 @@ impl RenderSummary {
             radius: s.radius,
             alpha: s.alpha,
             strategy: strategy_name(s.strategy),
+            continuation: crate::render::continuation_name(s.continuation),
+            weights: crate::render::weights_name(s.weights),
+            roulette_lambda: st.roulette_lambda,
+            memo_entries: st.memo_entries,
+            memo_slots: st.memo_slots,
             frozen_photons: st.frozen_photons,
             frozen_paths: st.frozen_paths,
             frozen_radius: st.frozen_radius,

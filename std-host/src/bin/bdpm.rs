@@ -193,11 +193,12 @@ enum Command {
         /// Owner of area/environment direct light.
         #[arg(long, value_enum, default_value = "nee")]
         direct: DirectArg,
-        /// Continuation of the mixed entries without a `+...` suffix: always or roulette[:FLOOR].
-        #[arg(long, default_value = "always")]
+        /// Continuation of the mixed entries without a `+...` suffix: roulette[:FLOOR[:COST]]
+        /// or always.
+        #[arg(long, default_value = "roulette")]
         continuation: String,
-        /// Frozen-map inputs of the optimal weights: exact or cached.
-        #[arg(long, default_value = "exact")]
+        /// Frozen-map inputs of the optimal weights: cached or exact.
+        #[arg(long, default_value = "cached")]
         weights: String,
         /// Light paths of the frozen map (default: sized by the probe).
         #[arg(long, allow_negative_numbers = true)]
@@ -307,14 +308,15 @@ struct RenderArgs {
     /// Radius of the frozen map's sums (default: 2 × --radius).
     #[arg(long, allow_negative_numbers = true)]
     frozen_radius: Option<f32>,
-    /// Camera continuation of a mixed strategy: always (traced at every z_M) or
-    /// roulette[:FLOOR] (traced with probability max(FLOOR, mean w1 of the context),
-    /// survivors divided by it; unbiased).
-    #[arg(long, default_value = "always")]
+    /// Camera continuation of an optimal strategy: roulette[:FLOOR[:COST]] (at each z_M the
+    /// survival p in {0, 1, 1/2, ..., FLOOR} minimising the variance left plus COST times
+    /// the continuation's price; survivors divided by p, unbiased) or always (the plain
+    /// mixture: traced at every z_M).
+    #[arg(long, default_value = "roulette")]
     continuation: String,
-    /// Frozen-map inputs of the optimal weights: exact (a ball query per call) or cached
-    /// (memoised at cell and direction-bin centres; same mean, cheaper).
-    #[arg(long, default_value = "exact")]
+    /// Frozen-map inputs of the optimal weights: cached (memoised at cell and direction-bin
+    /// centres; one function for both sides, cheaper) or exact (a ball query per call).
+    #[arg(long, default_value = "cached")]
     weights: String,
     /// obvhs build preset.
     #[arg(long, value_enum, default_value = "medium")]
@@ -733,6 +735,16 @@ fn render(a: &RenderArgs) -> Result<(), CliError> {
             st.frozen_radius,
             st.frozen_build.as_secs_f64(),
             st.retraced_samples
+        );
+    }
+    if st.roulette_lambda > 0.0 || st.memo_slots > 0 {
+        say!(
+            "  continuation {}, weights {}: roulette exchange rate {:.4e}; weight memo {} of {} slots filled",
+            bdpm_host::render::continuation_name(s.continuation),
+            bdpm_host::render::weights_name(s.weights),
+            st.roulette_lambda,
+            st.memo_entries,
+            st.memo_slots
         );
     }
     let secs = |d: std::time::Duration| d.as_secs_f64();

@@ -284,7 +284,10 @@ impl<'s> Prepared<'s> {
         // iterations and emptied whenever ν changes (a shrinking radius).
         let memo_slots: Vec<CacheSlot> = match (&frozen_map, settings.weights) {
             (Some(_), Weights::Cached) if settings.strategy.uses_frozen_map() => (0
-                ..weight_cache_slots(stats.frozen_photons))
+                ..weight_cache_slots(
+                    stats.frozen_photons,
+                    u64::from(sv.camera.width()) * u64::from(sv.camera.height()),
+                ))
                 .map(|_| CacheSlot::new())
                 .collect(),
             _ => Vec::new(),

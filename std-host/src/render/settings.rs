@@ -282,12 +282,14 @@ pub enum Weights {
 /// The memo's cell edge in units of the frozen radius r′.
 pub const WEIGHT_CACHE_CELL_FACTOR: f32 = 1.0;
 
-/// Slots of the weights memo for a frozen map of `frozen_photons` photons: four per photon
-/// (a power of two, 2¹⁶ to 2²²; 40 bytes each). The keys are (triangle, cell, direction
-/// bin) of the vertices the camera pass meets, far fewer than that on surfaces the frozen
-/// map covers; a full table only means recomputation, never a different weight.
-pub fn weight_cache_slots(frozen_photons: u64) -> usize {
-    (frozen_photons.saturating_mul(4) as usize)
+/// Slots of the weights memo: four per frozen photon or per pixel, whichever is more (a
+/// power of two, 2¹⁶ to 2²²; 40 bytes each). The keys are (triangle, cell, direction bin)
+/// of the vertices the camera pass meets — the first vertices scale with the image, the
+/// third vertices with the surfaces the frozen map covers. A full table only means
+/// recomputation, never a different weight (on svcm-sun, sized by photons alone, it was
+/// 76 % full after 10 iterations).
+pub fn weight_cache_slots(frozen_photons: u64, pixels: u64) -> usize {
+    (frozen_photons.max(pixels).saturating_mul(4) as usize)
         .clamp(1 << 16, 1 << 22)
         .next_power_of_two()
 }
@@ -336,8 +338,11 @@ impl RenderSettings {
             frozen_paths: 0,
             frozen_radius: 0.0,
             frozen_seed: None,
-            continuation: ContinuationRule::Always,
-            weights: Weights::Exact,
+            continuation: ContinuationRule::Roulette {
+                floor: ROULETTE_FLOOR,
+                cost_ratio: ROULETTE_COST_RATIO,
+            },
+            weights: Weights::Cached,
         }
     }
 
