@@ -23,6 +23,64 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 #[test]
+fn block_error_and_trimmed_rmse_separate_blotches_from_fireflies() {
+    // 64 × 48 against a constant reference 1: blocks of 32² (two by two, the lower row
+    // 16 pixels high). One block 10 % too bright everywhere (a blotch), and three single
+    // pixels 100 too bright (fireflies, fewer than the trimmed 0.1 % = 3 pixels).
+    let (w, h) = (64u32, 48u32);
+    let rf = vec![[1.0f32; 3]; (w * h) as usize];
+    let mut img = rf.clone();
+    for y in 0..32 {
+        for x in 32..64 {
+            img[(y * w + x) as usize] = [1.1; 3];
+        }
+    }
+    let fireflies = [(3u32, 40u32), (10, 5), (60, 47)];
+    for &(x, y) in &fireflies {
+        img[(y * w + x) as usize] = [101.0; 3];
+    }
+    let e = errors(&img, &rf, w, None);
+    // Independent: block means of luminance (grey, so luminance = the value).
+    let mut sq = 0.0;
+    let mut blocks = 0.0;
+    for by in 0..2u32 {
+        for bx in 0..2u32 {
+            let (mut sum, mut n) = (0.0f64, 0.0f64);
+            for y in by * 32..((by + 1) * 32).min(h) {
+                for x in bx * 32..(bx + 1) * 32 {
+                    sum += f64::from(img[(y * w + x) as usize][0]);
+                    n += 1.0;
+                }
+            }
+            sq += (sum / n - 1.0).powi(2);
+            blocks += 1.0;
+        }
+    }
+    let block = (sq / blocks).sqrt();
+    assert!(
+        (e.block_rel_error - block).abs() < 1e-6,
+        "{} vs {block}",
+        e.block_rel_error
+    );
+    // The fireflies dominate the RMSE; trimmed, only the blotch is left.
+    let n = f64::from(w * h);
+    let blotch = 32.0 * 32.0 * 0.01;
+    let rmse = ((blotch + 3.0 * 100.0f64.powi(2)) / n).sqrt();
+    let trimmed = (blotch / (n - 3.0)).sqrt();
+    assert!((e.rmse - rmse).abs() < 1e-6 * rmse, "{} vs {rmse}", e.rmse);
+    assert!(
+        (e.trimmed_rmse - trimmed).abs() < 1e-6 * trimmed,
+        "{} vs {trimmed}",
+        e.trimmed_rmse
+    );
+    // A perfect image has no error of either kind; a black reference block is left out.
+    let same = errors(&rf, &rf, w, None);
+    assert_eq!((same.block_rel_error, same.trimmed_rmse), (0.0, 0.0));
+    let dark = vec![[0.0f32; 3]; (w * h) as usize];
+    assert_eq!(errors(&img, &dark, w, None).block_rel_error, 0.0);
+}
+
+#[test]
 fn metrics_equal_an_independent_computation() {
     // 3 × 2 image; window = the right 2 × 2 block.
     let img = [

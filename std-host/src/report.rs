@@ -3,7 +3,12 @@
 //!
 //! * **Metrics** over the image or a pixel window, on linear RGB (every channel of every
 //!   pixel counts once): RMSE `√(mean (x − r)²)`, relative MSE `mean (x − r)²/(r² + ε)` with
-//!   [`REL_MSE_EPSILON`] = 10⁻² (the usual guard for dark pixels), and MAE `mean |x − r|`.
+//!   [`REL_MSE_EPSILON`] = 10⁻² (the usual guard for dark pixels), and MAE `mean |x − r|`;
+//!   beside them two that separate speckles from blotches: the **block relative error**, the
+//!   RMS over blocks of [`BLOCK_SIDE`]² pixels of `(m − m_r)/m_r` (m the block's mean
+//!   luminance; blocks with `m_r ≤` [`BLOCK_MIN_MEAN`] left out) — low-frequency error that
+//!   a few bright pixels hardly move —, and the **trimmed RMSE**, the RMSE without the
+//!   [`TRIM_FRACTION`] of pixels with the largest squared error (outliers, fireflies).
 //! * **Split-half estimate** without a reference: the render keeps the sums of its even and
 //!   odd iterations apart (two independent half-images A, B with n_a, n_b iterations). For
 //!   unbiased noise of per-iteration variance σ², `E[(A − B)²] = σ²(1/n_a + 1/n_b)` and the
@@ -24,6 +29,15 @@ use crate::output::OutputError;
 
 /// ε of the relative MSE: `(x − r)²/(r² + ε)`.
 pub const REL_MSE_EPSILON: f64 = 1e-2;
+
+/// Edge in pixels of the blocks of the block relative error.
+pub const BLOCK_SIDE: u32 = 32;
+
+/// Reference block means at or below this are left out of the block relative error.
+pub const BLOCK_MIN_MEAN: f64 = 1e-6;
+
+/// Share of pixels (largest squared error first) the trimmed RMSE leaves out: 0.1 %.
+pub const TRIM_FRACTION: f64 = 1e-3;
 
 /// A window or checkpoint schedule that does not parse, or a plot that cannot be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -122,6 +136,10 @@ pub struct ErrorMetrics {
     pub rel_mse: f64,
     /// Mean absolute error.
     pub mae: f64,
+    /// RMS relative error of [`BLOCK_SIDE`]² block mean luminances (0 when no block counts).
+    pub block_rel_error: f64,
+    /// RMSE without the [`TRIM_FRACTION`] of pixels with the largest error.
+    pub trimmed_rmse: f64,
 }
 
 /// Metrics of `image` against `reference` (both `w × h`, row-major) over `window` (or the
@@ -141,26 +159,68 @@ pub fn errors(
         y1: h,
     });
     let (mut se, mut rel, mut ae, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
-    for i in win.pixels(w) {
-        let (Some(p), Some(r)) = (image.get(i), reference.get(i)) else {
-            continue;
-        };
-        if !r.iter().all(|c| c.is_finite()) {
-            continue;
-        }
-        for c in 0..3 {
-            let d = f64::from(p[c]) - f64::from(r[c]);
-            se += d * d;
-            rel += d * d / (f64::from(r[c]).powi(2) + REL_MSE_EPSILON);
-            ae += d.abs();
-            n += 1;
+    // Per-pixel squared error (summed over channels) for the trimmed RMSE, and per-block
+    // luminance sums (image, reference) for the block error.
+    let mut pixel_se: Vec<f64> = Vec::new();
+    let bw = (win.x1.saturating_sub(win.x0)).div_ceil(BLOCK_SIDE) as usize;
+    let bh = (win.y1.saturating_sub(win.y0)).div_ceil(BLOCK_SIDE) as usize;
+    let mut blocks = vec![(0.0f64, 0.0f64); bw * bh];
+    let lum = |c: &[f32; 3]| {
+        0.2126 * f64::from(c[0]) + 0.7152 * f64::from(c[1]) + 0.0722 * f64::from(c[2])
+    };
+    for y in win.y0..win.y1 {
+        for x in win.x0..win.x1 {
+            let i = (y * w + x) as usize;
+            let (Some(p), Some(r)) = (image.get(i), reference.get(i)) else {
+                continue;
+            };
+            if !r.iter().all(|c| c.is_finite()) {
+                continue;
+            }
+            let mut pse = 0.0;
+            for c in 0..3 {
+                let d = f64::from(p[c]) - f64::from(r[c]);
+                se += d * d;
+                pse += d * d;
+                rel += d * d / (f64::from(r[c]).powi(2) + REL_MSE_EPSILON);
+                ae += d.abs();
+                n += 1;
+            }
+            pixel_se.push(pse);
+            let b =
+                ((y - win.y0) / BLOCK_SIDE) as usize * bw + ((x - win.x0) / BLOCK_SIDE) as usize;
+            if let Some(acc) = blocks.get_mut(b) {
+                acc.0 += lum(p);
+                acc.1 += lum(r);
+            }
         }
     }
+    // Block error: the block's pixel count cancels in the ratio of sums.
+    let (mut bsum, mut bcount) = (0.0f64, 0usize);
+    for &(m, mr) in &blocks {
+        if mr > BLOCK_MIN_MEAN * f64::from(BLOCK_SIDE * BLOCK_SIDE) && m.is_finite() {
+            bsum += ((m - mr) / mr).powi(2);
+            bcount += 1;
+        }
+    }
+    // Trimmed RMSE: leave out the ⌊TRIM_FRACTION · pixels⌋ largest per-pixel errors.
+    let trim = (TRIM_FRACTION * pixel_se.len() as f64) as usize;
+    let kept = pixel_se.len() - trim;
+    if trim > 0 && kept > 0 {
+        pixel_se.select_nth_unstable_by(kept - 1, |a, b| a.total_cmp(b));
+    }
+    let trimmed: f64 = pixel_se.iter().take(kept).sum();
     let n = n.max(1) as f64;
     ErrorMetrics {
         rmse: (se / n).sqrt(),
         rel_mse: rel / n,
         mae: ae / n,
+        block_rel_error: if bcount > 0 {
+            (bsum / bcount as f64).sqrt()
+        } else {
+            0.0
+        },
+        trimmed_rmse: (trimmed / (3 * kept).max(1) as f64).sqrt(),
     }
 }
 
@@ -288,7 +348,7 @@ impl Checkpoint {
     }
 }
 
-const CSV_HEADER: &str = "run,iterations,wall_seconds,cpu_seconds,light_paths,camera_samples,rmse,rel_mse,mae,window_rmse,window_rel_mse,window_mae,split_half_rmse";
+const CSV_HEADER: &str = "run,iterations,wall_seconds,cpu_seconds,light_paths,camera_samples,rmse,rel_mse,mae,window_rmse,window_rel_mse,window_mae,split_half_rmse,block_rel_error,trimmed_rmse";
 
 fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| format!("{x:.9e}"))
@@ -304,7 +364,7 @@ pub fn to_csv(rows: &[Checkpoint], comments: &[String]) -> String {
     s.push('\n');
     for r in rows {
         s.push_str(&format!(
-            "{},{},{:.6},{:.6},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{:.6},{:.6},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.run.replace(',', ";"),
             r.iterations,
             r.wall_seconds,
@@ -318,6 +378,8 @@ pub fn to_csv(rows: &[Checkpoint], comments: &[String]) -> String {
             opt(r.window.map(|e| e.rel_mse)),
             opt(r.window.map(|e| e.mae)),
             opt(r.split_half_rmse),
+            opt(r.reference.map(|e| e.block_rel_error)),
+            opt(r.reference.map(|e| e.trimmed_rmse)),
         ));
     }
     s

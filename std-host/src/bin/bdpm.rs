@@ -774,10 +774,12 @@ fn render(a: &RenderArgs) -> Result<(), CliError> {
     if let Some(r) = rows.last() {
         let err = match (r.reference, r.split_half_rmse) {
             (Some(e), _) => format!(
-                "RMSE {:.4e}, relMSE {:.4e}, MAE {:.4e} vs {}",
+                "RMSE {:.4e}, relMSE {:.4e}, MAE {:.4e}, 32×32-block relative error {:.4e}, 0.1 %-trimmed RMSE {:.4e} vs {}",
                 e.rmse,
                 e.rel_mse,
                 e.mae,
+                e.block_rel_error,
+                e.trimmed_rmse,
                 reference
                     .as_ref()
                     .map_or(String::new(), |r| r.path.display().to_string())
@@ -937,22 +939,32 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), CliError> {
         "split-half RMSE"
     };
     say!(
-        "{:<24} {:>10} {:>10} {:>10} {:>14}",
+        "{:<24} {:>10} {:>10} {:>10} {:>14} {:>12} {:>12}",
         "strategy",
         "iterations",
         "wall s",
         "CPU s",
-        what
+        what,
+        "block rel.",
+        "trimmed RMSE"
     );
     for x in &series {
         if let Some(r) = x.rows.last() {
+            let (block, trimmed) = r.reference.map_or(("-".into(), "-".into()), |e| {
+                (
+                    format!("{:.4e}", e.block_rel_error),
+                    format!("{:.4e}", e.trimmed_rmse),
+                )
+            });
             say!(
-                "{:<24} {:>10} {:>10.2} {:>10.2} {:>14}",
+                "{:<24} {:>10} {:>10.2} {:>10.2} {:>14} {:>12} {:>12}",
                 x.entry.label(),
                 r.iterations,
                 r.wall_seconds,
                 r.cpu_seconds,
-                r.plotted_error().map_or("-".into(), |e| format!("{e:.4e}"))
+                r.plotted_error().map_or("-".into(), |e| format!("{e:.4e}")),
+                block,
+                trimmed
             );
         }
     }
