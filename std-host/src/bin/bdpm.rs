@@ -140,11 +140,12 @@ enum Command {
     /// Render each strategy for the same budget (--time or --iterations) and report error
     /// against time: one CSV, an SVG plot (log–log, one line per strategy) and a table.
     Converge {
-        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, constant:C.
+        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, camis, constant:C;
+        /// a mixed entry may add +always / +roulette[:FLOOR[:COST]] and +exact / +cached.
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "fixed:1,fixed:2,optimal-box,balance"
+            default_value = "fixed:1,fixed:2,balance,camis,optimal-box"
         )]
         strategies: Vec<String>,
         #[command(flatten)]
@@ -162,11 +163,12 @@ enum Command {
         /// Built-in scene name or scene file.
         #[arg(long, default_value = "svcm-point")]
         scene: String,
-        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, constant:C.
+        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, camis, constant:C;
+        /// a mixed entry may add +always / +roulette[:FLOOR[:COST]] and +exact / +cached.
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "fixed:1,fixed:2,balance,optimal,optimal-box"
+            default_value = "fixed:1,fixed:2,balance,camis,optimal,optimal-box"
         )]
         strategies: Vec<String>,
         /// BDD M of the mixed entries (they mix M and M+1).
