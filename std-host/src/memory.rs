@@ -10,11 +10,12 @@
 
 use bdpm_core::photon::Photon;
 use bdpm_core::rng::Domain;
+use bdpm_core::transport::weight_cache::CacheSlot;
 use bdpm_core::transport::{FrozenEntry, LightPathConfig};
 
 use crate::render::{
-    FROZEN_GROW_PATHS, FROZEN_MAX_FACTOR, Method, Prepared, RenderError, RenderSettings,
-    trace_light_pass,
+    FROZEN_GROW_PATHS, FROZEN_MAX_FACTOR, Method, Prepared, RenderError, RenderSettings, Weights,
+    trace_light_pass, weight_cache_slots,
 };
 use crate::scene::Scene;
 
@@ -252,7 +253,12 @@ pub fn render_estimate(
         ),
         n.saturating_mul(BYTES_PER_PASS_PHOTON),
     ));
-    if s.strategy != bdpm_core::mis::Strategy::Fixed {
+    // CAMIS reads no frozen map (the render builds an empty one); balance and the optimal
+    // strategies do.
+    if !matches!(
+        s.strategy,
+        bdpm_core::mis::Strategy::Fixed | bdpm_core::mis::Strategy::Camis
+    ) {
         let frozen_paths = if s.frozen_paths == 0 && s.frozen_radius == 0.0 {
             // The default frozen map may grow to 16 N, at most 2^17 paths (or N).
             ((s.light_paths as f64 * FROZEN_MAX_FACTOR) as u64)
@@ -270,6 +276,15 @@ pub fn render_estimate(
             "origin cache".into(),
             n.saturating_mul(std::mem::size_of::<FrozenEntry>() as u64),
         ));
+        // The weight memo of `--weights cached`, sized as the render sizes it.
+        if s.weights == Weights::Cached && s.strategy.uses_frozen_map() {
+            let cam = &prepared.scene.desc.camera;
+            let slots = weight_cache_slots(f, u64::from(cam.width) * u64::from(cam.height));
+            e.parts.push((
+                format!("weight memo ({slots} slots)"),
+                (slots as u64).saturating_mul(std::mem::size_of::<CacheSlot>() as u64),
+            ));
+        }
     }
     Ok(e)
 }
