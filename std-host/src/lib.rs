@@ -15,6 +15,8 @@
 //!   checkpoints and error against time, strategy comparisons, geometry previews;
 //! * [`image_io`], [`output`], [`input`], [`memory`], [`interrupt`] — EXR/PNG I/O, outputs
 //!   written as one set, bounded reads, the memory estimate, SIGINT/SIGTERM;
+//! * [`accum`], [`cluster`] — exact sums and accumulation files, partial renders
+//!   (`--iterations A..B`, `--part K/N`), their merge and resume;
 //! * [`bench_rays`] — the ray-throughput harness behind `bdpm bench-rays`.
 
 pub mod accel;
@@ -25,7 +27,11 @@ pub mod rays;
 pub use error::Error;
 
 #[cfg(feature = "cli")]
+pub mod accum;
+#[cfg(feature = "cli")]
 pub mod bench_rays;
+#[cfg(feature = "cli")]
+pub mod cluster;
 #[cfg(feature = "cli")]
 pub mod compare;
 #[cfg(feature = "cli")]

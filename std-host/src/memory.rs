@@ -31,8 +31,9 @@ pub const PROBE_PATHS: u64 = 512;
 /// builder's temporaries).
 pub const BYTES_PER_TRIANGLE: u64 = 320;
 
-/// Bytes per pixel: f64 sums, two f64 halves, the f32 iteration image and the f32 mean.
-pub const BYTES_PER_PIXEL: u64 = 3 * 24 + 12 + 12;
+/// Bytes per pixel: the two exact halves (`i128` RGB each), the f32 iteration image and the
+/// f32 mean.
+pub const BYTES_PER_PIXEL: u64 = 2 * 3 * 16 + 12 + 12;
 
 /// Peak bytes per photon of one light pass (pass output, split maps in bucket order, grid).
 pub const BYTES_PER_PASS_PHOTON: u64 = 3 * std::mem::size_of::<Photon>() as u64 + 24;

@@ -98,6 +98,7 @@ pub enum OutputError {
 #[derive(Debug, Default)]
 pub struct OutputSet {
     staged: Vec<(tempfile::TempPath, PathBuf)>,
+    stale: Vec<PathBuf>,
 }
 
 /// The directory a target lives in (`.` for a bare file name).
@@ -223,6 +224,12 @@ impl OutputSet {
         Ok(())
     }
 
+    /// Removes `target` (a regular file only) when the set is committed, after the renames:
+    /// a sibling of an earlier run that would no longer describe the new files.
+    pub fn remove_on_commit(&mut self, target: &Path) {
+        self.stale.push(target.to_path_buf());
+    }
+
     /// The targets staged so far.
     pub fn targets(&self) -> impl Iterator<Item = &Path> {
         self.staged.iter().map(|(_, t)| t.as_path())
@@ -244,7 +251,12 @@ impl OutputSet {
         {
             return Err(OutputError::BecameDirectory { target: t.clone() });
         }
-        let mut dirs: Vec<PathBuf> = self.staged.iter().map(|(_, t)| parent_of(t)).collect();
+        let mut dirs: Vec<PathBuf> = self
+            .staged
+            .iter()
+            .map(|(_, t)| parent_of(t))
+            .chain(self.stale.iter().map(|t| parent_of(t)))
+            .collect();
         dirs.sort();
         dirs.dedup();
         // Locks are advisory and best effort: a platform or filesystem without directory
@@ -265,6 +277,22 @@ impl OutputSet {
                     source: e.error,
                     target,
                 });
+            }
+        }
+        if result.is_ok() {
+            for target in &self.stale {
+                // Only a regular file is removed (never a directory or through a symlink);
+                // one already gone is fine.
+                if fs::symlink_metadata(target).is_ok_and(|m| m.is_file())
+                    && let Err(source) = fs::remove_file(target)
+                    && source.kind() != std::io::ErrorKind::NotFound
+                {
+                    result = Err(OutputError::Write {
+                        target: target.clone(),
+                        source,
+                    });
+                    break;
+                }
             }
         }
         drop(locks);

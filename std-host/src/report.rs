@@ -447,11 +447,9 @@ impl<'a> Recorder<'a> {
             return None;
         }
         self.last_seconds = secs;
-        let inv = 1.0 / f64::from(r.iterations.max(1));
         let (reference, window) = match self.reference {
             Some(refimg) => {
-                let mean: Vec<[f32; 3]> =
-                    r.sum.iter().map(|s| s.map(|c| (c * inv) as f32)).collect();
+                let mean = r.accum.mean_image();
                 (
                     Some(errors(&mean, refimg, self.width, None)),
                     self.window
@@ -469,7 +467,7 @@ impl<'a> Recorder<'a> {
             camera_samples: r.stats.camera_samples,
             reference,
             window,
-            split_half_rmse: split_half_rmse(r.halves, r.iterations, self.width, self.window),
+            split_half_rmse: r.accum.split_half_rmse(self.window),
         });
         self.rows.last()
     }

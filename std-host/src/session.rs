@@ -109,13 +109,13 @@ pub struct SessionOptions {
     pub label: String,
 }
 
-fn progress_bar(s: &RenderSettings, quiet: bool, label: &str) -> ProgressBar {
+fn progress_bar(s: &RenderSettings, start: u32, quiet: bool, label: &str) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }
     let (len, unit) = match (s.iterations, s.time) {
         (_, Some(t)) => (t.as_millis().max(1) as u64, "ms"),
-        (Some(n), None) => (u64::from(n), "iterations"),
+        (Some(n), None) => (u64::from(n.saturating_sub(start).max(1)), "iterations"),
         (None, None) => (1, "iterations"),
     };
     let pb = ProgressBar::new(len);
@@ -138,6 +138,21 @@ pub fn render_session(
     reference: Option<&ReferenceImage>,
     opts: &SessionOptions,
 ) -> Result<(RenderOutput, Vec<Checkpoint>), RenderError> {
+    render_session_from(prepared, settings, None, reference, opts)
+}
+
+/// [`render_session`] continuing `accum` ([`Prepared::render_from`]): a part of a split
+/// render or a resumed one; `None` renders from iteration 0.
+///
+/// # Errors
+/// The render's error.
+pub fn render_session_from(
+    prepared: &Prepared<'_>,
+    settings: &RenderSettings,
+    accum: Option<crate::accum::Accumulation>,
+    reference: Option<&ReferenceImage>,
+    opts: &SessionOptions,
+) -> Result<(RenderOutput, Vec<Checkpoint>), RenderError> {
     let cam = &prepared.scene.desc.camera;
     let mut rec = Recorder::new(
         &opts.label,
@@ -151,13 +166,14 @@ pub fn render_session(
             0
         },
     );
-    let pb = progress_bar(settings, opts.quiet, &opts.label);
+    let (start, done) = accum.as_ref().map_or((0, 0), |a| (a.next(), a.count()));
+    let pb = progress_bar(settings, start, opts.quiet, &opts.label);
     let timed = settings.time.is_some();
-    let out = prepared.render(settings, |r| {
+    let observe = |r: &crate::render::IterationReport<'_>| {
         if timed {
             pb.set_position(r.elapsed.as_millis() as u64);
         } else {
-            pb.set_position(u64::from(r.iterations));
+            pb.set_position(u64::from(r.iterations - done));
         }
         if let Some(row) = rec.observe(r) {
             let msg = match (row.reference, row.split_half_rmse) {
@@ -167,7 +183,11 @@ pub fn render_session(
             };
             pb.set_message(msg);
         }
-    })?;
+    };
+    let out = match accum {
+        Some(a) => prepared.render_from(settings, a, observe)?,
+        None => prepared.render(settings, observe)?,
+    };
     pb.finish_and_clear();
     Ok((out, rec.rows))
 }
@@ -379,6 +399,13 @@ pub struct Written {
 /// The extensions of a render's outputs, in the order they are written.
 pub const RENDER_OUTPUTS: [&str; 4] = ["exr", "png", "csv", "json"];
 
+/// The extension of the accumulation file written beside a render's outputs
+/// ([`crate::accum`]).
+pub const ACCUM_EXTENSION: &str = "accum";
+
+/// [`RENDER_OUTPUTS`] and [`ACCUM_EXTENSION`].
+pub const RENDER_OUTPUTS_WITH_ACCUM: [&str; 5] = ["exr", "png", "csv", "json", ACCUM_EXTENSION];
+
 /// Writes the image, its preview, the checkpoints as CSV and the summary + checkpoints as
 /// JSON beside `out`, as one set ([`crate::output::OutputSet`]): all four replace the old
 /// files together, or none does. A render stopped by a signal is marked in both the CSV
@@ -392,6 +419,33 @@ pub fn write_outputs(
     rows: &[Checkpoint],
     comments: &[String],
     summary: serde_json::Value,
+) -> Result<Written, WriteError> {
+    write_outputs_with(out, output, rows, comments, summary, AccumOutput::Keep)
+}
+
+/// What [`write_outputs_with`] does with the accumulation file beside `out` (`.accum`).
+#[derive(Clone, Debug)]
+pub enum AccumOutput {
+    /// Leave any existing one alone (`bdpm reference`).
+    Keep,
+    /// Write these bytes ([`crate::accum::encode_accum`]) in the set.
+    Write(Vec<u8>),
+    /// Remove an existing one when the set is committed: it would describe another render
+    /// than the new image.
+    RemoveStale,
+}
+
+/// [`write_outputs`], and the accumulation file as `accum` says, in the same set.
+///
+/// # Errors
+/// As [`write_outputs`].
+pub fn write_outputs_with(
+    out: &Path,
+    output: &RenderOutput,
+    rows: &[Checkpoint],
+    comments: &[String],
+    summary: serde_json::Value,
+    accum: AccumOutput,
 ) -> Result<Written, WriteError> {
     let w = Written {
         exr: out.with_extension("exr"),
@@ -427,6 +481,12 @@ pub fn write_outputs(
     set.stage(&w.png, &png)?;
     set.stage(&w.csv, to_csv(rows, &comments).as_bytes())?;
     set.stage(&w.json, text.as_bytes())?;
+    let accum_path = out.with_extension(ACCUM_EXTENSION);
+    match accum {
+        AccumOutput::Keep => {}
+        AccumOutput::Write(bytes) => set.stage(&accum_path, &bytes)?,
+        AccumOutput::RemoveStale => set.remove_on_commit(&accum_path),
+    }
     set.commit()?;
     Ok(w)
 }

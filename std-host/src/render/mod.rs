@@ -95,6 +95,9 @@ pub enum RenderError {
     /// A frozen ball too large for the roulette probe's scratch (more than 2^24 photons).
     #[error("roulette probe: {0}")]
     RouletteProbe(#[source] CapacityError),
+    /// [`Prepared::render_from`] was given sums it cannot continue.
+    #[error("continuing a render: {0}")]
+    Continue(String),
 }
 
 /// A scene with its acceleration structure and core arrays, ready to render many times.
@@ -193,7 +196,44 @@ impl<'s> Prepared<'s> {
         mut on_iteration: impl FnMut(&IterationReport<'_>),
     ) -> Result<RenderOutput, RenderError> {
         settings.validate()?;
-        self.with_view(|sv| self.render_view(sv, settings, None, &mut on_iteration))?
+        self.with_view(|sv| self.render_view(sv, settings, None, None, &mut on_iteration))?
+    }
+
+    /// Renders the global iterations from `accum.next()` up to `settings.iterations` (the
+    /// index the render stops before; `None`: until `settings.time`), adding them to `accum`
+    /// — a part of a split render, or the continuation of an interrupted one. Every
+    /// iteration is a function of (seed, iteration index), and the sums are exact
+    /// ([`crate::accum`]), so a render split into parts gives the bits of the whole.
+    ///
+    /// # Errors
+    /// As [`Self::render`], and [`RenderError::Continue`] if `accum` is not the camera's size
+    /// or has already reached `settings.iterations`.
+    pub fn render_from(
+        &self,
+        settings: &RenderSettings,
+        accum: crate::accum::Accumulation,
+        mut on_iteration: impl FnMut(&IterationReport<'_>),
+    ) -> Result<RenderOutput, RenderError> {
+        settings.validate()?;
+        let cam = &self.scene.desc.camera;
+        if (accum.width(), accum.height()) != (cam.width, cam.height) {
+            return Err(RenderError::Continue(format!(
+                "the sums are {}x{}, the scene renders {}x{}",
+                accum.width(),
+                accum.height(),
+                cam.width,
+                cam.height
+            )));
+        }
+        if let Some(end) = settings.iterations
+            && accum.next() >= end
+        {
+            return Err(RenderError::Continue(format!(
+                "the next iteration is {}, the render ends before {end}: nothing to render",
+                accum.next()
+            )));
+        }
+        self.with_view(|sv| self.render_view(sv, settings, None, Some(accum), &mut on_iteration))?
     }
 
     /// [`Self::render`] reusing a frozen map built by [`Self::build_frozen`] (for many renders
@@ -208,7 +248,9 @@ impl<'s> Prepared<'s> {
         mut on_iteration: impl FnMut(&IterationReport<'_>),
     ) -> Result<RenderOutput, RenderError> {
         settings.validate()?;
-        self.with_view(|sv| self.render_view(sv, settings, Some(frozen), &mut on_iteration))?
+        self.with_view(|sv| {
+            self.render_view(sv, settings, Some(frozen), None, &mut on_iteration)
+        })?
     }
 
     /// The frozen map of `settings` (pilot pass keyed by `frozen_seed` or the seed).
@@ -225,6 +267,7 @@ impl<'s> Prepared<'s> {
         sv: &SceneView<'_>,
         settings: &RenderSettings,
         frozen: Option<&mut FrozenStore>,
+        accum: Option<crate::accum::Accumulation>,
         on_iteration: &mut impl FnMut(&IterationReport<'_>),
     ) -> Result<RenderOutput, RenderError> {
         let start = Instant::now();
@@ -248,8 +291,8 @@ impl<'s> Prepared<'s> {
             area_direct: settings.area_direct,
         };
         let npix = (w as usize) * (h as usize);
-        let mut sum = vec![[0.0f64; 3]; npix];
-        let mut halves = [vec![[0.0f64; 3]; npix], vec![[0.0f64; 3]; npix]];
+        // Exact sums (`crate::accum`): any split of the iterations adds up to the same bits.
+        let mut acc = accum.unwrap_or_else(|| crate::accum::Accumulation::new(w, h, 0));
         let mut iter_img = vec![[0.0f32; 3]; npix];
         // The frozen map (`docs/method.md` §4, `docs/method.md` rule 15): a pilot pass in its own key
         // domain, every kind stored, never added to the image.
@@ -291,7 +334,7 @@ impl<'s> Prepared<'s> {
         };
         let memo = WeightCache::new(&memo_slots, WEIGHT_CACHE_CELL_FACTOR * frozen_radius);
         let mut memo_tag: Option<(u64, u32)> = None;
-        let mut t = 0u32;
+        let mut t = acc.next();
         loop {
             let radius = settings.radius_at(t);
             match settings.method {
@@ -458,15 +501,9 @@ impl<'s> Prepared<'s> {
                 }
             }
             stats.camera_samples += npix as u64 * u64::from(settings.samples_per_pixel);
-            let half = &mut halves[(t % 2) as usize];
-            for ((s, h), p) in sum.iter_mut().zip(half.iter_mut()).zip(&iter_img) {
-                for c in 0..3 {
-                    s[c] += f64::from(p[c]);
-                    h[c] += f64::from(p[c]);
-                }
-            }
+            acc.add_iteration(&iter_img);
             t += 1;
-            stats.iterations = t;
+            stats.iterations = acc.count();
             stats.total = start.elapsed();
             let by_count = settings.iterations.is_some_and(|n| t >= n);
             let by_time = settings.time.is_some_and(|d| start.elapsed() >= d);
@@ -474,10 +511,9 @@ impl<'s> Prepared<'s> {
             stats.interrupted = by_signal && !(by_count || by_time);
             let last = by_count || by_time || by_signal;
             on_iteration(&IterationReport {
-                iterations: t,
+                iterations: acc.count(),
                 elapsed: stats.total,
-                sum: &sum,
-                halves: [&halves[0], &halves[1]],
+                accum: &acc,
                 stats: &stats,
                 last,
             });
@@ -485,8 +521,7 @@ impl<'s> Prepared<'s> {
                 break;
             }
         }
-        let inv = 1.0 / f64::from(t);
-        let image = sum.iter().map(|s| s.map(|c| (c * inv) as f32)).collect();
+        let image = acc.mean_image();
         if let Some(m) = &memo {
             stats.memo_entries = m.occupied();
             stats.memo_slots = memo_slots.len();
@@ -497,6 +532,7 @@ impl<'s> Prepared<'s> {
             height: h,
             image,
             stats,
+            accum: acc,
         })
     }
 }

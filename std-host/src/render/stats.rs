@@ -66,20 +66,20 @@ pub struct RenderOutput {
     pub image: Vec<[f32; 3]>,
     /// Counts and timings.
     pub stats: RenderStats,
+    /// The exact sums behind `image` (for an accumulation file, [`crate::accum`]).
+    pub accum: crate::accum::Accumulation,
 }
 
 /// What a render reports after each iteration (for checkpoints and progress).
 #[derive(Debug)]
 pub struct IterationReport<'a> {
-    /// Iterations done so far.
+    /// Iterations in the sums so far (with those of a continued render).
     pub iterations: u32,
     /// Wall time since the render started.
     pub elapsed: Duration,
-    /// Running per-pixel sums over the iterations so far (divide by `iterations`).
-    pub sum: &'a [[f64; 3]],
-    /// Per-pixel sums over the even-numbered (0, 2, 4, …) and the odd-numbered iterations —
-    /// two independent half-images for the split-half noise estimate.
-    pub halves: [&'a [[f64; 3]]; 2],
+    /// The exact per-pixel sums so far, kept apart by the parity of the global iteration
+    /// index (two independent half-images for the split-half noise estimate).
+    pub accum: &'a crate::accum::Accumulation,
     /// Stats so far.
     pub stats: &'a RenderStats,
     /// This is the render's last iteration.
