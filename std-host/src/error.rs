@@ -12,7 +12,9 @@ pub use bdpm_core::BvhError;
 
 #[cfg(feature = "cli")]
 pub use crate::{
+    accum::AccumError,
     bench_rays::BenchError,
+    cluster::{MergeError, PartError},
     compare::CompareError,
     image_io::{EncodeError, ExrError, ImageError},
     input::InputError,
@@ -115,4 +117,16 @@ pub enum Error {
     #[cfg(feature = "cli")]
     #[error(transparent)]
     Signal(#[from] SignalError),
+    /// [`AccumError`].
+    #[cfg(feature = "cli")]
+    #[error(transparent)]
+    Accum(#[from] AccumError),
+    /// [`MergeError`].
+    #[cfg(feature = "cli")]
+    #[error(transparent)]
+    Merge(#[from] MergeError),
+    /// [`PartError`].
+    #[cfg(feature = "cli")]
+    #[error(transparent)]
+    Part(#[from] PartError),
 }

@@ -64,6 +64,45 @@ enum CliError {
     /// JSON output could not be made.
     #[error(transparent)]
     Json(#[from] serde_json::Error),
+    /// `converge`/`reference` given a range or a part.
+    #[error("{0}: renders iterations 0..N only; --iterations A..B and --part are for `render`")]
+    RangeNotHere(&'static str),
+    /// `--part` without an iteration budget to split.
+    #[error("--part: needs the whole render's iterations (--iterations N or A..B), not only --time")]
+    PartNeedsIterations,
+    /// `--resume` of a file that has nothing left to render.
+    #[error(
+        "--resume {}: nothing to continue: it holds iterations {ranges} of its target {target}",
+        path.display()
+    )]
+    ResumeComplete {
+        /// The file.
+        path: PathBuf,
+        /// Its ranges.
+        ranges: String,
+        /// Its target.
+        target: String,
+    },
+    /// `--resume` of a time-budget render without a new `--time`.
+    #[error(
+        "--resume {}: it was a --time render (no iteration target); give --time SECONDS for this session",
+        path.display()
+    )]
+    ResumeNeedsTime {
+        /// The file.
+        path: PathBuf,
+    },
+    /// `--resume` with a scene that is not the one the sums were rendered from.
+    #[error(
+        "--resume {}: the scene or this binary differs from the one it was rendered with ({differences})",
+        path.display()
+    )]
+    ResumeMismatch {
+        /// The file.
+        path: PathBuf,
+        /// What differs.
+        differences: String,
+    },
 }
 
 /// Every host error type reaches [`CliError::Host`] through [`bdpm_host::Error`].
@@ -90,6 +129,9 @@ from_host!(
     bdpm_host::error::SceneError,
     bdpm_host::error::SignalError,
     bdpm_host::error::WriteError,
+    bdpm_host::error::AccumError,
+    bdpm_host::error::MergeError,
+    bdpm_host::error::PartError,
     toml::ser::Error,
 );
 
@@ -137,6 +179,26 @@ enum Command {
     /// Render a scene with bidirectional photon mapping (or the reference path tracer) and
     /// write a linear float RGB EXR plus a PNG preview beside it.
     Render(RenderArgs),
+    /// Add the accumulation files of the parts of one render exactly (the image has the bits
+    /// of a single render of all their iterations) and write the image, PNG, a checkpoint
+    /// row (CSV, JSON) and the merged sums beside --out.
+    Merge {
+        /// The parts' accumulation files (`NAME.accum`).
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// Output EXR; `.png`, `.csv`, `.json` and `.accum` go beside it.
+        #[arg(long)]
+        out: PathBuf,
+        /// Reference image to report the merged image's error against.
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// Merge an incomplete set (iterations missing), marking it incomplete.
+        #[arg(long)]
+        allow_gaps: bool,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Render each strategy for the same budget (--time or --iterations) and report error
     /// against time: one CSV, an SVG plot (log–log, one line per strategy) and a table.
     Converge {
@@ -262,9 +324,10 @@ enum Command {
 
 #[derive(clap::Args)]
 struct RenderArgs {
-    /// Built-in scene name (see `bdpm scenes`) or scene file.
-    #[arg(long, default_value = "svcm-point")]
-    scene: String,
+    /// Built-in scene name (see `bdpm scenes`) or scene file [default: svcm-point; with
+    /// --resume: the one the sums name].
+    #[arg(long)]
+    scene: Option<String>,
     /// Estimator: `bdpm` (photon mapping, fixed BDD) or `pt` (reference path tracer).
     #[arg(long, value_enum, default_value = "bdpm")]
     method: MethodArg,
@@ -283,9 +346,31 @@ struct RenderArgs {
     /// Camera samples per pixel per iteration.
     #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     spp: u32,
-    /// Iterations (default: the scene's, unless --time is given).
+    /// Iterations: N (0..N) or a range A..B of global iterations (default: the scene's N,
+    /// unless --time is given). A range writes its exact sums to NAME.accum for `bdpm merge`.
     #[arg(long, allow_negative_numbers = true)]
-    iterations: Option<u32>,
+    iterations: Option<String>,
+    /// Render only part K of N of --iterations (N equal ranges; K from 1), or `auto`: K and N
+    /// from a Slurm array (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT) or a Kubernetes
+    /// Indexed Job (JOB_COMPLETION_INDEX, with --part-count or BDPM_PART_COUNT).
+    #[arg(long)]
+    part: Option<String>,
+    /// N for `--part auto` (overrides SLURM_ARRAY_TASK_COUNT and BDPM_PART_COUNT).
+    #[arg(long, allow_negative_numbers = true)]
+    part_count: Option<u32>,
+    /// Continue the render whose sums are in this accumulation file (an interrupted render
+    /// or part) from its next iteration to its target, with its settings; the result has
+    /// the bits of an uninterrupted render.
+    #[arg(long, conflicts_with_all = [
+        "method", "bdd", "radius", "alpha", "photons", "spp", "iterations", "part",
+        "part_count", "seed", "direct", "strategy", "frozen_photons", "frozen_radius",
+        "continuation", "weights", "quality",
+    ])]
+    resume: Option<PathBuf>,
+    /// Also write the exact sums (NAME.accum) of a full render (always written for a range,
+    /// a part, a resumed or an interrupted render).
+    #[arg(long)]
+    accum: bool,
     /// Wall-time budget in seconds (stops after the iteration that crosses it).
     #[arg(long, allow_negative_numbers = true)]
     time: Option<f64>,
@@ -345,6 +430,27 @@ struct RenderArgs {
     max_memory: Option<String>,
 }
 
+impl RenderArgs {
+    /// The scene named (`svcm-point` by default).
+    fn scene(&self) -> &str {
+        self.scene.as_deref().unwrap_or(DEFAULT_SCENE)
+    }
+}
+
+/// The scene of `render` without `--scene`.
+const DEFAULT_SCENE: &str = "svcm-point";
+
+/// Which global iterations a render covers.
+#[derive(Clone, Copy, Debug)]
+struct Plan {
+    /// The first iteration.
+    start: u32,
+    /// A range or part was asked for (`--iterations A..B`, `--part`).
+    partial: bool,
+    /// The part, if any.
+    part: Option<bdpm_host::accum::PartOf>,
+}
+
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum MethodArg {
     Bdpm,
@@ -372,6 +478,13 @@ fn main() -> ExitCode {
             })
             .map_err(CliError::from),
         Command::Render(args) => with_signals(|| render(&args)),
+        Command::Merge {
+            parts,
+            out,
+            reference,
+            allow_gaps,
+            json,
+        } => merge(&parts, &out, reference.as_deref(), allow_gaps, json),
         Command::Converge { strategies, render } => with_signals(|| converge(&strategies, &render)),
         Command::Reference { render } => with_signals(|| reference(&render)),
         Command::Compare {
@@ -621,14 +734,15 @@ fn settings_from(
         s.light_paths = n;
     }
     s.samples_per_pixel = a.spp;
+    let (range, _) = iteration_plan(a, &s)?;
     if let Some(t) = a.time {
         if !(t.is_finite() && t > 0.0 && t < 1e7) {
             return Err(CliError::Time(t));
         }
         s.time = Some(std::time::Duration::from_secs_f64(t));
-        s.iterations = a.iterations;
-    } else if let Some(n) = a.iterations {
-        s.iterations = Some(n);
+        s.iterations = range.map(|r| r[1]);
+    } else if let Some(r) = range {
+        s.iterations = Some(r[1]);
     }
     s.threads = a
         .threads
@@ -659,6 +773,54 @@ fn settings_from(
     Ok(s)
 }
 
+/// The iterations of `a` (`--iterations`, `--part`; `None`: the scene's or a time budget)
+/// and how they were asked for. `s` holds the scene's iteration count.
+fn iteration_plan(
+    a: &RenderArgs,
+    s: &bdpm_host::render::RenderSettings,
+) -> Result<(Option<bdpm_host::accum::IterRange>, Plan), CliError> {
+    use bdpm_host::cluster::{parse_iterations, parse_part};
+    let given = match &a.iterations {
+        Some(t) => Some(parse_iterations(t)?),
+        None => None,
+    };
+    let mut plan = Plan {
+        start: given.map_or(0, |r| r[0]),
+        partial: a.iterations.as_deref().is_some_and(|t| t.contains("..")),
+        part: None,
+    };
+    let Some(text) = &a.part else {
+        return Ok((given, plan));
+    };
+    let whole = match (given, a.time) {
+        (Some(r), _) => r,
+        (None, Some(_)) => return Err(CliError::PartNeedsIterations),
+        (None, None) => [0, s.iterations.unwrap_or(1)],
+    };
+    let part = parse_part(text, a.part_count, |v| std::env::var(v).ok())?;
+    let range = part.range(whole)?;
+    plan.start = range[0];
+    plan.partial = true;
+    plan.part = Some(bdpm_host::accum::PartOf {
+        index: part.index,
+        count: part.count,
+        whole,
+    });
+    Ok((Some(range), plan))
+}
+
+/// Refuses a range or a part for a command that renders from iteration 0.
+fn plain_only(a: &RenderArgs, command: &'static str) -> Result<(), CliError> {
+    let ranged = a
+        .iterations
+        .as_deref()
+        .is_some_and(|t| t.contains(".."));
+    if ranged || a.part.is_some() || a.resume.is_some() {
+        return Err(CliError::RangeNotHere(command));
+    }
+    Ok(())
+}
+
 fn session_options(
     a: &RenderArgs,
     w: u32,
@@ -678,32 +840,119 @@ fn session_options(
 }
 
 fn render(a: &RenderArgs) -> Result<(), CliError> {
-    use bdpm_host::render::Method;
-    use bdpm_host::session::{ReferenceImage, describe, render_session, write_outputs};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene)?;
+    use bdpm_host::accum::{AccumHeader, Accumulation, Fingerprint};
+    use bdpm_host::session::{ReferenceImage, render_session_from};
+    if let Some(path) = &a.resume {
+        return resume(a, path);
+    }
+    let scene = bdpm_host::scene::Scene::resolve(a.scene())?;
     let s = settings_from(a, &scene)?;
+    let (_, plan) = iteration_plan(a, &s)?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let opts = session_options(a, w, h, &bdpm_host::render::strategy_name(s.strategy))?;
     let reference = match &a.reference {
         Some(p) => Some(ReferenceImage::load(p, w, h)?),
         None => None,
     };
-    let out_path = output_path(a, &scene.desc.name, "")?;
+    let suffix = match (plan.partial, s.iterations) {
+        (true, Some(end)) => format!("-iters-{}-{end}", plan.start),
+        _ => String::new(),
+    };
+    let out_path = output_path_with(
+        a,
+        &scene.desc.name,
+        &suffix,
+        &bdpm_host::session::RENDER_OUTPUTS_WITH_ACCUM,
+    )?;
     let prepared = prepare(a, &scene, &s)?;
-    let (out, rows) = render_session(&prepared, &s, reference.as_ref(), &opts)?;
+    let start = (plan.start > 0).then(|| Accumulation::new(w, h, plan.start));
+    let (out, rows) = render_session_from(&prepared, &s, start, reference.as_ref(), &opts)?;
+    let mut header = AccumHeader::new(Fingerprint::new(&scene, &s), &scene.source, &out.accum);
+    header.target = s.iterations.map(|end| [plan.start, end]);
+    header.part = plan.part;
+    let stopped_short = s.iterations.is_some_and(|end| out.accum.next() < end);
+    let keep_sums = plan.partial || a.accum || out.stats.interrupted || stopped_short;
+    finish_render(
+        a,
+        &FinishRender {
+            scene: &scene,
+            settings: &s,
+            prepared: &prepared,
+            reference: reference.as_ref(),
+            out_path: &out_path,
+            header,
+            keep_sums,
+            ran: out.accum.count(),
+            out: &out,
+            rows: &rows,
+        },
+    )
+}
+
+/// A render done, to be written and reported.
+struct FinishRender<'a> {
+    scene: &'a bdpm_host::scene::Scene,
+    settings: &'a bdpm_host::render::RenderSettings,
+    prepared: &'a bdpm_host::render::Prepared<'a>,
+    reference: Option<&'a bdpm_host::session::ReferenceImage>,
+    out_path: &'a std::path::Path,
+    /// The accumulation header before this session's counts are added.
+    header: bdpm_host::accum::AccumHeader,
+    /// Write the sums (else a stale `.accum` beside the outputs is removed).
+    keep_sums: bool,
+    /// Iterations rendered in this session.
+    ran: u32,
+    out: &'a bdpm_host::render::RenderOutput,
+    rows: &'a [bdpm_host::report::Checkpoint],
+}
+
+/// Writes a render's outputs (and its sums) as one set and prints what was done.
+fn finish_render(a: &RenderArgs, f: &FinishRender<'_>) -> Result<(), CliError> {
+    use bdpm_host::render::Method;
+    use bdpm_host::session::{AccumOutput, describe, write_outputs_with};
+    let (scene, s, out, rows) = (f.scene, f.settings, f.out, f.rows);
+    let reference = f.reference;
     let st = &out.stats;
-    let comments = describe(&prepared, &s, reference.as_ref());
+    let mut header = f.header.clone();
+    if s.method == Method::Bdpm {
+        header.light_paths += s.light_paths * u64::from(f.ran);
+    }
+    header.camera_samples += st.camera_samples;
+    header.wall_seconds += st.total.as_secs_f64();
+    header.cpu_seconds += rows.last().map_or(0.0, |r| r.cpu_seconds);
+    header.interrupted = st.interrupted;
+    let mut comments = describe(f.prepared, s, reference);
+    let ranges = bdpm_host::accum::ranges_text(out.accum.ranges());
+    comments.push(format!("iterations {ranges} (global indices)"));
+    if out.accum.clamped() > 0 {
+        comments.push(format!(
+            "{} pixel values were clamped into the fixed-point range of the sums",
+            out.accum.clamped()
+        ));
+    }
+    let accum_path = f.out_path.with_extension(bdpm_host::session::ACCUM_EXTENSION);
     let (written, doc) = {
         let summary = bdpm_host::session::RenderSummary::new(
             &scene.source,
-            reference.as_ref(),
-            &s,
-            &out,
+            reference,
+            s,
+            out,
             rows.last(),
             isa(),
         );
-        let doc = serde_json::to_value(&summary)?;
-        let written = write_outputs(&out_path, &out, &rows, &comments, doc.clone())?;
+        let mut doc = serde_json::to_value(&summary)?;
+        doc["iteration_ranges"] = serde_json::to_value(out.accum.ranges())?;
+        doc["accumulation"] = if f.keep_sums {
+            serde_json::Value::String(accum_path.display().to_string())
+        } else {
+            serde_json::Value::Null
+        };
+        let sums = if f.keep_sums {
+            AccumOutput::Write(bdpm_host::accum::encode_accum(&header, &out.accum))
+        } else {
+            AccumOutput::RemoveStale
+        };
+        let written = write_outputs_with(f.out_path, out, rows, &comments, doc.clone(), sums)?;
         (written, doc)
     };
     if a.json {
@@ -786,6 +1035,190 @@ fn render(a: &RenderArgs) -> Result<(), CliError> {
         written.png.display(),
         written.csv.display(),
         written.json.display()
+    );
+    if f.keep_sums {
+        let next = match header.remaining() {
+            Some(r) => format!(
+                "; iterations {}..{} remain (bdpm render --resume {})",
+                r[0],
+                r[1],
+                accum_path.display()
+            ),
+            None => String::new(),
+        };
+        say!(
+            "  sums of iterations {ranges} in {}{next}",
+            accum_path.display()
+        );
+    }
+    Ok(())
+}
+
+/// `render --resume FILE`: continues the sums in FILE to their target with their settings.
+fn resume(a: &RenderArgs, path: &std::path::Path) -> Result<(), CliError> {
+    use bdpm_host::accum::{Fingerprint, read_accum};
+    use bdpm_host::session::{ReferenceImage, render_session_from};
+    let file = read_accum(path)?;
+    let h = &file.header;
+    let end = match (h.target, a.time) {
+        (Some(_), _) => match h.remaining() {
+            Some(r) => Some(r[1]),
+            None => {
+                return Err(CliError::ResumeComplete {
+                    path: path.to_path_buf(),
+                    ranges: bdpm_host::accum::ranges_text(&h.ranges),
+                    target: bdpm_host::accum::ranges_text(&h.target.into_iter().collect::<Vec<_>>()),
+                });
+            }
+        },
+        (None, Some(_)) => None,
+        (None, None) => {
+            return Err(CliError::ResumeNeedsTime {
+                path: path.to_path_buf(),
+            });
+        }
+    };
+    let source = a.scene.clone().unwrap_or_else(|| h.scene_source.clone());
+    let scene = bdpm_host::scene::Scene::resolve(&source)?;
+    let mut s = h.fingerprint.settings(path, end.unwrap_or(u32::MAX))?;
+    s.iterations = end;
+    let differences = Fingerprint::new(&scene, &s).differences(&h.fingerprint);
+    if !differences.is_empty() {
+        return Err(CliError::ResumeMismatch {
+            path: path.to_path_buf(),
+            differences: differences.join(", "),
+        });
+    }
+    s.threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if let Some(t) = a.time {
+        if !(t.is_finite() && t > 0.0 && t < 1e7) {
+            return Err(CliError::Time(t));
+        }
+        s.time = Some(std::time::Duration::from_secs_f64(t));
+    }
+    s.validate().map_err(CliError::Settings)?;
+    let (w, hgt) = (scene.desc.camera.width, scene.desc.camera.height);
+    let opts = session_options(a, w, hgt, &bdpm_host::render::strategy_name(s.strategy))?;
+    let reference = match &a.reference {
+        Some(p) => Some(ReferenceImage::load(p, w, hgt)?),
+        None => None,
+    };
+    let out_path = match &a.out {
+        Some(_) => output_path_with(
+            a,
+            &scene.desc.name,
+            "",
+            &bdpm_host::session::RENDER_OUTPUTS_WITH_ACCUM,
+        )?,
+        None => {
+            let p = path.with_extension("exr");
+            for f in bdpm_host::output::siblings(&p, &bdpm_host::session::RENDER_OUTPUTS_WITH_ACCUM)
+            {
+                bdpm_host::output::check_writable(&f).map_err(CliError::Out)?;
+            }
+            p
+        }
+    };
+    let prepared = prepare(a, &scene, &s)?;
+    let header = file.header.clone();
+    let before = file.sums.count();
+    let (out, rows) = render_session_from(&prepared, &s, Some(file.sums), reference.as_ref(), &opts)?;
+    finish_render(
+        a,
+        &FinishRender {
+            scene: &scene,
+            settings: &s,
+            prepared: &prepared,
+            reference: reference.as_ref(),
+            out_path: &out_path,
+            header,
+            keep_sums: true,
+            ran: out.accum.count() - before,
+            out: &out,
+            rows: &rows,
+        },
+    )
+}
+
+/// `merge PARTS... --out NAME.exr`.
+fn merge(
+    parts: &[PathBuf],
+    out: &std::path::Path,
+    reference: Option<&std::path::Path>,
+    allow_gaps: bool,
+    json: bool,
+) -> Result<(), CliError> {
+    use bdpm_host::cluster::{merge_parts, read_parts, write_merge};
+    let files = read_parts(parts)?;
+    let merged = merge_parts(&files, allow_gaps)?;
+    let fp = &merged.header.fingerprint;
+    let reference = match reference {
+        Some(p) => Some(bdpm_host::session::ReferenceImage::load(p, fp.width, fp.height)?),
+        None => None,
+    };
+    let mut inputs: Vec<(&str, &std::path::Path)> =
+        parts.iter().map(|p| ("the part", p.as_path())).collect();
+    if let Some(r) = &reference {
+        inputs.push(("the --reference", r.path.as_path()));
+    }
+    let exts = bdpm_host::session::RENDER_OUTPUTS_WITH_ACCUM;
+    bdpm_host::output::refuse_collision("--out", out, &exts, &inputs)?;
+    for f in bdpm_host::output::siblings(out, &exts) {
+        bdpm_host::output::check_writable(&f).map_err(CliError::Out)?;
+    }
+    let w = write_merge(
+        out,
+        &merged,
+        parts,
+        reference.as_ref().map(|r| (r.path.as_path(), &r.image)),
+    )?;
+    let sums = &merged.sums;
+    if json {
+        say!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "out": w.files.exr.display().to_string(),
+                "accumulation": w.accum.display().to_string(),
+                "iterations": sums.count(),
+                "ranges": sums.ranges(),
+                "missing": merged.missing,
+                "incomplete": !merged.missing.is_empty(),
+                "checkpoint": w.row,
+            }))?
+        );
+        return Ok(());
+    }
+    say!(
+        "merged {} parts of {} ({}x{}, {} light paths/iteration, seed {}): iterations {} of {}",
+        parts.len(),
+        fp.scene,
+        fp.width,
+        fp.height,
+        fp.light_paths,
+        fp.seed,
+        bdpm_host::accum::ranges_text(sums.ranges()),
+        bdpm_host::accum::ranges_text(&[merged.whole])
+    );
+    if !merged.missing.is_empty() {
+        say!(
+            "  INCOMPLETE: iterations {} missing (--allow-gaps)",
+            bdpm_host::accum::ranges_text(&merged.missing)
+        );
+    }
+    match (w.row.reference, w.row.split_half_rmse) {
+        (Some(e), _) => say!("  RMSE {:.4e}, relMSE {:.4e}, MAE {:.4e} vs the reference", e.rmse, e.rel_mse, e.mae),
+        (None, Some(e)) => say!("  split-half RMSE estimate {e:.4e} (no reference)"),
+        _ => say!("  no error estimate (one iteration, no reference)"),
+    }
+    say!(
+        "wrote {}, {}, {}, {} and {}",
+        w.files.exr.display(),
+        w.files.png.display(),
+        w.files.csv.display(),
+        w.files.json.display(),
+        w.accum.display()
     );
     Ok(())
 }
@@ -875,10 +1308,11 @@ fn compare(
 }
 
 fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), CliError> {
+    plain_only(a, "converge")?;
     use bdpm_host::compare::Entry;
     use bdpm_host::report::to_csv;
     use bdpm_host::session::{ReferenceImage, convergence_svg, describe};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene)?;
+    let scene = bdpm_host::scene::Scene::resolve(a.scene())?;
     let s = settings_from(a, &scene)?;
     let (w, h) = (scene.desc.camera.width, scene.desc.camera.height);
     let entries = strategies
@@ -954,9 +1388,10 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), CliError> {
 }
 
 fn reference(a: &RenderArgs) -> Result<(), CliError> {
+    plain_only(a, "reference")?;
     use bdpm_host::render::strategy_name;
     use bdpm_host::session::{describe, reference_settings, render_session, write_outputs};
-    let scene = bdpm_host::scene::Scene::resolve(&a.scene)?;
+    let scene = bdpm_host::scene::Scene::resolve(a.scene())?;
     let base = settings_from(a, &scene)?;
     let Some(time) = base.time else {
         return Err(CliError::ReferenceTime);
@@ -1017,7 +1452,7 @@ fn output_path_with(
     extensions: &[&str],
 ) -> Result<PathBuf, CliError> {
     use bdpm_host::output::{check_writable, default_output, refuse_collision};
-    let scene_file = std::path::Path::new(&a.scene);
+    let scene_file = std::path::Path::new(a.scene());
     let mut inputs: Vec<(&str, &std::path::Path)> = Vec::new();
     if scene_file.is_file() {
         inputs.push(("the scene file", scene_file));
@@ -1066,17 +1501,5 @@ fn prepare<'s>(
 /// The target and the SIMD features this binary was compiled for (images are bit-identical
 /// only between builds of the same ISA).
 fn isa() -> String {
-    let mut f = vec![std::env::consts::ARCH.to_string()];
-    for (on, name) in [
-        (cfg!(target_feature = "sse4.1"), "sse4.1"),
-        (cfg!(target_feature = "avx"), "avx"),
-        (cfg!(target_feature = "avx2"), "avx2"),
-        (cfg!(target_feature = "fma"), "fma"),
-        (cfg!(target_feature = "neon"), "neon"),
-    ] {
-        if on {
-            f.push(name.to_string());
-        }
-    }
-    f.join("+")
+    bdpm_host::accum::build_target()
 }
