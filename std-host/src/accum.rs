@@ -631,6 +631,19 @@ pub enum AccumError {
         /// The length its header implies.
         expected: u64,
     },
+    /// Shorter than its own header.
+    #[error(
+        "{}: truncated: {actual} bytes, shorter than its {needed}-byte header and checksum",
+        path.display()
+    )]
+    TruncatedHeader {
+        /// The file.
+        path: PathBuf,
+        /// Its length.
+        actual: u64,
+        /// Bytes of the fixed part, the header and the checksum.
+        needed: u64,
+    },
     /// The header is not valid JSON of the format.
     #[error("{}: corrupt header: {source}", path.display())]
     Header {
@@ -740,7 +753,11 @@ pub fn decode_accum(path: &Path, bytes: &[u8]) -> Result<AccumFile, AccumError> 
     let hend = 16 + hlen as usize;
     let json = bytes
         .get(16..hend)
-        .ok_or_else(|| short(hend as u64 + 32))?;
+        .ok_or_else(|| AccumError::TruncatedHeader {
+            path: p(),
+            actual: bytes.len() as u64,
+            needed: hend as u64 + 32,
+        })?;
     let header: AccumHeader =
         serde_json::from_slice(json).map_err(|source| AccumError::Header { path: p(), source })?;
     validate_header(path, &header)?;

@@ -241,6 +241,20 @@ pub enum MergeError {
         /// The iterations in both.
         common: IterRange,
     },
+    /// Two parts hold the same iterations (a file given twice, or a part rendered twice).
+    #[error(
+        "{} and {} both hold iterations {}: {}",
+        other.display(), file.display(), ranges_text(&[*range]),
+        if file == other { "the same file is given twice" } else { "the same part twice?" }
+    )]
+    Repeated {
+        /// A part.
+        file: PathBuf,
+        /// The other.
+        other: PathBuf,
+        /// Their range.
+        range: IterRange,
+    },
     /// Iterations of the render are in no part.
     #[error(
         "missing iterations {} of {} (parts: {}); --allow-gaps merges the rest, marked incomplete",
@@ -298,6 +312,13 @@ pub fn merge_parts(parts: &[(PathBuf, AccumFile)], allow_gaps: bool) -> Result<M
     all.sort_by_key(|(r, _)| *r);
     for w in all.windows(2) {
         let ((a, pa), (b, pb)) = (w[0], w[1]);
+        if a == b {
+            return Err(MergeError::Repeated {
+                file: pb.clone(),
+                other: pa.clone(),
+                range: a,
+            });
+        }
         if b[0] < a[1] {
             return Err(MergeError::Overlap {
                 file: pb.clone(),

@@ -914,6 +914,8 @@ fn finish_render(a: &RenderArgs, f: &FinishRender<'_>) -> Result<(), CliError> {
     let reference = f.reference;
     let st = &out.stats;
     let mut header = f.header.clone();
+    header.ranges = out.accum.ranges().to_vec();
+    header.clamped = out.accum.clamped();
     if s.method == Method::Bdpm {
         header.light_paths += s.light_paths * u64::from(f.ran);
     }
