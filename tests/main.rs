@@ -30,7 +30,9 @@
 //!   used to panic, leaks, the diffuse-depth cap, no negative pixel on any scene;
 //! * `report` — error metrics, checkpoints, split-half estimates and output files;
 //! * `dirty_buffers` — lent buffers full of garbage give the same results as clean ones;
-//! * `golden` — the exact bits of every canonical scene's image, pinned by hash.
+//! * `golden` — the exact bits of every canonical scene's image, pinned by hash;
+//! * `cluster` — parts rendered by three processes and merged equal one render (fixed BDD,
+//!   `optimal-box`), refused mismatched parts, resume, corrupt accumulation files.
 
 mod rays_gen;
 mod support;
@@ -38,6 +40,7 @@ mod support;
 mod adaptive;
 mod bad_input;
 mod bvh_vs_bruteforce;
+mod cluster;
 mod direct_light;
 mod dirty_buffers;
 mod fuzz_replay;

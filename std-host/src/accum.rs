@@ -737,10 +737,7 @@ pub fn decode_accum(path: &Path, bytes: &[u8]) -> Result<AccumFile, AccumError> 
     };
     let version = word(8).ok_or_else(|| short(16))?;
     if version != FORMAT_VERSION {
-        return Err(AccumError::Version {
-            path: p(),
-            version,
-        });
+        return Err(AccumError::Version { path: p(), version });
     }
     let hlen = word(12).ok_or_else(|| short(16))?;
     if hlen > MAX_HEADER_BYTES {
@@ -799,7 +796,10 @@ fn validate_header(path: &Path, h: &AccumHeader) -> Result<(), AccumError> {
         value,
     };
     if h.format != FORMAT_NAME {
-        return Err(bad("format", format!("'{}', expected '{FORMAT_NAME}'", h.format)));
+        return Err(bad(
+            "format",
+            format!("'{}', expected '{FORMAT_NAME}'", h.format),
+        ));
     }
     if h.version != FORMAT_VERSION {
         return Err(bad("version", h.version.to_string()));
@@ -836,12 +836,18 @@ fn validate_header(path: &Path, h: &AccumHeader) -> Result<(), AccumError> {
         if r[0] >= r[1] || (i > 0 && r[0] <= prev_end) {
             return Err(bad(
                 "ranges",
-                format!("{:?}: expected sorted, disjoint, non-empty ranges", h.ranges),
+                format!(
+                    "{:?}: expected sorted, disjoint, non-empty ranges",
+                    h.ranges
+                ),
             ));
         }
         prev_end = r[1];
     }
-    for (field, r) in [("target", h.target), ("part.whole", h.part.map(|p| p.whole))] {
+    for (field, r) in [
+        ("target", h.target),
+        ("part.whole", h.part.map(|p| p.whole)),
+    ] {
         if let Some(r) = r
             && r[0] > r[1]
         {

@@ -167,12 +167,13 @@ fn auto_part(
         let step = number("SLURM_ARRAY_TASK_STEP", "expected the index step")?.unwrap_or(1);
         let count = match part_count {
             Some(n) => n,
-            None => number("SLURM_ARRAY_TASK_COUNT", "expected the number of tasks")?
-                .ok_or(PartError::Env {
+            None => number("SLURM_ARRAY_TASK_COUNT", "expected the number of tasks")?.ok_or(
+                PartError::Env {
                     var: "SLURM_ARRAY_TASK_COUNT",
                     value: String::new(),
                     what: "not set (give --part-count N)",
-                })?,
+                },
+            )?,
         };
         if id < min || step == 0 || !(id - min).is_multiple_of(step) {
             return Err(PartError::Env {
@@ -607,7 +608,10 @@ mod tests {
 
     #[test]
     fn gaps_are_found() {
-        assert_eq!(subtract(&[[0, 10]], &[[0, 3], [5, 7]]), vec![[3, 5], [7, 10]]);
+        assert_eq!(
+            subtract(&[[0, 10]], &[[0, 3], [5, 7]]),
+            vec![[3, 5], [7, 10]]
+        );
         assert_eq!(union(vec![[5, 7], [0, 3], [3, 4]]), vec![[0, 4], [5, 7]]);
     }
 }

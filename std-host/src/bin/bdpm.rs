@@ -68,7 +68,9 @@ enum CliError {
     #[error("{0}: renders iterations 0..N only; --iterations A..B and --part are for `render`")]
     RangeNotHere(&'static str),
     /// `--part` without an iteration budget to split.
-    #[error("--part: needs the whole render's iterations (--iterations N or A..B), not only --time")]
+    #[error(
+        "--part: needs the whole render's iterations (--iterations N or A..B), not only --time"
+    )]
     PartNeedsIterations,
     /// `--resume` of a file that has nothing left to render.
     #[error(
@@ -811,10 +813,7 @@ fn iteration_plan(
 
 /// Refuses a range or a part for a command that renders from iteration 0.
 fn plain_only(a: &RenderArgs, command: &'static str) -> Result<(), CliError> {
-    let ranged = a
-        .iterations
-        .as_deref()
-        .is_some_and(|t| t.contains(".."));
+    let ranged = a.iterations.as_deref().is_some_and(|t| t.contains(".."));
     if ranged || a.part.is_some() || a.resume.is_some() {
         return Err(CliError::RangeNotHere(command));
     }
@@ -932,7 +931,9 @@ fn finish_render(a: &RenderArgs, f: &FinishRender<'_>) -> Result<(), CliError> {
             out.accum.clamped()
         ));
     }
-    let accum_path = f.out_path.with_extension(bdpm_host::session::ACCUM_EXTENSION);
+    let accum_path = f
+        .out_path
+        .with_extension(bdpm_host::session::ACCUM_EXTENSION);
     let (written, doc) = {
         let summary = bdpm_host::session::RenderSummary::new(
             &scene.source,
@@ -1069,7 +1070,9 @@ fn resume(a: &RenderArgs, path: &std::path::Path) -> Result<(), CliError> {
                 return Err(CliError::ResumeComplete {
                     path: path.to_path_buf(),
                     ranges: bdpm_host::accum::ranges_text(&h.ranges),
-                    target: bdpm_host::accum::ranges_text(&h.target.into_iter().collect::<Vec<_>>()),
+                    target: bdpm_host::accum::ranges_text(
+                        &h.target.into_iter().collect::<Vec<_>>(),
+                    ),
                 });
             }
         },
@@ -1126,7 +1129,8 @@ fn resume(a: &RenderArgs, path: &std::path::Path) -> Result<(), CliError> {
     let prepared = prepare(a, &scene, &s)?;
     let header = file.header.clone();
     let before = file.sums.count();
-    let (out, rows) = render_session_from(&prepared, &s, Some(file.sums), reference.as_ref(), &opts)?;
+    let (out, rows) =
+        render_session_from(&prepared, &s, Some(file.sums), reference.as_ref(), &opts)?;
     finish_render(
         a,
         &FinishRender {
@@ -1157,7 +1161,9 @@ fn merge(
     let merged = merge_parts(&files, allow_gaps)?;
     let fp = &merged.header.fingerprint;
     let reference = match reference {
-        Some(p) => Some(bdpm_host::session::ReferenceImage::load(p, fp.width, fp.height)?),
+        Some(p) => Some(bdpm_host::session::ReferenceImage::load(
+            p, fp.width, fp.height,
+        )?),
         None => None,
     };
     let mut inputs: Vec<(&str, &std::path::Path)> =
@@ -1210,7 +1216,12 @@ fn merge(
         );
     }
     match (w.row.reference, w.row.split_half_rmse) {
-        (Some(e), _) => say!("  RMSE {:.4e}, relMSE {:.4e}, MAE {:.4e} vs the reference", e.rmse, e.rel_mse, e.mae),
+        (Some(e), _) => say!(
+            "  RMSE {:.4e}, relMSE {:.4e}, MAE {:.4e} vs the reference",
+            e.rmse,
+            e.rel_mse,
+            e.mae
+        ),
         (None, Some(e)) => say!("  split-half RMSE estimate {e:.4e} (no reference)"),
         _ => say!("  no error estimate (one iteration, no reference)"),
     }

@@ -248,9 +248,7 @@ impl<'s> Prepared<'s> {
         mut on_iteration: impl FnMut(&IterationReport<'_>),
     ) -> Result<RenderOutput, RenderError> {
         settings.validate()?;
-        self.with_view(|sv| {
-            self.render_view(sv, settings, Some(frozen), None, &mut on_iteration)
-        })?
+        self.with_view(|sv| self.render_view(sv, settings, Some(frozen), None, &mut on_iteration))?
     }
 
     /// The frozen map of `settings` (pilot pass keyed by `frozen_seed` or the seed).
