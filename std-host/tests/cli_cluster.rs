@@ -215,11 +215,11 @@ fn resume_continues_to_the_uninterrupted_bits() {
         fs::read(dir.join("r.exr")).unwrap(),
         fs::read(dir.join("full.exr")).unwrap()
     );
-    let e = fails(&bdpm(dir, &["render", "--resume", "r.accum"]));
-    assert!(
-        e.contains("r.accum") && e.contains("nothing to continue"),
-        "{e}"
-    );
+    // Resuming a complete render (a re-run cluster task) does nothing, successfully.
+    let before = fs::read(dir.join("r.accum")).unwrap();
+    let said = ok(&bdpm(dir, &["render", "--resume", "r.accum"]));
+    assert!(said.contains("nothing to continue"), "{said}");
+    assert_eq!(fs::read(dir.join("r.accum")).unwrap(), before);
     let e = fails(&bdpm(
         dir,
         &["render", "--resume", "r.accum", "--seed", "2"],

@@ -72,19 +72,6 @@ enum CliError {
         "--part: needs the whole render's iterations (--iterations N or A..B), not only --time"
     )]
     PartNeedsIterations,
-    /// `--resume` of a file that has nothing left to render.
-    #[error(
-        "--resume {}: nothing to continue: it holds iterations {ranges} of its target {target}",
-        path.display()
-    )]
-    ResumeComplete {
-        /// The file.
-        path: PathBuf,
-        /// Its ranges.
-        ranges: String,
-        /// Its target.
-        target: String,
-    },
     /// `--resume` of a time-budget render without a new `--time`.
     #[error(
         "--resume {}: it was a --time render (no iteration target); give --time SECONDS for this session",
@@ -1064,16 +1051,17 @@ fn resume(a: &RenderArgs, path: &std::path::Path) -> Result<(), CliError> {
     let file = read_accum(path)?;
     let h = &file.header;
     let end = match (h.target, a.time) {
-        (Some(_), _) => match h.remaining() {
+        (Some(t), _) => match h.remaining() {
             Some(r) => Some(r[1]),
             None => {
-                return Err(CliError::ResumeComplete {
-                    path: path.to_path_buf(),
-                    ranges: bdpm_host::accum::ranges_text(&h.ranges),
-                    target: bdpm_host::accum::ranges_text(
-                        &h.target.into_iter().collect::<Vec<_>>(),
-                    ),
-                });
+                // Idempotent, for re-run or requeued cluster tasks: nothing is rewritten.
+                say!(
+                    "{}: complete (iterations {} of its target {}): nothing to continue",
+                    path.display(),
+                    bdpm_host::accum::ranges_text(&h.ranges),
+                    bdpm_host::accum::ranges_text(&[t])
+                );
+                return Ok(());
             }
         },
         (None, Some(_)) => None,
