@@ -285,9 +285,9 @@ pub struct Merged {
 }
 
 /// Adds `parts` exactly, after checking that they are parts of one render: the same
-/// fingerprint, no iteration in two parts; and that none of the whole is missing (the
-/// union of the parts' target ranges and, for `--part` files, of the split range), unless
-/// `allow_gaps`.
+/// fingerprint, no iteration in two parts; and that none of the whole is missing (from the
+/// first to the last iteration of the parts' ranges, their targets and, for `--part`
+/// files, the split range), unless `allow_gaps`.
 ///
 /// # Errors
 /// A [`MergeError`] naming the files.
@@ -343,9 +343,10 @@ pub fn merge_parts(parts: &[(PathBuf, AccumFile)], allow_gaps: bool) -> Result<M
         expected.iter().map(|r| r[0]).min().unwrap_or(0),
         expected.iter().map(|r| r[1]).max().unwrap_or(0),
     ];
-    let expected = union(expected);
+    // Everything from the first to the last iteration any part names is expected: a gap
+    // between parts is missing too.
     let covered = union(all.iter().map(|(r, _)| *r).collect());
-    let missing = subtract(&expected, &covered);
+    let missing = subtract(&[whole], &covered);
     if !missing.is_empty() && !allow_gaps {
         let parts = parts
             .iter()

@@ -47,19 +47,15 @@ fn small_scene(dir: &Path) {
     fs::write(dir.join("s.toml"), text).unwrap();
 }
 
-const QUICK: [&str; 7] = [
-    "--scene",
-    "s.toml",
-    "--photons",
-    "1500",
-    "--quiet",
-    "--threads",
-    "1",
-];
+const QUICK: [&str; 5] = ["--scene", "s.toml", "--photons", "1500", "--quiet"];
 
+/// `render` with [`QUICK`], one thread unless `extra` says otherwise.
 fn args<'a>(extra: &[&'a str]) -> Vec<&'a str> {
     let mut v = vec!["render"];
     v.extend_from_slice(&QUICK);
+    if !extra.contains(&"--threads") {
+        v.extend_from_slice(&["--threads", "1"]);
+    }
     v.extend_from_slice(extra);
     v
 }
