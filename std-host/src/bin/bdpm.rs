@@ -1,4 +1,7 @@
 //! The `bdpm` command line.
+// The doc comments below are clap's help text, where `roulette[:FLOOR]` is option syntax,
+// not an intra-doc link.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 use std::path::PathBuf;
 use std::process::ExitCode;
