@@ -194,11 +194,12 @@ enum Command {
     /// Render each strategy for the same budget (--time or --iterations) and report error
     /// against time: one CSV, an SVG plot (log–log, one line per strategy) and a table.
     Converge {
-        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, constant:C.
+        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, camis, constant:C;
+        /// a mixed entry may add +always / +roulette[:FLOOR[:COST]] and +exact / +cached.
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "fixed:1,fixed:2,optimal-box,balance"
+            default_value = "fixed:1,fixed:2,balance,camis,optimal-box"
         )]
         strategies: Vec<String>,
         #[command(flatten)]
@@ -216,11 +217,12 @@ enum Command {
         /// Built-in scene name or scene file.
         #[arg(long, default_value = "svcm-point")]
         scene: String,
-        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, constant:C.
+        /// Entries, comma separated: fixed:M, optimal, optimal-box, balance, camis, constant:C;
+        /// a mixed entry may add +always / +roulette[:FLOOR[:COST]] and +exact / +cached.
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "fixed:1,fixed:2,balance,optimal,optimal-box"
+            default_value = "fixed:1,fixed:2,balance,camis,optimal,optimal-box"
         )]
         strategies: Vec<String>,
         /// BDD M of the mixed entries (they mix M and M+1).
@@ -247,11 +249,12 @@ enum Command {
         /// Owner of area/environment direct light.
         #[arg(long, value_enum, default_value = "nee")]
         direct: DirectArg,
-        /// Continuation of the mixed entries without a `+...` suffix: always or roulette[:FLOOR].
-        #[arg(long, default_value = "always")]
+        /// Continuation of the mixed entries without a `+...` suffix: roulette[:FLOOR[:COST]]
+        /// or always.
+        #[arg(long, default_value = "roulette")]
         continuation: String,
-        /// Frozen-map inputs of the optimal weights: exact or cached.
-        #[arg(long, default_value = "exact")]
+        /// Frozen-map inputs of the optimal weights: cached or exact.
+        #[arg(long, default_value = "cached")]
         weights: String,
         /// Light paths of the frozen map (default: sized by the probe).
         #[arg(long, allow_negative_numbers = true)]
@@ -384,14 +387,15 @@ struct RenderArgs {
     /// Radius of the frozen map's sums (default: 2 × --radius).
     #[arg(long, allow_negative_numbers = true)]
     frozen_radius: Option<f32>,
-    /// Camera continuation of a mixed strategy: always (traced at every z_M) or
-    /// roulette[:FLOOR] (traced with probability max(FLOOR, mean w1 of the context),
-    /// survivors divided by it; unbiased).
-    #[arg(long, default_value = "always")]
+    /// Camera continuation of an optimal strategy: roulette[:FLOOR[:COST]] (at each z_M the
+    /// survival p in {0, 1, 1/2, ..., FLOOR} minimising the variance left plus COST times
+    /// the continuation's price; survivors divided by p, unbiased) or always (the plain
+    /// mixture: traced at every z_M).
+    #[arg(long, default_value = "roulette")]
     continuation: String,
-    /// Frozen-map inputs of the optimal weights: exact (a ball query per call) or cached
-    /// (memoised at cell and direction-bin centres; same mean, cheaper).
-    #[arg(long, default_value = "exact")]
+    /// Frozen-map inputs of the optimal weights: cached (memoised at cell and direction-bin
+    /// centres; one function for both sides, cheaper) or exact (a ball query per call).
+    #[arg(long, default_value = "cached")]
     weights: String,
     /// obvhs build preset.
     #[arg(long, value_enum, default_value = "medium")]
@@ -977,6 +981,16 @@ fn finish_render(a: &RenderArgs, f: &FinishRender<'_>) -> Result<(), CliError> {
             st.retraced_samples
         );
     }
+    if st.roulette_lambda > 0.0 || st.memo_slots > 0 {
+        say!(
+            "  continuation {}, weights {}: roulette exchange rate {:.4e}; weight memo {} of {} slots filled",
+            bdpm_host::render::continuation_name(s.continuation),
+            bdpm_host::render::weights_name(s.weights),
+            st.roulette_lambda,
+            st.memo_entries,
+            st.memo_slots
+        );
+    }
     let secs = |d: std::time::Duration| d.as_secs_f64();
     say!(
         "  {} iterations in {:.2} s: BVH build {:.2} s, photon pass {:.2} s, grid build {:.2} s, camera pass {:.2} s",
@@ -1004,10 +1018,12 @@ fn finish_render(a: &RenderArgs, f: &FinishRender<'_>) -> Result<(), CliError> {
     if let Some(r) = rows.last() {
         let err = match (r.reference, r.split_half_rmse) {
             (Some(e), _) => format!(
-                "RMSE {:.4e}, relMSE {:.4e}, MAE {:.4e} vs {}",
+                "RMSE {:.4e}, relMSE {:.4e}, MAE {:.4e}, 32×32-block relative error {:.4e}, 0.1 %-trimmed RMSE {:.4e} vs {}",
                 e.rmse,
                 e.rel_mse,
                 e.mae,
+                e.block_rel_error,
+                e.trimmed_rmse,
                 reference
                     .as_ref()
                     .map_or(String::new(), |r| r.path.display().to_string())
@@ -1363,22 +1379,32 @@ fn converge(strategies: &[String], a: &RenderArgs) -> Result<(), CliError> {
         "split-half RMSE"
     };
     say!(
-        "{:<24} {:>10} {:>10} {:>10} {:>14}",
+        "{:<24} {:>10} {:>10} {:>10} {:>14} {:>12} {:>12}",
         "strategy",
         "iterations",
         "wall s",
         "CPU s",
-        what
+        what,
+        "block rel.",
+        "trimmed RMSE"
     );
     for x in &series {
         if let Some(r) = x.rows.last() {
+            let (block, trimmed) = r.reference.map_or(("-".into(), "-".into()), |e| {
+                (
+                    format!("{:.4e}", e.block_rel_error),
+                    format!("{:.4e}", e.trimmed_rmse),
+                )
+            });
             say!(
-                "{:<24} {:>10} {:>10.2} {:>10.2} {:>14}",
+                "{:<24} {:>10} {:>10.2} {:>10.2} {:>14} {:>12} {:>12}",
                 x.entry.label(),
                 r.iterations,
                 r.wall_seconds,
                 r.cpu_seconds,
-                r.plotted_error().map_or("-".into(), |e| format!("{e:.4e}"))
+                r.plotted_error().map_or("-".into(), |e| format!("{e:.4e}")),
+                block,
+                trimmed
             );
         }
     }
