@@ -1,7 +1,9 @@
 //! A render split across processes: parts rendered by separate processes at once and merged
 //! give the bits of one render of all their iterations (fixed BDD and `optimal-box`, whose
 //! frozen map every process builds from the seed alone; a shrinking radius, which depends on
-//! the global iteration index only); a part of another scene or setting is refused; a
+//! the global iteration index only); so do parts of the optimal strategies with their
+//! default continuation roulette and weight memo, at any thread count; a part of another
+//! scene or setting (continuation and weights included) is refused; a
 //! resumed render equals an uninterrupted one; a corrupt, truncated or foreign accumulation
 //! file is an error naming the file, never a wrong image.
 //!
@@ -18,7 +20,9 @@ use bdpm_host::accum::{
     AccumError, AccumHeader, Accumulation, Fingerprint, decode_accum, encode_accum, read_accum,
 };
 use bdpm_host::cluster::{MergeError, merge_parts};
-use bdpm_host::render::{Prepared, RenderSettings};
+use bdpm_host::render::{
+    ContinuationRule, Prepared, ROULETTE_COST_RATIO, ROULETTE_FLOOR, RenderSettings, Weights,
+};
 use bdpm_host::scene::Scene;
 
 use crate::support::small_builtin;
@@ -55,8 +59,15 @@ fn settings(
 
 /// Renders iterations `start..end` of `scene` and returns the accumulation file's bytes.
 fn part_bytes(scene: &Scene, strategy: Strategy, seed: u64, range: [u32; 2]) -> Vec<u8> {
+    part_bytes_with(scene, &settings(scene, strategy, seed, range[1], 1), range)
+}
+
+/// [`part_bytes`] with the settings given (their iteration budget replaced by the range's
+/// end).
+fn part_bytes_with(scene: &Scene, s: &RenderSettings, range: [u32; 2]) -> Vec<u8> {
     let prepared = Prepared::new(scene, BuildQuality::Medium).unwrap();
-    let s = settings(scene, strategy, seed, range[1], 1);
+    let mut s = s.clone();
+    s.iterations = Some(range[1]);
     let cam = &scene.desc.camera;
     let start = Accumulation::new(cam.width, cam.height, range[0]);
     let out = prepared.render_from(&s, start, |_| {}).unwrap();
@@ -150,6 +161,72 @@ fn three_processes_optimal_box_merge_to_the_single_render() {
     three_processes_merge_to_one_render("svcm-point", "optimal-box");
 }
 
+/// The optimal strategies' defaults — the continuation roulette and the weight memo — keep a
+/// split render exact: iterations 0..N rendered in one go equal parts 0..k and k..N merged,
+/// bit for bit, whatever the thread counts of the parts and of the whole. The roulette's λ
+/// is a function of the scene, the settings and the frozen map; a memo value is a pure
+/// function of its key, so a part that starts with an empty memo reads the same weights as
+/// the whole render whose memo was filled by earlier iterations (α = 1: ν never changes and
+/// the memo is kept across all iterations) or emptied at every iteration (α = 0.75).
+#[test]
+fn parts_with_the_default_roulette_and_memo_merge_to_the_single_render() {
+    let scene = small_builtin("svcm-point", SIDE);
+    let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
+    for strategy in [Strategy::OptimalBox, Strategy::Optimal] {
+        for alpha in [1.0, 0.75] {
+            let mut s = settings(&scene, strategy, 1, TOTAL, 2);
+            s.alpha = alpha;
+            assert_eq!(
+                (s.continuation, s.weights),
+                (
+                    ContinuationRule::Roulette {
+                        floor: ROULETTE_FLOOR,
+                        cost_ratio: ROULETTE_COST_RATIO
+                    },
+                    Weights::Cached
+                ),
+                "the defaults of the optimal strategies"
+            );
+            let label = format!("{strategy:?} α = {alpha}");
+            let whole: Vec<_> = [1usize, 2]
+                .iter()
+                .map(|&threads| {
+                    let mut s = s.clone();
+                    s.threads = threads;
+                    prepared.render(&s, |_| {}).unwrap()
+                })
+                .collect();
+            let st = &whole[1].stats;
+            assert!(st.roulette_lambda > 0.0, "{label}: the roulette is off");
+            assert!(st.memo_entries > 0, "{label}: the memo is unused");
+            assert_eq!(whole[0].accum, whole[1].accum, "{label}: 1 vs 2 threads");
+            for (k, threads) in [(1u32, [1usize, 2]), (3, [2, 1]), (5, [2, 2])] {
+                let parts: Vec<_> = [[0, k], [k, TOTAL]]
+                    .iter()
+                    .zip(threads)
+                    .enumerate()
+                    .map(|(i, (&range, t))| {
+                        let mut s = s.clone();
+                        s.threads = t;
+                        decoded(&format!("p{i}.accum"), &part_bytes_with(&scene, &s, range))
+                    })
+                    .collect();
+                let merged = merge_parts(&parts, false).unwrap();
+                assert!(merged.missing.is_empty());
+                assert_eq!(
+                    merged.sums, whole[1].accum,
+                    "{label}: parts 0..{k} and {k}..{TOTAL} ({threads:?} threads)"
+                );
+                assert_eq!(
+                    bits(&merged.sums.mean_image()),
+                    bits(&whole[0].image),
+                    "{label}: the merged image at k = {k}"
+                );
+            }
+        }
+    }
+}
+
 fn decoded(name: &str, bytes: &[u8]) -> (PathBuf, bdpm_host::accum::AccumFile) {
     let p = PathBuf::from(name);
     let f = decode_accum(&p, bytes).unwrap();
@@ -166,6 +243,36 @@ fn a_part_of_another_scene_or_setting_is_refused() {
     let mut moved = small_builtin("svcm-point", SIDE);
     moved.triangles[0].v0[0] += 1e-3;
     let edited = decoded("d.accum", &part_bytes(&moved, Strategy::Fixed, 1, [1, 2]));
+    // The continuation rule and the weights change an optimal strategy's bits: parts that
+    // differ in either are refused too.
+    let base = settings(&scene, Strategy::OptimalBox, 1, 2, 1);
+    let opt = decoded("o.accum", &part_bytes_with(&scene, &base, [0, 1]));
+    let mut s = base.clone();
+    s.continuation = ContinuationRule::Always;
+    let always = decoded("always.accum", &part_bytes_with(&scene, &s, [1, 2]));
+    let mut s = base.clone();
+    s.weights = Weights::Exact;
+    let exact = decoded("exact.accum", &part_bytes_with(&scene, &s, [1, 2]));
+    let mut s = base.clone();
+    s.continuation = ContinuationRule::Roulette {
+        floor: 0.25,
+        cost_ratio: ROULETTE_COST_RATIO,
+    };
+    let floor = decoded("floor.accum", &part_bytes_with(&scene, &s, [1, 2]));
+    for (part, field) in [
+        (always, "continuation"),
+        (exact, "weights"),
+        (floor, "continuation"),
+    ] {
+        let name = part.0.display().to_string();
+        let e = merge_parts(&[opt.clone(), part], false).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, MergeError::Mismatch { .. }), "{msg}");
+        assert!(
+            msg.contains(&name) && msg.contains("o.accum") && msg.contains(field),
+            "{msg}"
+        );
+    }
     for (part, field) in [
         (seed2, "seed"),
         (cornell, "scene_hash"),
