@@ -84,10 +84,11 @@ for _ in $(seq 60); do
     if sinfo -h -o '%t' 2>/dev/null | grep -qE '^(idle|mix|alloc)'; then break; fi
     sleep 1
 done
-echo "== sinfo"
+echo "== $(sinfo -V), $cpus CPUs on $host"
 sinfo
 
-# The render: a 32x32 svcm-point, 9 iterations of 2000 light paths with optimal-box.
+# The render: a 32x32 svcm-point, 9 iterations of 2000 light paths with optimal-box (and its
+# defaults, the continuation roulette and the weight memo).
 jobdir="$work/job"
 mkdir -p "$jobdir"
 "$BDPM" scenes --export svcm-point | sed 's/^width = 512/width = 32/; s/^height = 512/height = 32/' > "$jobdir/scene.toml"
@@ -106,10 +107,13 @@ for f in "$jobdir"/bdpm-*.out; do
     cat "$f"
 done
 [[ -f "$OUT" ]] || { echo "try-local: no merged image (see the logs in $work/log)" >&2; exit 1; }
-echo "== the same render in one process"
-"$BDPM" render --scene "$SCENE" --iterations 9 $RENDER_ARGS --quiet --out "$jobdir/single.exr" | tail -1
+echo "== the same render in one process ($cpus threads; each task ran on 1)"
+# shellcheck disable=SC2086
+"$BDPM" render --scene "$SCENE" --iterations 9 $RENDER_ARGS --threads "$cpus" --quiet \
+    --out "$jobdir/single.exr" | tail -1
 if cmp -s "$jobdir/single.exr" "$OUT"; then
     echo "try-local: OK: the merged image of 3 array tasks has the bits of the single render"
+    echo "try-local: jobs' files and the daemons' logs are in $work"
 else
     echo "try-local: FAIL: the merged image differs from the single render" >&2
     exit 1
