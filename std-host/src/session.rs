@@ -201,11 +201,11 @@ pub fn describe(
     let cam = &prepared.scene.desc.camera;
     vec![
         format!(
-            "scene {} ({}x{}), method {:?}, BDD {}, strategy {}, r {} alpha {}, {} light paths/iteration, {} spp, seed {}, {} threads",
+            "scene {} ({}x{}), method {}, BDD {}, strategy {}, r {} alpha {}, {} light paths/iteration, {} spp, seed {}, {} threads",
             prepared.scene.source,
             cam.width,
             cam.height,
-            settings.method,
+            crate::render::method_name(settings.method),
             settings.bdd,
             strategy_name(settings.strategy),
             settings.radius,

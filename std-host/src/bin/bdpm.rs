@@ -957,11 +957,11 @@ fn finish_render(a: &RenderArgs, f: &FinishRender<'_>) -> Result<(), CliError> {
         return Ok(());
     }
     say!(
-        "{}: {}x{} {:?}, BDD {} strategy {}, r {} (alpha {}), {} light paths/iteration, {} spp, {} threads, seed {}",
+        "{}: {}x{} {}, BDD {} strategy {}, r {} (alpha {}), {} light paths/iteration, {} spp, {} threads, seed {}",
         scene.source,
         out.width,
         out.height,
-        s.method,
+        bdpm_host::render::method_name(s.method),
         s.bdd,
         bdpm_host::render::strategy_name(s.strategy),
         s.radius,
