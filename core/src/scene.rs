@@ -455,7 +455,9 @@ impl SurfacePoint {
     }
 
     /// The ray that continues a path scattered here into the local direction `wi` (of
-    /// `self.frame`; `wo` is the local direction it arrived from, towards the viewer).
+    /// `self.frame`; `wo` is the local direction it arrived from, towards the viewer: its
+    /// side is the one the sign of `wo.z` names, so the side `wi` must leave on follows from
+    /// `wi.z` alone, and `wo` is not read).
     ///
     /// **Side rule for shading normals.** A BSDF sampled in the shading frame can return a
     /// reflection that points below the *geometric* surface (or a refraction above it) when
@@ -475,11 +477,15 @@ impl SurfacePoint {
     /// (what [`spawn_ray`] does) skips any surface nearer than the margin, which lets rays
     /// leaving a point near an inner edge or corner jump through the adjacent face.
     #[inline]
-    pub fn scatter(&self, wo: [f32; 3], wi: [f32; 3]) -> Ray {
+    pub fn scatter(&self, _wo: [f32; 3], wi: [f32; 3]) -> Ray {
         let ng = self.front_geometric_normal();
         let mut dir = self.frame.to_world(wi);
-        // Reflection stays on wo's side of the facet, transmission crosses it.
-        let want_front = (wi[2] >= 0.0) == (wo[2] >= 0.0);
+        // Reflection stays on wo's side of the facet, transmission crosses it. `ng` is on
+        // the frame's +z side and `wo` on the facet side its sign of z says (the side rule
+        // of `surface`), so the side `dir` must leave on is the one `wi`'s z names: the
+        // front for wi.z ≥ 0, the back otherwise — also when the path arrived on the back
+        // (a ray leaving glass, a mirror seen from behind).
+        let want_front = wi[2] >= 0.0;
         let c = dot(dir, ng);
         if (c < 0.0 && want_front) || (c > 0.0 && !want_front) {
             dir = [0, 1, 2].map(|a| dir[a] - 2.0 * c * ng[a]);
@@ -490,5 +496,65 @@ impl SurfacePoint {
         let off = SHADOW_EPSILON * s * side;
         let origin = [0, 1, 2].map(|a| p[a] + off * ng[a]);
         Ray::segment(origin, dir, 0.0, f32::INFINITY)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A flat facet at the origin, normal +z, shaded in its geometric frame, or in a frame
+    /// tilted by `tilt` (radians, towards +x) as on a tessellated curve.
+    fn facet(tilt: f32) -> SurfacePoint {
+        SurfacePoint {
+            position: [0.25, -0.5, 0.0],
+            geometric_normal: [0.0, 0.0, 1.0],
+            frame: Frame::from_normal([libm::sinf(tilt), 0.0, libm::cosf(tilt)]),
+            prim: 0,
+            material: 0,
+            distance: 1.0,
+        }
+    }
+
+    /// Where a scattered ray goes: `+1` above the facet, `-1` below, for its direction and
+    /// for its origin.
+    fn sides(r: &Ray) -> (f32, f32) {
+        (r.dir[2].signum(), r.origin[2].signum())
+    }
+
+    #[test]
+    fn scatter_keeps_reflection_on_the_arrival_side_and_sends_transmission_across() {
+        for tilt in [0.0f32, 0.05, -0.05] {
+            let sp = facet(tilt);
+            // Arriving on the front (from above), and on the back (from below: a ray leaving
+            // glass, a mirror seen from behind), at several angles.
+            for (wo_z, wo_x) in [(0.9f32, 0.3f32), (0.5, -0.8), (-0.9, 0.3), (-0.5, -0.8)] {
+                let wo = sp
+                    .frame
+                    .to_local(normalize([wo_x, 0.1, wo_z]).unwrap_or([0.0, 0.0, 1.0]));
+                let arrival = wo[2].signum();
+                // Reflection: the mirrored direction, on wo's side.
+                let refl = [-wo[0], -wo[1], wo[2]];
+                let r = sp.scatter(wo, refl);
+                assert_eq!(sides(&r), (arrival, arrival), "tilt {tilt} wo {wo:?}");
+                // Transmission (straight through, as for an index ratio of 1), and glass's
+                // own refraction from either side: across the facet.
+                let r = sp.scatter(wo, [-wo[0], -wo[1], -wo[2]]);
+                assert_eq!(sides(&r), (-arrival, -arrival), "tilt {tilt} wo {wo:?}");
+                let glass = Bsdf::Dielectric { ior: 1.5 };
+                for u_lobe in [0.0f32, 0.999] {
+                    let Some(s) = glass.sample_f(wo, [0.5, 0.5], u_lobe) else {
+                        continue;
+                    };
+                    let r = sp.scatter(wo, s.wi);
+                    let want = if s.wi[2] * wo[2] > 0.0 { arrival } else { -arrival };
+                    assert_eq!(sides(&r), (want, want), "tilt {tilt} wo {wo:?} {s:?}");
+                    // Refraction out of the glass (arriving from below) leaves it.
+                    if wo[2] < 0.0 && s.wi[2] > 0.0 {
+                        assert_eq!(sides(&r), (1.0, 1.0));
+                    }
+                }
+            }
+        }
     }
 }
