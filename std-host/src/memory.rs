@@ -10,11 +10,12 @@
 
 use bdpm_core::photon::Photon;
 use bdpm_core::rng::Domain;
+use bdpm_core::transport::weight_cache::CacheSlot;
 use bdpm_core::transport::{FrozenEntry, LightPathConfig};
 
 use crate::render::{
-    FROZEN_GROW_PATHS, FROZEN_MAX_FACTOR, Method, Prepared, RenderError, RenderSettings,
-    trace_light_pass,
+    FROZEN_GROW_PATHS, FROZEN_MAX_FACTOR, Method, Prepared, RenderError, RenderSettings, Weights,
+    trace_light_pass, weight_cache_slots,
 };
 use crate::scene::Scene;
 
@@ -31,8 +32,9 @@ pub const PROBE_PATHS: u64 = 512;
 /// builder's temporaries).
 pub const BYTES_PER_TRIANGLE: u64 = 320;
 
-/// Bytes per pixel: f64 sums, two f64 halves, the f32 iteration image and the f32 mean.
-pub const BYTES_PER_PIXEL: u64 = 3 * 24 + 12 + 12;
+/// Bytes per pixel: the two exact halves (`i128` RGB each), the f32 iteration image and the
+/// f32 mean.
+pub const BYTES_PER_PIXEL: u64 = 2 * 3 * 16 + 12 + 12;
 
 /// Peak bytes per photon of one light pass (pass output, split maps in bucket order, grid).
 pub const BYTES_PER_PASS_PHOTON: u64 = 3 * std::mem::size_of::<Photon>() as u64 + 24;
@@ -252,7 +254,12 @@ pub fn render_estimate(
         ),
         n.saturating_mul(BYTES_PER_PASS_PHOTON),
     ));
-    if s.strategy != bdpm_core::mis::Strategy::Fixed {
+    // CAMIS reads no frozen map (the render builds an empty one); balance and the optimal
+    // strategies do.
+    if !matches!(
+        s.strategy,
+        bdpm_core::mis::Strategy::Fixed | bdpm_core::mis::Strategy::Camis
+    ) {
         let frozen_paths = if s.frozen_paths == 0 && s.frozen_radius == 0.0 {
             // The default frozen map may grow to 16 N, at most 2^17 paths (or N).
             ((s.light_paths as f64 * FROZEN_MAX_FACTOR) as u64)
@@ -270,6 +277,15 @@ pub fn render_estimate(
             "origin cache".into(),
             n.saturating_mul(std::mem::size_of::<FrozenEntry>() as u64),
         ));
+        // The weight memo of `--weights cached`, sized as the render sizes it.
+        if s.weights == Weights::Cached && s.strategy.uses_frozen_map() {
+            let cam = &prepared.scene.desc.camera;
+            let slots = weight_cache_slots(f, u64::from(cam.width) * u64::from(cam.height));
+            e.parts.push((
+                format!("weight memo ({slots} slots)"),
+                (slots as u64).saturating_mul(std::mem::size_of::<CacheSlot>() as u64),
+            ));
+        }
     }
     Ok(e)
 }
