@@ -166,12 +166,13 @@ def main():
         f"after the bias allowance {np.max(z_allowed):.2f} (limit {a.z}); mean |relative difference| "
         f"{100 * np.mean(np.abs(diff) / m['blocks']):.2f} %, largest {100 * np.max(np.abs(diff) / m['blocks']):.2f} %.",
         "",
-        "| block (row, col) | Mitsuba | bdpm | rel. diff | z (noise) | bias est. |",
+        "| block (row, col) | Mitsuba ± s.e. | bdpm ± s.e. | rel. diff | z (noise) | bias est. |",
         "|---|---|---|---|---|---|",
     ]
     for (i, j), mv in np.ndenumerate(m["blocks"]):
         lines.append(
-            f"| {i}, {j} | {mv:.5f} | {b['blocks'][i, j]:.5f} | {100 * diff[i, j] / mv:+.2f} % | "
+            f"| {i}, {j} | {mv:.5f} ± {m['blocks_se'][i, j]:.5f} | "
+            f"{b['blocks'][i, j]:.5f} ± {b['blocks_se'][i, j]:.5f} | {100 * diff[i, j] / mv:+.2f} % | "
             f"{z_noise[i, j]:+.2f} | {bias_blocks[i, j]:+.5f} |"
         )
     lines += ["", "agreement: " + ("yes" if ok else "NO")]

@@ -3,8 +3,8 @@
      box of rectangles (one-sided diffuse walls facing inwards, the front wall behind the
      camera), a rotated diffuse cube, a mirror sphere, a diffuse sphere, a disk on the back
      wall and a rectangular area light facing down. Every element maps exactly onto bdpm's
-     models (docs/mitsuba.md), up to the tessellation of the spheres and the disk. A glass
-     sphere is left out: docs/mitsuba.md says why. -->
+     models (docs/mitsuba.md), up to the tessellation of the spheres and the disk. Glass is
+     compared in docs/examples/caustics.xml (docs/mitsuba.md). -->
 <scene version="3.0.0">
     <default name="res" value="128"/>
     <default name="spp" value="64"/>
