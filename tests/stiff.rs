@@ -201,7 +201,11 @@ fn three_zone_optimal_box_reaches_the_exact_optimum_variance() {
     let model = ThreeZone::new();
     let scene = small("three-zone-sphere", 16);
     let prepared = Prepared::new(&scene, BuildQuality::Medium).unwrap();
-    let entries = ["fixed:1", "fixed:2", "optimal-box"].map(|e| Entry::parse(e, 1).unwrap());
+    // The weights themselves are under test, so the plain mixture: the default continuation
+    // roulette takes p = 0 on this sphere (J(p) + λp is concave here, every vertex goes all
+    // or nothing), which is fixed BDD 1 and says nothing about the weights.
+    let entries =
+        ["fixed:1", "fixed:2", "optimal-box+always+exact"].map(|e| Entry::parse(e, 1).unwrap());
     for (nbar, slack) in [(2.0, 1.10), (20.0, 1.10), (200.0, 1.25)] {
         for frozen_seed in [0x5EED, 77] {
             let mut base = RenderSettings::from_scene(&scene);

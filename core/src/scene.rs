@@ -547,7 +547,11 @@ mod tests {
                         continue;
                     };
                     let r = sp.scatter(wo, s.wi);
-                    let want = if s.wi[2] * wo[2] > 0.0 { arrival } else { -arrival };
+                    let want = if s.wi[2] * wo[2] > 0.0 {
+                        arrival
+                    } else {
+                        -arrival
+                    };
                     assert_eq!(sides(&r), (want, want), "tilt {tilt} wo {wo:?} {s:?}");
                     // Refraction out of the glass (arriving from below) leaves it.
                     if wo[2] < 0.0 && s.wi[2] > 0.0 {
