@@ -5,7 +5,7 @@ the noise of both (estimated from independent runs) plus bdpm's kernel bias (est
 from renders at half the gather radius, as 2·(m(r) − m(r/2)), the rate of the boundary
 loss at edges).
 
-Needs `pip install mitsuba` (the `scalar_rgb` variant needs nothing else) and a built
+Needs `pip install mitsuba numpy` (the `scalar_rgb` variant needs nothing else) and a built
 `bdpm` (default: target/release/bdpm). Not part of .ci/run. Small by default, one thread
 each (the machine is shared):
 
