@@ -11,21 +11,7 @@ use bdpm_core::mis::Strategy;
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::render::{ContinuationRule, Prepared, RenderSettings, Weights};
 
-use crate::support::small_builtin;
-
-/// FNV-1a over the image's f32 bits.
-fn image_hash(img: &[[f32; 3]]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    for p in img {
-        for c in p {
-            for b in c.to_bits().to_le_bytes() {
-                h ^= u64::from(b);
-                h = h.wrapping_mul(0x0000_0100_0000_01b3);
-            }
-        }
-    }
-    h
-}
+use crate::support::{image_hash, small_builtin};
 
 /// (scene, strategy label, hash) of the current code.
 const GOLDEN: &[(&str, &str, u64)] = &[

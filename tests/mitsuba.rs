@@ -13,6 +13,8 @@ use bdpm_host::scene::meshfile::write_ply;
 use bdpm_host::scene::mitsuba::{self, LoadOptions, XmlError};
 use bdpm_host::scene::{MaterialKind, Scene};
 
+use crate::support::image_hash;
+
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("data/mitsuba")
@@ -23,20 +25,6 @@ fn tmpdir(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("bdpm-mitsuba-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-/// FNV-1a over the image's f32 bits (as `golden.rs`).
-fn image_hash(img: &[[f32; 3]]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    for p in img {
-        for c in p {
-            for b in c.to_bits().to_le_bytes() {
-                h ^= u64::from(b);
-                h = h.wrapping_mul(0x0000_0100_0000_01b3);
-            }
-        }
-    }
-    h
 }
 
 fn render_small(scene: &mut Scene, settings_of: &Scene) -> Vec<[f32; 3]> {

@@ -493,3 +493,17 @@ pub fn with_mixing_opts<R>(
         })
         .unwrap()
 }
+
+/// FNV-1a over an image's f32 bits: the golden pins and the bit-for-bit image comparisons.
+pub fn image_hash(img: &[[f32; 3]]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for p in img {
+        for c in p {
+            for b in c.to_bits().to_le_bytes() {
+                h ^= u64::from(b);
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+    }
+    h
+}

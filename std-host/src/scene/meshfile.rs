@@ -21,11 +21,11 @@
 use std::path::{Path, PathBuf};
 
 use bdpm_core::geometry::Triangle;
-use bdpm_core::vector::normalize_or;
+use bdpm_core::vector::{cross, dot, sub};
 use serde::{Deserialize, Serialize};
 
 use super::desc::{MaterialDesc, MeshDesc};
-use super::obj::{LoadedObj, ObjError};
+use super::obj::{LoadedObj, ObjError, normalize};
 use crate::input::InputError;
 
 /// How a mesh gets its shading normals.
@@ -407,10 +407,6 @@ impl Affine {
     }
 }
 
-fn normalize(v: [f32; 3]) -> [f32; 3] {
-    normalize_or(v, [0.0, 0.0, 1.0])
-}
-
 fn normalize64(v: [f64; 3]) -> [f32; 3] {
     let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     if l > 0.0 && l.is_finite() {
@@ -418,22 +414,6 @@ fn normalize64(v: [f64; 3]) -> [f32; 3] {
     } else {
         [0.0, 0.0, 1.0]
     }
-}
-
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Angle-weighted vertex normals: each corner adds its face's unit normal times the
@@ -588,31 +568,13 @@ pub fn load_obj_indexed(path: &Path, with_mtl: bool) -> Result<IndexedMesh, Mesh
         ignore_points: true,
         ignore_lines: true,
     };
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let (models, mtl) = tobj::load_obj_buf(&mut bytes.as_slice(), &opts, |mtl_path| {
-        if !with_mtl {
-            return Ok((Vec::new(), Default::default()));
-        }
-        let text = read_bounded(&dir.join(mtl_path), MAX_MESH_FILE_BYTES, "MTL")
-            .map_err(|_| tobj::LoadError::OpenFileFailed)?;
-        tobj::load_mtl_buf(&mut text.as_slice())
-    })
-    .map_err(|source| MeshFileError::ObjParse {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let prefix = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let materials: Vec<MaterialDesc> = if with_mtl {
-        mtl.unwrap_or_default()
-            .iter()
-            .map(|m| super::obj::mtl_material(&prefix, m))
-            .collect()
-    } else {
-        Vec::new()
-    };
+    let (models, materials) =
+        super::obj::parse_obj(path, &bytes, &opts, with_mtl).map_err(|source| {
+            MeshFileError::ObjParse {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
     let mut out = IndexedMesh {
         materials,
         ..IndexedMesh::default()

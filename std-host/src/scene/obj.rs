@@ -11,7 +11,8 @@ use bdpm_core::vector::normalize_or;
 
 use super::{MaterialDesc, MaterialKind};
 
-fn normalize(v: [f32; 3]) -> [f32; 3] {
+/// `v` made unit length, or `+z` when it has none (a degenerate face).
+pub(super) fn normalize(v: [f32; 3]) -> [f32; 3] {
     normalize_or(v, [0.0, 0.0, 1.0])
 }
 
@@ -137,6 +138,43 @@ fn face_normal(t: &Triangle) -> [f32; 3] {
     ])
 }
 
+/// Parses the OBJ text `bytes` read from `path` with `opts`; with `with_mtl` its MTL files
+/// are read through the same bounded reader (a missing one is not an error: faces then have
+/// no material; an unreadable or oversized one is reported by tobj's caller as "no
+/// materials") and mapped onto scene materials ([`mtl_material`]), without they are not
+/// opened. The one OBJ parse of both the triangle loader here and the indexed loader of
+/// [`super::meshfile`].
+pub(super) fn parse_obj(
+    path: &Path,
+    bytes: &[u8],
+    opts: &tobj::LoadOptions,
+    with_mtl: bool,
+) -> Result<(Vec<tobj::Model>, Vec<MaterialDesc>), tobj::LoadError> {
+    use crate::input::{MAX_MESH_FILE_BYTES, read_bounded};
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let (models, mtl) = tobj::load_obj_buf(&mut &bytes[..], opts, |mtl_path| {
+        if !with_mtl {
+            return Ok((Vec::new(), Default::default()));
+        }
+        let text = read_bounded(&dir.join(mtl_path), MAX_MESH_FILE_BYTES, "MTL")
+            .map_err(|_| tobj::LoadError::OpenFileFailed)?;
+        tobj::load_mtl_buf(&mut text.as_slice())
+    })?;
+    if !with_mtl {
+        return Ok((models, Vec::new()));
+    }
+    let prefix = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let materials = mtl
+        .unwrap_or_default()
+        .iter()
+        .map(|m| mtl_material(&prefix, m))
+        .collect();
+    Ok((models, materials))
+}
+
 /// Loads an OBJ file with its MTL materials (a missing MTL file is not an error: faces then
 /// have no material).
 ///
@@ -151,29 +189,11 @@ pub fn load_obj_with_materials(path: &Path) -> Result<LoadedObj, ObjError> {
     };
     use crate::input::{MAX_MESH_FILE_BYTES, read_bounded};
     let bytes = read_bounded(path, MAX_MESH_FILE_BYTES, "OBJ")?;
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    // MTL files are read through the same bounded reader; a missing one is not an error
-    // (faces then have no material), an unreadable or oversized one is reported by tobj's
-    // caller as "no materials".
-    let (models, mtl) = tobj::load_obj_buf(&mut bytes.as_slice(), &opts, |mtl_path| {
-        let full = dir.join(mtl_path);
-        let text = read_bounded(&full, MAX_MESH_FILE_BYTES, "MTL")
-            .map_err(|_| tobj::LoadError::OpenFileFailed)?;
-        tobj::load_mtl_buf(&mut text.as_slice())
-    })
-    .map_err(|source| ObjError::Parse {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let prefix = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let materials: Vec<_> = mtl
-        .unwrap_or_default()
-        .iter()
-        .map(|m| mtl_material(&prefix, m))
-        .collect();
+    let (models, materials) =
+        parse_obj(path, &bytes, &opts, true).map_err(|source| ObjError::Parse {
+            path: path.to_path_buf(),
+            source,
+        })?;
     let mut out = LoadedObj {
         materials,
         ..Default::default()
