@@ -259,31 +259,20 @@ fn a_part_of_another_scene_or_setting_is_refused() {
         cost_ratio: ROULETTE_COST_RATIO,
     };
     let floor = decoded("floor.accum", &part_bytes_with(&scene, &s, [1, 2]));
-    for (part, field) in [
-        (always, "continuation"),
-        (exact, "weights"),
-        (floor, "continuation"),
+    for (first, part, field) in [
+        (&opt, always, "continuation"),
+        (&opt, exact, "weights"),
+        (&opt, floor, "continuation"),
+        (&a, seed2, "seed"),
+        (&a, cornell, "scene_hash"),
+        (&a, edited, "scene_hash"),
     ] {
-        let name = part.0.display().to_string();
-        let e = merge_parts(&[opt.clone(), part], false).unwrap_err();
+        let (name, first_name) = (part.0.display().to_string(), first.0.display().to_string());
+        let e = merge_parts(&[first.clone(), part], false).unwrap_err();
         let msg = e.to_string();
         assert!(matches!(e, MergeError::Mismatch { .. }), "{msg}");
         assert!(
-            msg.contains(&name) && msg.contains("o.accum") && msg.contains(field),
-            "{msg}"
-        );
-    }
-    for (part, field) in [
-        (seed2, "seed"),
-        (cornell, "scene_hash"),
-        (edited, "scene_hash"),
-    ] {
-        let name = part.0.display().to_string();
-        let e = merge_parts(&[a.clone(), part], false).unwrap_err();
-        let msg = e.to_string();
-        assert!(matches!(e, MergeError::Mismatch { .. }), "{msg}");
-        assert!(
-            msg.contains(&name) && msg.contains("a.accum") && msg.contains(field),
+            msg.contains(&name) && msg.contains(&first_name) && msg.contains(field),
             "{msg}"
         );
     }

@@ -242,26 +242,15 @@ fn merge_refuses_bad_sets_naming_the_files() {
     let d = tempfile::tempdir().unwrap();
     let dir = d.path();
     small_scene(dir);
-    ok(&bdpm(
-        dir,
-        &args(&["--iterations", "0..2", "--out", "a.exr"]),
-    ));
-    ok(&bdpm(
-        dir,
-        &args(&["--iterations", "2..3", "--out", "b.exr"]),
-    ));
-    ok(&bdpm(
-        dir,
-        &args(&["--iterations", "3..4", "--out", "c.exr"]),
-    ));
-    ok(&bdpm(
-        dir,
-        &args(&["--iterations", "1..3", "--out", "over.exr"]),
-    ));
-    ok(&bdpm(
-        dir,
-        &args(&["--iterations", "2..3", "--seed", "9", "--out", "seed.exr"]),
-    ));
+    for part in [
+        &["--iterations", "0..2", "--out", "a.exr"][..],
+        &["--iterations", "2..3", "--out", "b.exr"],
+        &["--iterations", "3..4", "--out", "c.exr"],
+        &["--iterations", "1..3", "--out", "over.exr"],
+        &["--iterations", "2..3", "--seed", "9", "--out", "seed.exr"],
+    ] {
+        ok(&bdpm(dir, &args(part)));
+    }
     let merge = |parts: &[&str], extra: &[&str]| {
         let mut a = vec!["merge"];
         a.extend_from_slice(parts);
