@@ -341,19 +341,7 @@ const QUALITIES: [(crate::accel::BuildQuality, &str); 6] = {
 /// The target and the SIMD features this binary was compiled for (images are bit-identical
 /// only between builds of the same ISA).
 pub fn build_target() -> String {
-    let mut f = vec![std::env::consts::ARCH.to_string()];
-    for (on, name) in [
-        (cfg!(target_feature = "sse4.1"), "sse4.1"),
-        (cfg!(target_feature = "avx"), "avx"),
-        (cfg!(target_feature = "avx2"), "avx2"),
-        (cfg!(target_feature = "fma"), "fma"),
-        (cfg!(target_feature = "neon"), "neon"),
-    ] {
-        if on {
-            f.push(name.to_string());
-        }
-    }
-    f.join("+")
+    crate::isa::compiled()
 }
 
 /// SHA-256 (hex) of what a scene renders: its description without the `[render]` defaults

@@ -6,6 +6,7 @@
 //! * [`accel`] — BVH construction with `obvhs` and the collapse into the core's 8-wide BVH;
 //! * [`mesh`] — meshes from parameters (icosphere, random soup);
 //! * [`rays`] — ray generators for benchmarks and tests;
+//! * [`isa`] — the instruction set compiled in, and the start-up check that the CPU has it;
 //! * [`error`] — the error types of every module, and [`Error`], any of them.
 //!
 //! With the default `cli` feature:
@@ -21,6 +22,7 @@
 
 pub mod accel;
 pub mod error;
+pub mod isa;
 pub mod mesh;
 pub mod rays;
 

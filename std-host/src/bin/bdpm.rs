@@ -498,6 +498,16 @@ enum DirectArg {
 }
 
 fn main() -> ExitCode {
+    // Before anything runs a kernel: a binary built for AVX2 on a CPU without it would die on
+    // an illegal instruction instead of saying why.
+    let missing = bdpm_host::isa::missing_features();
+    if !missing.is_empty() {
+        eprintln!(
+            "bdpm: {}",
+            bdpm_host::isa::unsupported_cpu_message(&missing)
+        );
+        return ExitCode::from(2);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Preview {
@@ -638,6 +648,8 @@ fn bench_rays(
     }
     if json {
         let doc = serde_json::json!({
+            "isa": isa(),
+            "simd_bits": bdpm_host::isa::simd_bits(),
             "mesh": mesh,
             "rays": format!("{rays:?}").to_lowercase(),
             "triangles": setup.triangles.len(),
@@ -651,6 +663,11 @@ fn bench_rays(
         });
         say!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
+        say!(
+            "isa {} (f32x8 = {}-bit)",
+            isa(),
+            bdpm_host::isa::simd_bits()
+        );
         say!(
             "mesh {mesh}: {} triangles, {} {:?} rays; BVH2 build {:.3} s (depth {}), CWBVH build {:.3} s",
             setup.triangles.len(),
