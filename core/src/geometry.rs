@@ -208,16 +208,23 @@ impl RayPacket8 {
         }
     }
 
-    /// Bit set of the lanes that are active *and* valid rays.
+    /// Bit set of the lanes that are active *and* valid rays: lane `i` is set exactly when
+    /// `self.ray(i).is_valid()` (the same tests, eight lanes at a time).
     #[inline]
     pub fn valid_lanes(&self) -> u8 {
-        let mut bits = 0u8;
-        for i in 0..8 {
-            if self.active & (1 << i) != 0 && self.ray(i).is_valid() {
-                bits |= 1 << i;
-            }
-        }
-        bits
+        let inf = f32x8::splat(f32::INFINITY);
+        let tiny = f32x8::splat(f32::MIN_POSITIVE);
+        let finite = |a: [f32; 8]| f32x8::new(a).abs().simd_lt(inf);
+        let d = self.dir.map(f32x8::new);
+        let ok = finite(self.origin[0])
+            & finite(self.origin[1])
+            & finite(self.origin[2])
+            & finite(self.dir[0])
+            & finite(self.dir[1])
+            & finite(self.dir[2])
+            & (d[0].abs().simd_ge(tiny) | d[1].abs().simd_ge(tiny) | d[2].abs().simd_ge(tiny))
+            & f32x8::new(self.tmin).simd_le(f32x8::new(self.tmax));
+        bits_of(ok) & (self.active & 0xff) as u8
     }
 }
 
@@ -527,42 +534,57 @@ fn pick(is_x: f32x8, is_y: f32x8, x: f32x8, y: f32x8, z: f32x8) -> f32x8 {
 }
 
 impl WatertightPacket8 {
-    /// Per-lane permutation and shear, lane `i` computed exactly as [`WatertightRay::new`].
-    pub fn new(p: &RayPacket8) -> Self {
-        let mut kxs = [[0.0f32; 8]; 3];
-        let mut kys = [[0.0f32; 8]; 3];
-        let mut ok = [[0.0f32; 8]; 3];
-        let mut sh = [[0.0f32; 8]; 3];
-        let ones = f32::from_bits(u32::MAX);
-        let live = p.valid_lanes();
-        let mut uniform: Option<[usize; 3]> = None;
-        let mut mixed = false;
-        for i in 0..8 {
-            let w = WatertightRay::new(&p.ray(i));
-            if live & (1 << i) != 0 {
-                match uniform {
-                    None => uniform = Some(w.k),
-                    Some(k) if k != w.k => mixed = true,
-                    _ => {}
+    /// Per-lane permutation and shear of the rays with origins `o` and directions `d`, lane
+    /// `i` the values of [`WatertightRay::new`] on that lane's ray (the same comparisons,
+    /// the same divisions, so the same bits); `valid` is the bit set of the lanes that count
+    /// for [`Self::uniform`].
+    #[inline(always)]
+    pub fn from_lanes(o: [f32x8; 3], d: [f32x8; 3], valid: u8) -> Self {
+        let zero = f32x8::splat(0.0);
+        let tiny = f32x8::splat(f32::MIN_POSITIVE);
+        // `flush_denormal` per component.
+        let d = d.map(|x| x.abs().simd_lt(tiny).select(zero, x));
+        let ad = d.map(|x| x.abs());
+        // kz: x when it dominates (ties to x), else y when it beats z (ties to y), else z.
+        let is0 = ad[0].simd_ge(ad[1]) & ad[0].simd_ge(ad[2]);
+        let is1 = !is0 & ad[1].simd_ge(ad[2]);
+        let is2 = !(is0 | is1);
+        let dz = pick(is0, is1, d[0], d[1], d[2]);
+        // kx = kz + 1, ky = kz + 2 (mod 3), swapped when d[kz] < 0.
+        let neg = dz.simd_lt(zero);
+        let k_is_x = [neg.select(is1, is2), neg.select(is2, is1), is0];
+        let k_is_y = [neg.select(is2, is0), neg.select(is0, is2), is1];
+        let o_k = core::array::from_fn(|j| pick(k_is_x[j], k_is_y[j], o[0], o[1], o[2]));
+        let shear = [
+            pick(k_is_x[0], k_is_y[0], d[0], d[1], d[2]) / dz,
+            pick(k_is_x[1], k_is_y[1], d[0], d[1], d[2]) / dz,
+            f32x8::splat(1.0) / dz,
+        ];
+        let lane_uniform = |m: f32x8| {
+            let b = bits_of(m) & valid;
+            b == 0 || b == valid
+        };
+        let uniform = if valid != 0 && k_is_x.iter().chain(&k_is_y).all(|&m| lane_uniform(m)) {
+            let first = valid.trailing_zeros();
+            let axis = |j: usize| {
+                if (bits_of(k_is_x[j]) >> first) & 1 != 0 {
+                    0
+                } else if (bits_of(k_is_y[j]) >> first) & 1 != 0 {
+                    1
+                } else {
+                    2
                 }
-            }
-            for j in 0..3 {
-                if w.k[j] == 0 {
-                    kxs[j][i] = ones;
-                }
-                if w.k[j] == 1 {
-                    kys[j][i] = ones;
-                }
-                ok[j][i] = w.origin[w.k[j]];
-                sh[j][i] = w.shear[j];
-            }
-        }
+            };
+            Some([axis(0), axis(1), axis(2)])
+        } else {
+            None
+        };
         Self {
-            k_is_x: kxs.map(f32x8::new),
-            k_is_y: kys.map(f32x8::new),
-            o_k: ok.map(f32x8::new),
-            shear: sh.map(f32x8::new),
-            uniform: if mixed { None } else { uniform },
+            k_is_x,
+            k_is_y,
+            o_k,
+            shear,
+            uniform,
         }
     }
 }

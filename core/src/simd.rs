@@ -13,17 +13,6 @@ pub(crate) struct Vec3x8 {
     pub z: f32x8,
 }
 
-impl Vec3x8 {
-    #[inline(always)]
-    pub fn from_lanes(x: [f32; 8], y: [f32; 8], z: [f32; 8]) -> Self {
-        Self {
-            x: f32x8::new(x),
-            y: f32x8::new(y),
-            z: f32x8::new(z),
-        }
-    }
-}
-
 /// Lane mask from a `u8` bit set (bit i = lane i): splat, AND with the lane bits, compare —
 /// three vector operations instead of a loop through memory.
 #[inline(always)]

@@ -13,9 +13,9 @@
 //! [`INVALID_INDEX`] are empty. Box tests, the NaN scrub and the triangle arithmetic are the
 //! same as in the binary traversal, so hits equal [`super::BvhView::intersect1`]'s.
 
-use super::packet::{TravPacket8, hmin_masked, slab8_box};
+use super::packet::TravPacket8;
 use super::single::{needs_scrub, safe_rcp};
-use super::{FAR_WIDEN, PacketStackEntry, SWITCH_THRESHOLD, StackEntry, box_scale, t_slack};
+use super::{FAR_WIDEN, PacketStackEntry, StackEntry, box_scale, t_slack};
 use crate::error::{BvhError, CapacityError};
 use crate::geometry::{
     Hit, HitPacket8, INVALID_INDEX, Ray, RayPacket8, Triangle, edge_functions8, intersect_triangle8,
@@ -323,6 +323,11 @@ impl<'a> WideBvhView<'a> {
     /// Closest hits of the active lanes of a packet (inactive or invalid lanes get
     /// [`Hit::NONE`]); each lane equals [`Self::intersect1`] on its ray. `stack` and
     /// `single_stack` need [`Self::stack_len`] entries each; shorter stacks give all misses.
+    ///
+    /// Coherent packets (see `is_coherent`) take the interval loop, one node test per packet;
+    /// the others trace lane by lane with the single-ray loop, which measured faster than a
+    /// packet loop for rays that part ways (`benches/README.md`). `stack` is not used at
+    /// present; it stays in the signature so a packet loop can come back without an API change.
     #[inline]
     pub fn intersect8(
         &self,
@@ -333,17 +338,21 @@ impl<'a> WideBvhView<'a> {
         if stack.len() < self.stack_len() || single_stack.len() < self.stack_len() {
             return HitPacket8::NONE;
         }
-        if TravPacket8::needs_scrub(rays) {
-            self.traverse8::<true, false>(rays, stack, single_stack).0
-        } else if is_coherent(rays, self.scale) {
-            self.traverse8_interval::<false>(rays, single_stack).0
-        } else {
-            self.traverse8::<false, false>(rays, stack, single_stack).0
+        let p = TravPacket8::new(rays, self.scale);
+        if !p.scrub && is_coherent(rays, &p, self.scale) {
+            return self.traverse8_interval::<false>(rays, &p, single_stack).0;
         }
+        let mut out = HitPacket8::NONE;
+        for i in 0..8 {
+            if p.valid & (1 << i) != 0 {
+                out.set(i, self.intersect1(&rays.ray(i), single_stack));
+            }
+        }
+        out
     }
 
     /// Occlusion bits of the active lanes of a packet (bit `i` set when lane `i` is
-    /// occluded); each equals [`Self::occluded1`]. Stacks as for [`Self::intersect8`].
+    /// occluded); each equals [`Self::occluded1`]. Stacks and paths as for [`Self::intersect8`].
     #[inline]
     pub fn occluded8(
         &self,
@@ -354,13 +363,17 @@ impl<'a> WideBvhView<'a> {
         if stack.len() < self.stack_len() || single_stack.len() < self.stack_len() {
             return 0;
         }
-        if TravPacket8::needs_scrub(rays) {
-            self.traverse8::<true, true>(rays, stack, single_stack).1
-        } else if is_coherent(rays, self.scale) {
-            self.traverse8_interval::<true>(rays, single_stack).1
-        } else {
-            self.traverse8::<false, true>(rays, stack, single_stack).1
+        let p = TravPacket8::new(rays, self.scale);
+        if !p.scrub && is_coherent(rays, &p, self.scale) {
+            return self.traverse8_interval::<true>(rays, &p, single_stack).1;
         }
+        let mut bits = 0u8;
+        for i in 0..8 {
+            if p.valid & (1 << i) != 0 && self.occluded1(&rays.ray(i), single_stack) {
+                bits |= 1 << i;
+            }
+        }
+        bits
     }
 
     /// The interval packet loop, for coherent packets (see `is_coherent`) whose rays have no
@@ -375,9 +388,9 @@ impl<'a> WideBvhView<'a> {
     fn traverse8_interval<const ANY_HIT: bool>(
         &self,
         rays: &RayPacket8,
+        p: &TravPacket8,
         stack: &mut [StackEntry],
     ) -> (HitPacket8, u8) {
-        let p = TravPacket8::new(rays, self.scale);
         let mut out = HitPacket8::NONE;
         let mut done = 0u8;
         let mut live = p.valid;
@@ -446,7 +459,7 @@ impl<'a> WideBvhView<'a> {
                     slots,
                     done,
                 };
-                live = self.leaf8::<ANY_HIT>(e.node, &p, live, &mut acc);
+                live = self.leaf8::<ANY_HIT>(e.node, p, live, &mut acc);
                 Leaf8 {
                     tfar,
                     bu,
@@ -510,148 +523,9 @@ impl<'a> WideBvhView<'a> {
         (out, done)
     }
 
-    /// The packet loop: 8 rays × each child box of a node, 8 rays × each triangle of a
-    /// pack; finishes a subtree lane by lane once [`SWITCH_THRESHOLD`] or fewer lanes remain.
-    #[inline(always)]
-    fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
-        &self,
-        rays: &RayPacket8,
-        stack: &mut [PacketStackEntry],
-        single_stack: &mut [StackEntry],
-    ) -> (HitPacket8, u8) {
-        let p = TravPacket8::new(rays, self.scale);
-        let singles: [WideRay; 8] =
-            core::array::from_fn(|i| WideRay::new(&rays.ray(i), self.scale));
-        let mut out = HitPacket8::NONE;
-        let mut done = 0u8;
-        let inf = f32x8::splat(f32::INFINITY);
-        let ninf = f32x8::splat(f32::NEG_INFINITY);
-        let valid = mask_from_bits(p.valid);
-        let mut tfar = valid.select(f32x8::new(rays.tmax), ninf);
-        let mut bu = f32x8::splat(0.0);
-        let mut bv = f32x8::splat(0.0);
-        let mut slots = [INVALID_INDEX; 8];
-        let Some(first) = stack.first_mut() else {
-            return (out, done);
-        };
-        *first = PacketStackEntry {
-            t: valid.select(p.tmin, inf).to_array(),
-            node: 0,
-        };
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let e = stack[sp];
-            let near = f32x8::new(e.t);
-            let active = bits_of(near.simd_le(tfar + p.slack) & near.simd_lt(inf));
-            if active == 0 {
-                continue;
-            }
-            if active.count_ones() <= SWITCH_THRESHOLD {
-                let tf = tfar.to_array();
-                let mut t_new = tf;
-                let (mut ua, mut va) = (bu.to_array(), bv.to_array());
-                for i in 0..8 {
-                    if active & (1 << i) == 0 {
-                        continue;
-                    }
-                    let r = &singles[i];
-                    let start = StackEntry {
-                        node: e.node,
-                        t: e.t[i],
-                    };
-                    let (slot, t, u, v) = if r.scrub {
-                        self.traverse_from::<true, ANY_HIT>(r, start, tf[i], single_stack)
-                    } else {
-                        self.traverse_from::<false, ANY_HIT>(r, start, tf[i], single_stack)
-                    };
-                    if slot != INVALID_INDEX {
-                        slots[i] = slot;
-                        if ANY_HIT {
-                            done |= 1 << i;
-                            t_new[i] = f32::NEG_INFINITY;
-                        } else {
-                            t_new[i] = t;
-                            ua[i] = u;
-                            va[i] = v;
-                        }
-                    }
-                }
-                tfar = f32x8::new(t_new);
-                bu = f32x8::new(ua);
-                bv = f32x8::new(va);
-                continue;
-            }
-            if e.node & LEAF_FLAG != 0 {
-                let mut acc = Leaf8 {
-                    tfar,
-                    bu,
-                    bv,
-                    slots,
-                    done,
-                };
-                self.leaf8::<ANY_HIT>(e.node, &p, active, &mut acc);
-                Leaf8 {
-                    tfar,
-                    bu,
-                    bv,
-                    slots,
-                    done,
-                } = acc;
-                continue;
-            }
-            let node = &self.nodes[e.node as usize];
-            // Only lanes that entered this node may enter its children.
-            let live = mask_from_bits(active).select(tfar, ninf);
-            let mut cand = [(0usize, f32::INFINITY); 8];
-            let mut nears = [inf; 8];
-            let mut n_hit = 0usize;
-            for k in 0..node.child_count.min(8) as usize {
-                let bmin = [node.min[0][k], node.min[1][k], node.min[2][k]];
-                let bmax = [node.max[0][k], node.max[1][k], node.max[2][k]];
-                let nk = slab8_box::<SCRUB>(&p, bmin, bmax, live);
-                let d = hmin_masked(nk);
-                if d == f32::INFINITY {
-                    continue;
-                }
-                // Insertion by nearest lane distance, descending.
-                let mut j = n_hit;
-                while j > 0 && cand[j - 1].1 < d {
-                    cand[j] = cand[j - 1];
-                    nears[j] = nears[j - 1];
-                    j -= 1;
-                }
-                cand[j] = (k, d);
-                nears[j] = nk;
-                n_hit += 1;
-            }
-            for j in 0..n_hit {
-                if let Some(slot) = stack.get_mut(sp) {
-                    *slot = PacketStackEntry {
-                        t: nears[j].to_array(),
-                        node: child_code(node, cand[j].0),
-                    };
-                    sp += 1;
-                }
-            }
-        }
-        if !ANY_HIT {
-            let (ta, ua, va) = (tfar.to_array(), bu.to_array(), bv.to_array());
-            for i in 0..8 {
-                if let Some(&prim) = self.prim_ids.get(slots[i] as usize) {
-                    out.t[i] = ta[i];
-                    out.u[i] = ua[i];
-                    out.v[i] = va[i];
-                    out.prim[i] = prim;
-                }
-            }
-        }
-        (out, done)
-    }
-
     /// 8 rays × every triangle of the leaf `code`'s packs, for the lanes in `lanes`: records
     /// hits into `acc` and returns the lanes still live (with `ANY_HIT`, occluded lanes
-    /// leave). Shared by both packet loops.
+    /// leave).
     #[inline(always)]
     fn leaf8<const ANY_HIT: bool>(
         &self,
@@ -781,29 +655,32 @@ impl<'a> WideBvhView<'a> {
 /// True when the packet's live lanes are coherent enough for interval traversal: every
 /// direction within about 8° of the first live lane's (cosine ≥ 0.99) and all origins within
 /// 10⁻³ of the scene's coordinate scale of each other. Incoherent packets would make the
-/// intervals so wide that the packet visits most of the tree; they take the per-lane loop.
+/// intervals so wide that the packet visits most of the tree; they trace lane by lane.
+/// Eight lanes at a time: one square root and one division per packet, not per lane.
 #[inline(always)]
-fn is_coherent(rays: &RayPacket8, scale: f32) -> bool {
-    let live = rays.valid_lanes();
+fn is_coherent(rays: &RayPacket8, p: &TravPacket8, scale: f32) -> bool {
+    let live = p.valid;
     if live == 0 {
         return false;
     }
     let first = live.trailing_zeros() as usize;
     let r0 = rays.ray(first);
-    let l0 =
-        crate::simd::sqrt(r0.dir[0] * r0.dir[0] + r0.dir[1] * r0.dir[1] + r0.dir[2] * r0.dir[2]);
-    let tol = 1e-3
-        * (scale
+    let d = rays.dir.map(f32x8::new);
+    let d0 = r0.dir.map(f32x8::splat);
+    let len2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let len0 = f32x8::splat(len2.to_array()[first]).sqrt();
+    let cos = (d[0] * d0[0] + d[1] * d0[1] + d[2] * d0[2]) / (len2.sqrt() * len0);
+    let tol = f32x8::splat(
+        1e-3 * (scale
             + r0.origin[0]
                 .abs()
                 .max(r0.origin[1].abs())
-                .max(r0.origin[2].abs()));
-    (0..8).filter(|&i| live & (1 << i) != 0).all(|i| {
-        let r = rays.ray(i);
-        let l = crate::simd::sqrt(r.dir[0] * r.dir[0] + r.dir[1] * r.dir[1] + r.dir[2] * r.dir[2]);
-        let cos = (r.dir[0] * r0.dir[0] + r.dir[1] * r0.dir[1] + r.dir[2] * r0.dir[2]) / (l * l0);
-        cos >= 0.99 && (0..3).all(|a| (r.origin[a] - r0.origin[a]).abs() <= tol)
-    })
+                .max(r0.origin[2].abs())),
+    );
+    let o = [&p.origin.x, &p.origin.y, &p.origin.z];
+    let near = |a: usize| (*o[a] - f32x8::splat(r0.origin[a])).abs().simd_le(tol);
+    let ok = cos.simd_ge(f32x8::splat(0.99)) & near(0) & near(1) & near(2);
+    bits_of(ok) & live == live
 }
 
 /// Largest lane value.

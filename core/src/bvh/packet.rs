@@ -7,15 +7,17 @@
 //! single-ray ones: the triangle test rounds identically, and box tests are conservative in
 //! both paths (only the order in which equal-`t` ties are met can differ).
 
-use super::single::{self, Found, TravRay, needs_scrub, safe_rcp};
-use super::{BvhView, FAR_WIDEN, PacketStackEntry, SWITCH_THRESHOLD, StackEntry, t_slack};
+use super::single::{self, Found, TravRay};
+use super::{BvhView, FAR_WIDEN, PacketStackEntry, SWITCH_THRESHOLD, StackEntry, T_SLACK_EPSILONS};
 use crate::bvh::BvhNode;
 use crate::geometry::{
     HitPacket8, INVALID_INDEX, RayPacket8, WatertightPacket8, intersect_triangle8,
 };
 use crate::simd::{Vec3x8, bits_of, f32x8, mask_from_bits};
 
-/// A packet prepared for traversal (shared by the binary and the wide packet loops).
+/// A packet prepared for traversal (shared by the binary and the wide packet loops). Built
+/// eight lanes at a time: lane `i` holds the values `TravRay::new` computes for that lane's
+/// ray (same operations, same bits), without leaving the vector registers.
 pub(crate) struct TravPacket8 {
     pub origin: Vec3x8,
     pub rdir: Vec3x8,
@@ -24,27 +26,42 @@ pub(crate) struct TravPacket8 {
     pub slack: f32x8,
     pub wt: WatertightPacket8,
     pub valid: u8,
+    /// Some valid lane has a zero (or denormal) direction component: the box tests must
+    /// scrub NaNs (`single::needs_scrub` per lane).
+    pub scrub: bool,
 }
 
 impl TravPacket8 {
     #[inline(always)]
     pub fn new(p: &RayPacket8, scale: f32) -> Self {
         let valid = p.valid_lanes();
-        let slack: [f32; 8] = core::array::from_fn(|i| {
-            let r = p.ray(i);
-            t_slack(r.origin, r.dir, scale)
-        });
+        let inf = f32x8::splat(f32::INFINITY);
+        let tiny = f32x8::splat(f32::MIN_POSITIVE);
+        let o = p.origin.map(f32x8::new);
+        let d = p.dir.map(f32x8::new);
+        // `safe_rcp` per component.
+        let rdir = d.map(|x| x.abs().simd_lt(tiny).select(inf, f32x8::splat(1.0) / x));
+        let zero_component = rdir[0].simd_eq(inf) | rdir[1].simd_eq(inf) | rdir[2].simd_eq(inf);
+        // `t_slack` per lane: the same maxima, the same products and quotient.
+        let om = o[0].abs().fast_max(o[1].abs()).fast_max(o[2].abs());
+        let dm = d[0].abs().fast_max(d[1].abs()).fast_max(d[2].abs());
+        let slack = f32x8::splat(T_SLACK_EPSILONS * f32::EPSILON) * (om + f32x8::splat(scale)) / dm;
         Self {
-            slack: f32x8::new(slack),
-            origin: Vec3x8::from_lanes(p.origin[0], p.origin[1], p.origin[2]),
-            rdir: Vec3x8::from_lanes(
-                p.dir[0].map(safe_rcp),
-                p.dir[1].map(safe_rcp),
-                p.dir[2].map(safe_rcp),
-            ),
+            slack,
+            origin: Vec3x8 {
+                x: o[0],
+                y: o[1],
+                z: o[2],
+            },
+            rdir: Vec3x8 {
+                x: rdir[0],
+                y: rdir[1],
+                z: rdir[2],
+            },
             tmin: f32x8::new(p.tmin),
-            wt: WatertightPacket8::new(p),
+            wt: WatertightPacket8::from_lanes(o, d, valid),
             valid,
+            scrub: bits_of(zero_component) & valid != 0,
         }
     }
 }
@@ -57,7 +74,7 @@ fn slab8<const SCRUB: bool>(p: &TravPacket8, n: &BvhNode, tfar: f32x8) -> f32x8 
 
 /// 8 rays against one box given by its corners.
 #[inline(always)]
-pub(crate) fn slab8_box<const SCRUB: bool>(
+fn slab8_box<const SCRUB: bool>(
     p: &TravPacket8,
     bmin: [f32; 3],
     bmax: [f32; 3],
@@ -84,29 +101,18 @@ pub(crate) fn slab8_box<const SCRUB: bool>(
     hit.select(near, inf)
 }
 
-#[inline(always)]
-pub(crate) fn hmin_masked(v: f32x8) -> f32 {
-    let a = v.to_array();
-    let mut m = f32::INFINITY;
-    for x in a {
-        if x < m {
-            m = x;
-        }
-    }
-    m
-}
-
 /// Shared loop. With `ANY_HIT`, lanes leave the packet at their first hit and the returned
 /// hits are only used for their occlusion bits.
 #[inline(always)]
 fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
     view: &BvhView<'_>,
     rays: &RayPacket8,
+    p: &TravPacket8,
     stack: &mut [PacketStackEntry],
     single_stack: &mut [StackEntry],
 ) -> (HitPacket8, u8) {
-    let p = TravPacket8::new(rays, view.scale);
-    let singles: [TravRay; 8] = core::array::from_fn(|i| TravRay::new(&rays.ray(i), view.scale));
+    // A lane's single-ray form, made the first time that lane leaves the packet.
+    let mut singles: [Option<TravRay>; 8] = [None; 8];
     let mut out = HitPacket8::NONE;
     let mut done = 0u8;
     let nodes = view.nodes;
@@ -121,7 +127,7 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
         return (out, done);
     };
     let mut cur = 0usize;
-    let mut cur_near = slab8::<SCRUB>(&p, root, tfar);
+    let mut cur_near = slab8::<SCRUB>(p, root, tfar);
     let mut sp = 0usize;
     'outer: loop {
         let active = bits_of(cur_near.simd_le(tfar + p.slack) & cur_near.simd_lt(inf));
@@ -133,7 +139,8 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
                     if active & (1 << i) == 0 {
                         continue;
                     }
-                    let r = &singles[i];
+                    let r =
+                        singles[i].get_or_insert_with(|| TravRay::new(&rays.ray(i), view.scale));
                     let f: Found = if r.needs_scrub {
                         single::traverse::<true, ANY_HIT>(view, r, cur as u32, tf[i], single_stack)
                     } else {
@@ -162,8 +169,8 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
                     let l = node.first_index as usize;
                     // Only lanes that entered this node may enter its children.
                     let live = mask_from_bits(active).select(tfar, ninf);
-                    let nl = slab8::<SCRUB>(&p, &nodes[l], live);
-                    let nr = slab8::<SCRUB>(&p, &nodes[l + 1], live);
+                    let nl = slab8::<SCRUB>(p, &nodes[l], live);
+                    let nr = slab8::<SCRUB>(p, &nodes[l + 1], live);
                     let bl = bits_of(nl.simd_lt(inf));
                     let br = bits_of(nr.simd_lt(inf));
                     let (ml, mr) = (bl != 0, br != 0);
@@ -269,11 +276,11 @@ pub(crate) fn intersect8(
     stack: &mut [PacketStackEntry],
     single_stack: &mut [StackEntry],
 ) -> HitPacket8 {
-    let scrub = TravPacket8::needs_scrub(rays);
-    if scrub {
-        traverse8::<true, false>(view, rays, stack, single_stack).0
+    let p = TravPacket8::new(rays, view.scale);
+    if p.scrub {
+        traverse8::<true, false>(view, rays, &p, stack, single_stack).0
     } else {
-        traverse8::<false, false>(view, rays, stack, single_stack).0
+        traverse8::<false, false>(view, rays, &p, stack, single_stack).0
     }
 }
 
@@ -283,20 +290,121 @@ pub(crate) fn occluded8(
     stack: &mut [PacketStackEntry],
     single_stack: &mut [StackEntry],
 ) -> u8 {
-    let scrub = TravPacket8::needs_scrub(rays);
-    if scrub {
-        traverse8::<true, true>(view, rays, stack, single_stack).1
+    let p = TravPacket8::new(rays, view.scale);
+    if p.scrub {
+        traverse8::<true, true>(view, rays, &p, stack, single_stack).1
     } else {
-        traverse8::<false, true>(view, rays, stack, single_stack).1
+        traverse8::<false, true>(view, rays, &p, stack, single_stack).1
     }
 }
 
-impl TravPacket8 {
-    #[inline(always)]
-    pub fn needs_scrub(rays: &RayPacket8) -> bool {
-        (0..8).any(|i| {
-            rays.active & (1 << i) != 0
-                && needs_scrub([rays.dir[0][i], rays.dir[1][i], rays.dir[2][i]])
-        })
+#[cfg(test)]
+mod tests {
+    //! The vectorised packet set-up against the scalar per-ray values it replaces, on lanes
+    //! chosen to hit every branch: zero, denormal, negative and tied direction components,
+    //! non-finite origins, `tmin > tmax`, inactive lanes.
+    use super::*;
+    use crate::bvh::t_slack;
+    use crate::geometry::{Ray, WatertightRay};
+    use crate::rng::{Domain, KeyedRng};
+
+    fn component(r: &mut KeyedRng) -> f32 {
+        let pick = r.next_f32();
+        let x = 4.0 * r.next_f32() - 2.0;
+        match (pick * 12.0) as u32 {
+            0 => 0.0,
+            1 => -0.0,
+            2 => 1e-40,
+            3 => -1e-40,
+            4 => 1.0,
+            5 => -1.0,
+            6 if r.next_f32() < 0.2 => f32::NAN,
+            7 if r.next_f32() < 0.2 => f32::INFINITY,
+            _ => x,
+        }
+    }
+
+    #[test]
+    fn vector_setup_equals_the_scalar_setup_lane_by_lane() {
+        let mut rng = KeyedRng::new(11, Domain::LightPath, 0, 0);
+        let scale = 3.5;
+        for case in 0..20_000 {
+            let mut p = RayPacket8::zeroed();
+            for i in 0..8 {
+                let mut r = Ray::segment(
+                    [0, 1, 2].map(|_| component(&mut rng)),
+                    [0, 1, 2].map(|_| component(&mut rng)),
+                    rng.next_f32() - 0.25,
+                    if rng.next_f32() < 0.1 {
+                        -1.0
+                    } else {
+                        f32::INFINITY
+                    },
+                );
+                if case % 3 == 0 {
+                    // Nearly coherent packets with one shared permutation.
+                    r.dir = [0.3 + 0.01 * rng.next_f32(), -0.2, 1.0];
+                }
+                p.set(i, &r);
+            }
+            p.active = (u32::from(rng.next_f32() < 0.9) * 0xff) & !(1 << (case % 8));
+            let t = TravPacket8::new(&p, scale);
+            let mut valid = 0u8;
+            let mut first_k = None;
+            let mut mixed = false;
+            for i in 0..8 {
+                let r = p.ray(i);
+                let lane_valid = p.active & (1 << i) != 0 && r.is_valid();
+                assert_eq!(
+                    t.valid & (1 << i) != 0,
+                    lane_valid,
+                    "case {case} lane {i}: {r:?}"
+                );
+                if !lane_valid {
+                    continue;
+                }
+                valid |= 1 << i;
+                let s = TravRay::new(&r, scale);
+                let same = |a: f32, b: f32| a.to_bits() == b.to_bits();
+                for a in 0..3 {
+                    let rd = [t.rdir.x, t.rdir.y, t.rdir.z][a].to_array()[i];
+                    assert!(same(rd, s.rdir[a]), "case {case} lane {i} rdir {a}");
+                }
+                assert!(same(t.slack.to_array()[i], t_slack(r.origin, r.dir, scale)));
+                let w = WatertightRay::new(&r);
+                for j in 0..3 {
+                    let is_x = t.wt.k_is_x[j].to_array()[i].to_bits() != 0;
+                    let is_y = t.wt.k_is_y[j].to_array()[i].to_bits() != 0;
+                    let k = if is_x {
+                        0
+                    } else if is_y {
+                        1
+                    } else {
+                        2
+                    };
+                    assert_eq!(k, w.k[j], "case {case} lane {i} axis {j}: {r:?}");
+                    assert!(same(t.wt.o_k[j].to_array()[i], r.origin[w.k[j]]));
+                    assert!(
+                        same(t.wt.shear[j].to_array()[i], w.shear[j]),
+                        "case {case} shear"
+                    );
+                }
+                match first_k {
+                    None => first_k = Some(w.k),
+                    Some(k) if k != w.k => mixed = true,
+                    _ => {}
+                }
+                assert!(!s.needs_scrub || t.scrub, "case {case} lane {i} scrub");
+            }
+            assert_eq!(t.valid, valid);
+            assert_eq!(
+                t.wt.uniform,
+                if mixed { None } else { first_k },
+                "case {case}"
+            );
+            let any_scrub =
+                (0..8).any(|i| valid & (1 << i) != 0 && TravRay::new(&p.ray(i), scale).needs_scrub);
+            assert_eq!(t.scrub, any_scrub, "case {case}");
+        }
     }
 }
