@@ -50,3 +50,19 @@ pub(crate) fn sqrt(x: f32) -> f32 {
 pub(crate) fn sqrt64(x: f64) -> f64 {
     wide::f64x2::splat(x).sqrt().to_array()[0]
 }
+
+/// Largest lane value (NaN-free lanes): one vector maximum of the halves, then four scalars.
+#[inline(always)]
+pub(crate) fn hmax(v: f32x8) -> f32 {
+    let [a, b]: [wide::f32x4; 2] = bytemuck::cast(v);
+    let m = a.fast_max(b).to_array();
+    m[0].max(m[1]).max(m[2].max(m[3]))
+}
+
+/// Smallest lane value (NaN-free lanes), as [`hmax`].
+#[inline(always)]
+pub(crate) fn hmin(v: f32x8) -> f32 {
+    let [a, b]: [wide::f32x4; 2] = bytemuck::cast(v);
+    let m = a.fast_min(b).to_array();
+    m[0].min(m[1]).min(m[2].min(m[3]))
+}

@@ -20,7 +20,7 @@ use crate::error::{BvhError, CapacityError};
 use crate::geometry::{
     Hit, HitPacket8, INVALID_INDEX, Ray, RayPacket8, Triangle, edge_functions8, intersect_triangle8,
 };
-use crate::simd::{bits_of, f32x8, mask_from_bits};
+use crate::simd::{bits_of, f32x8, hmax, hmin, mask_from_bits};
 
 /// A node of the 8-wide BVH: 256 bytes, align 32. Boxes are structure-of-arrays, one lane
 /// per child.
@@ -399,38 +399,19 @@ impl<'a> WideBvhView<'a> {
         }
         let inf = f32x8::splat(f32::INFINITY);
         let ninf = f32x8::splat(f32::NEG_INFINITY);
-        let (ox, oy, oz) = (
-            p.origin.x.to_array(),
-            p.origin.y.to_array(),
-            p.origin.z.to_array(),
-        );
-        let (rx, ry, rz) = (
-            p.rdir.x.to_array(),
-            p.rdir.y.to_array(),
-            p.rdir.z.to_array(),
-        );
-        let (tmins, slacks) = (p.tmin.to_array(), p.slack.to_array());
-        let mut olo = [f32::INFINITY; 3];
-        let mut ohi = [f32::NEG_INFINITY; 3];
-        let mut rlo = [f32::INFINITY; 3];
-        let mut rhi = [f32::NEG_INFINITY; 3];
-        let mut tmin_lo = f32::INFINITY;
-        let mut slack = 0.0f32;
-        for i in 0..8 {
-            if live & (1 << i) == 0 {
-                continue;
-            }
-            let (o, r) = ([ox[i], oy[i], oz[i]], [rx[i], ry[i], rz[i]]);
-            for a in 0..3 {
-                olo[a] = olo[a].min(o[a]);
-                ohi[a] = ohi[a].max(o[a]);
-                rlo[a] = rlo[a].min(r[a]);
-                rhi[a] = rhi[a].max(r[a]);
-            }
-            tmin_lo = tmin_lo.min(tmins[i]);
-            slack = slack.max(slacks[i]);
-        }
+        // The hull of the live lanes' origins and reciprocal directions, and their smallest
+        // tmin and largest slack: masked lanes read as the neutral element of each reduction.
         let valid = mask_from_bits(live);
+        let lo = |v: f32x8| hmin(valid.select(v, inf));
+        let hi = |v: f32x8| hmax(valid.select(v, ninf));
+        let o = [p.origin.x, p.origin.y, p.origin.z];
+        let r = [p.rdir.x, p.rdir.y, p.rdir.z];
+        let olo = o.map(lo);
+        let ohi = o.map(hi);
+        let rlo = r.map(lo);
+        let rhi = r.map(hi);
+        let tmin_lo = lo(p.tmin);
+        let slack = hi(p.slack).max(0.0);
         let mut tfar = valid.select(f32x8::new(rays.tmax), ninf);
         let mut tfar_max = hmax(tfar);
         let mut bu = f32x8::splat(0.0);
@@ -681,14 +662,6 @@ fn is_coherent(rays: &RayPacket8, p: &TravPacket8, scale: f32) -> bool {
     let near = |a: usize| (*o[a] - f32x8::splat(r0.origin[a])).abs().simd_le(tol);
     let ok = cos.simd_ge(f32x8::splat(0.99)) & near(0) & near(1) & near(2);
     bits_of(ok) & live == live
-}
-
-/// Largest lane value.
-#[inline(always)]
-fn hmax(v: f32x8) -> f32 {
-    v.to_array()
-        .into_iter()
-        .fold(f32::NEG_INFINITY, |m, x| if x > m { x } else { m })
 }
 
 /// The running results of a packet: closest `t` (or −∞ for finished any-hit lanes),
