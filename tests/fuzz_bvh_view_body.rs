@@ -78,13 +78,13 @@ fn reachable_wide(
         } else {
             for p in &packs[n.child[k] as usize..n.child[k] as usize + n.pack_count[k] as usize] {
                 for j in 0..8 {
-                    if p.slot[j] != u32::MAX {
+                    if p.prim[j] != u32::MAX {
                         let tri = Triangle {
                             v0: [p.v0[0][j], p.v0[1][j], p.v0[2][j]],
                             v1: [p.v1[0][j], p.v1[1][j], p.v1[2][j]],
                             v2: [p.v2[0][j], p.v2[1][j], p.v2[2][j]],
                         };
-                        out.push((p.slot[j], tri));
+                        out.push((p.prim[j], tri));
                     }
                 }
             }
@@ -261,7 +261,7 @@ pub fn check(data: &[u8]) {
                 if s.is_multiple_of(3) {
                     continue;
                 }
-                p.slot[j] = (s % 40) as u32;
+                p.prim[j] = (s % 40) as u32;
                 let (v0, v1, v2) = (b.vec3(), b.vec3(), b.vec3());
                 for a in 0..3 {
                     p.v0[a][j] = v0[a];
@@ -272,13 +272,12 @@ pub fn check(data: &[u8]) {
             p
         })
         .collect();
-    let wids: Vec<u32> = (0..32).collect();
     let mut wscratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(wn)];
     let mut wnodes = wnodes;
-    if b.u8().is_multiple_of(2) && WideBvhView::new(&wnodes, &packs, &wids, &mut wscratch).is_ok() {
+    if b.u8().is_multiple_of(2) && WideBvhView::new(&wnodes, &packs, &mut wscratch).is_ok() {
         refit_wide(&mut wnodes, &packs, 0, 0);
     }
-    if let Ok(view) = WideBvhView::new(&wnodes, &packs, &wids, &mut wscratch) {
+    if let Ok(view) = WideBvhView::new(&wnodes, &packs, &mut wscratch) {
         let mut reach = Vec::new();
         reachable_wide(&wnodes, &packs, 0, 0, &mut reach);
         let mut stack = vec![StackEntry::default(); view.stack_len()];
@@ -443,7 +442,7 @@ fn refit_wide(
         } else {
             for p in &packs[n.child[k] as usize..n.child[k] as usize + n.pack_count[k] as usize] {
                 for j in 0..8 {
-                    if p.slot[j] != u32::MAX {
+                    if p.prim[j] != u32::MAX {
                         for v in [p.v0, p.v1, p.v2] {
                             grow(&mut bx, [v[0][j], v[1][j], v[2][j]]);
                         }

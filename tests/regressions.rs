@@ -11,6 +11,10 @@
 //!   `tmin < 0` boxes behind the origin were culled. Fixed by widening `far` away from zero.
 //! * `collinear_triangles_are_never_hit` — core: exactly collinear (zero-area) triangles were
 //!   hit by a few percent of rays. Fixed: exactly degenerate triangles are rejected.
+//! * `empty_pack_lane_never_hits` — core: a pack lane marked empty (no primitive id) but
+//!   holding finite vertices could still be "hit": the hit was reported as a miss, yet it had
+//!   shortened the ray, hiding the real triangle behind it, and ended an occlusion query as
+//!   "not occluded". Fixed: empty lanes are masked out of every hit.
 //! * `host_build_survives_non_finite_triangles` — std-host: `Bvh::build` panicked inside
 //!   obvhs on triangles with NaN/∞ coordinates. Fixed: they are left out of the build.
 
@@ -372,16 +376,16 @@ fn underflowing_edge_function_keeps_its_sign() {
     for a in 0..3 {
         (pack.v0[a][0], pack.v1[a][0], pack.v2[a][0]) = (tri.v0[a], tri.v1[a], tri.v2[a]);
     }
-    pack.slot[0] = 0;
+    pack.prim[0] = 0;
     let mut root = WideNode::EMPTY;
     (root.child_count, root.child[0], root.pack_count[0]) = (1, 0, 1);
     for a in 0..3 {
         root.min[a][0] = tri.v0[a].min(tri.v1[a]).min(tri.v2[a]);
         root.max[a][0] = tri.v0[a].max(tri.v1[a]).max(tri.v2[a]);
     }
-    let (nodes, packs, ids) = ([root], [pack], [0u32]);
+    let (nodes, packs) = ([root], [pack]);
     let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(1)];
-    let wide = WideBvhView::new(&nodes, &packs, &ids, &mut scratch).unwrap();
+    let wide = WideBvhView::new(&nodes, &packs, &mut scratch).unwrap();
     let mut wstack = vec![StackEntry::default(); wide.stack_len()];
     let leaf = BvhNode {
         min: root.min.map(|m| m[0]),
@@ -406,4 +410,67 @@ fn underflowing_edge_function_keeps_its_sign() {
     let hb = bin.intersect1(&control, &mut bstack);
     assert_eq!((hw.prim, hw.t.to_bits()), (0, t.to_bits()));
     assert_eq!((hb.prim, hb.t.to_bits()), (0, t.to_bits()));
+}
+
+#[test]
+fn empty_pack_lane_never_hits() {
+    use bdpm_core::bvh::{PacketStackEntry, TrianglePack8, WideBvhView, WideNode};
+    let quad = |z: f32| Triangle {
+        v0: [-1.0, -1.0, z],
+        v1: [1.0, -1.0, z],
+        v2: [0.0, 1.0, z],
+    };
+    let mut pack = TrianglePack8::EMPTY;
+    for (lane, (tri, prim)) in [(quad(1.0), u32::MAX), (quad(2.0), 7)]
+        .into_iter()
+        .enumerate()
+    {
+        for a in 0..3 {
+            (pack.v0[a][lane], pack.v1[a][lane], pack.v2[a][lane]) =
+                (tri.v0[a], tri.v1[a], tri.v2[a]);
+        }
+        pack.prim[lane] = prim;
+    }
+    let mut root = WideNode::EMPTY;
+    (root.child_count, root.child[0], root.pack_count[0]) = (1, 0, 1);
+    for a in 0..3 {
+        root.min[a][0] = [-1.0, -1.0, 1.0][a];
+        root.max[a][0] = [1.0, 1.0, 2.0][a];
+    }
+    let (nodes, packs) = ([root], [pack]);
+    let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(1)];
+    let wide = WideBvhView::new(&nodes, &packs, &mut scratch).unwrap();
+    let mut stack = vec![StackEntry::default(); wide.stack_len()];
+    let mut pstack = vec![PacketStackEntry::default(); wide.stack_len()];
+    let ray = Ray::new([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+    let hit = wide.intersect1(&ray, &mut stack);
+    assert_eq!(
+        (hit.prim, hit.t),
+        (7, 2.0),
+        "the empty lane at t = 1 must not hide prim 7"
+    );
+    assert!(wide.occluded1(&ray, &mut stack));
+    let short = Ray::segment(ray.origin, ray.dir, 0.0, 1.5);
+    assert!(
+        !wide.occluded1(&short, &mut stack),
+        "only the empty lane lies before t = 1.5"
+    );
+    // The same through both packet paths: a coherent packet and one of scattered rays.
+    for spread in [1e-4f32, 0.5] {
+        let rays: [Ray; 8] = core::array::from_fn(|i| {
+            Ray::new([0.0, 0.0, 0.0], [spread * (i as f32 - 3.5) / 8.0, 0.0, 1.0])
+        });
+        let p = RayPacket8::from_rays(&rays);
+        let h8 = wide.intersect8(&p, &mut pstack, &mut stack);
+        let o8 = wide.occluded8(&p, &mut pstack, &mut stack);
+        for (i, r) in rays.iter().enumerate() {
+            assert_eq!(
+                h8.hit(i),
+                wide.intersect1(r, &mut stack),
+                "spread {spread} lane {i}"
+            );
+            assert_eq!(h8.hit(i).prim, 7, "spread {spread} lane {i}");
+            assert_eq!(o8 & (1 << i) != 0, wide.occluded1(r, &mut stack));
+        }
+    }
 }

@@ -103,7 +103,7 @@ fn box_triangles() -> (Vec<Triangle>, Vec<u32>) {
 
 /// The simplest valid 8-wide BVH: one root whose single leaf child holds every triangle in
 /// packs of 8. Fine for a dozen triangles; a real engine collapses its own BVH2 instead.
-fn flat_bvh(tris: &[Triangle]) -> (Vec<WideNode>, Vec<TrianglePack8>, Vec<u32>) {
+fn flat_bvh(tris: &[Triangle]) -> (Vec<WideNode>, Vec<TrianglePack8>) {
     let mut packs = Vec::new();
     let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     for (chunk_index, chunk) in tris.chunks(8).enumerate() {
@@ -118,7 +118,7 @@ fn flat_bvh(tris: &[Triangle]) -> (Vec<WideNode>, Vec<TrianglePack8>, Vec<u32>) 
                     hi[a] = hi[a].max(v[a]);
                 }
             }
-            p.slot[lane] = (chunk_index * 8 + lane) as u32;
+            p.prim[lane] = (chunk_index * 8 + lane) as u32;
         }
         packs.push(p);
     }
@@ -130,8 +130,7 @@ fn flat_bvh(tris: &[Triangle]) -> (Vec<WideNode>, Vec<TrianglePack8>, Vec<u32>) 
         root.min[a][0] = lo[a];
         root.max[a][0] = hi[a];
     }
-    let ids = (0..tris.len() as u32).collect();
-    (vec![root], packs, ids)
+    (vec![root], packs)
 }
 
 /// Renders `w × h` and returns the image (row-major linear RGB).
@@ -161,9 +160,9 @@ fn render(w: u32, h: u32) -> Vec<[f32; 3]> {
         intensity: [2.0; 3],
     }];
     let light_of_triangle = vec![NO_LIGHT; tris.len()];
-    let (nodes, packs, ids) = flat_bvh(&tris);
+    let (nodes, packs) = flat_bvh(&tris);
     let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(nodes.len())];
-    let bvh = WideBvhView::new(&nodes, &packs, &ids, &mut scratch).expect("a valid BVH");
+    let bvh = WideBvhView::new(&nodes, &packs, &mut scratch).expect("a valid BVH");
     let camera = Camera::new(
         [0.0, -0.95, 0.0],
         [0.0, 1.0, 0.0],

@@ -152,10 +152,8 @@ impl Bvh {
 pub struct WideBvh {
     /// Wide nodes; node 0 is the root.
     pub nodes: Vec<WideNode>,
-    /// Triangle packs; lane slots index `prim_ids`.
+    /// Triangle packs; each lane holds the caller's original triangle index.
     pub packs: Vec<TrianglePack8>,
-    /// Original triangle index of each slot (the binary BVH's leaf order).
-    pub prim_ids: Vec<u32>,
     /// Validated depth.
     pub max_depth: u32,
     /// Wall time of the collapse (the binary build not included).
@@ -213,7 +211,7 @@ impl Collapser<'_> {
                     p.v1[a][lane] = t.v1[a];
                     p.v2[a][lane] = t.v2[a];
                 }
-                p.slot[lane] = s;
+                p.prim[lane] = self.bvh.prim_ids[s as usize];
             }
             self.packs.push(p);
         }
@@ -289,7 +287,6 @@ impl WideBvh {
         let mut w = WideBvh {
             nodes: c.nodes,
             packs: c.packs,
-            prim_ids: bvh.prim_ids.clone(),
             max_depth: 0,
             collapse_time: start.elapsed(),
         };
@@ -304,6 +301,6 @@ impl WideBvh {
     pub fn view(&self) -> Result<WideBvhView<'_>, BvhError> {
         let mut scratch =
             vec![StackEntry::default(); WideBvhView::validation_scratch_len(self.nodes.len())];
-        WideBvhView::new(&self.nodes, &self.packs, &self.prim_ids, &mut scratch)
+        WideBvhView::new(&self.nodes, &self.packs, &mut scratch)
     }
 }

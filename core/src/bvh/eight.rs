@@ -9,7 +9,7 @@
 //!
 //! Child encoding: slots `0 .. child_count` of a node are used. A slot with
 //! `pack_count == 0` is an inner child (`child` = node index); otherwise it is a leaf of
-//! `pack_count` consecutive packs starting at pack `child`. Pack lanes whose `slot` is
+//! `pack_count` consecutive packs starting at pack `child`. Pack lanes whose `prim` is
 //! [`INVALID_INDEX`] are empty. Box tests, the NaN scrub and the triangle arithmetic are the
 //! same as in the binary traversal, so hits equal [`super::BvhView::intersect1`]'s.
 
@@ -69,7 +69,7 @@ impl WideNode {
 /// ```
 /// use bdpm_core::bvh::TrianglePack8;
 /// let p = TrianglePack8::EMPTY;
-/// assert!(p.slot.iter().all(|&s| s == u32::MAX));
+/// assert!(p.prim.iter().all(|&s| s == u32::MAX));
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C, align(32))]
@@ -80,8 +80,10 @@ pub struct TrianglePack8 {
     pub v1: [[f32; 8]; 3],
     /// Third vertices.
     pub v2: [[f32; 8]; 3],
-    /// Index into `prim_ids` per lane; [`INVALID_INDEX`] for an empty lane.
-    pub slot: [u32; 8],
+    /// The primitive id a hit of this lane reports ([`Hit::prim`]); [`INVALID_INDEX`] marks
+    /// an empty lane, which never hits whatever its vertices hold. Kept in the pack, not
+    /// behind an index into a separate array, so a hit costs no further cache miss.
+    pub prim: [u32; 8],
 }
 
 const _: () = assert!(core::mem::size_of::<TrianglePack8>() == 320);
@@ -93,8 +95,18 @@ impl TrianglePack8 {
         v0: [[f32::NAN; 8]; 3],
         v1: [[f32::NAN; 8]; 3],
         v2: [[f32::NAN; 8]; 3],
-        slot: [INVALID_INDEX; 8],
+        prim: [INVALID_INDEX; 8],
     };
+
+    /// Bit set of the lanes that hold a triangle.
+    #[inline(always)]
+    fn used_lanes(&self) -> u8 {
+        let mut bits = 0u8;
+        for (j, &p) in self.prim.iter().enumerate() {
+            bits |= u8::from(p != INVALID_INDEX) << j;
+        }
+        bits
+    }
 }
 
 /// A validated 8-wide BVH over borrowed arrays.
@@ -110,7 +122,7 @@ impl TrianglePack8 {
 ///     pack.v1[a][0] = tri[1][a];
 ///     pack.v2[a][0] = tri[2][a];
 /// }
-/// pack.slot[0] = 0;
+/// pack.prim[0] = 42;
 /// let mut root = WideNode::EMPTY;
 /// root.child_count = 1;
 /// root.child[0] = 0;
@@ -119,9 +131,9 @@ impl TrianglePack8 {
 ///     root.min[a][0] = -1.0;
 ///     root.max[a][0] = 1.0;
 /// }
-/// let (nodes, packs, ids) = ([root], [pack], [42u32]);
+/// let (nodes, packs) = ([root], [pack]);
 /// let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(nodes.len())];
-/// let bvh = WideBvhView::new(&nodes, &packs, &ids, &mut scratch).unwrap();
+/// let bvh = WideBvhView::new(&nodes, &packs, &mut scratch).unwrap();
 /// let mut stack = vec![StackEntry::default(); bvh.stack_len()];
 /// let hit = bvh.intersect1(&Ray::new([0.0, 0.0, -1.0], [0.0, 0.0, 1.0]), &mut stack);
 /// assert_eq!((hit.prim, hit.t), (42, 1.0));
@@ -130,7 +142,6 @@ impl TrianglePack8 {
 pub struct WideBvhView<'a> {
     nodes: &'a [WideNode],
     packs: &'a [TrianglePack8],
-    prim_ids: &'a [u32],
     max_depth: u32,
     scale: f32,
 }
@@ -149,7 +160,7 @@ impl<'a> WideBvhView<'a> {
     }
 
     /// Validates once: every used slot's child index (inner) or pack range (leaf) lies in its
-    /// array, every pack lane's slot indexes `prim_ids` (or is empty), `child_count <= 8`, and
+    /// array, `child_count <= 8`, and
     /// the walk visits at most `nodes.len()` inner nodes (no cycles). Node and pack indices
     /// must fit in 24 bits and pack counts in 7 bits (the stack encoding).
     ///
@@ -168,7 +179,6 @@ impl<'a> WideBvhView<'a> {
     pub fn new(
         nodes: &'a [WideNode],
         packs: &'a [TrianglePack8],
-        prim_ids: &'a [u32],
         scratch: &mut [StackEntry],
     ) -> Result<Self, BvhError> {
         if nodes.is_empty() {
@@ -180,17 +190,6 @@ impl<'a> WideBvhView<'a> {
                 needed,
                 available: scratch.len(),
             }));
-        }
-        for (i, p) in packs.iter().enumerate() {
-            for &s in &p.slot {
-                if s != INVALID_INDEX && s as usize >= prim_ids.len() {
-                    return Err(BvhError::LeafOutOfRange {
-                        node: i as u32,
-                        first: s,
-                        count: 1,
-                    });
-                }
-            }
         }
         let n = nodes.len() as u64;
         let mut visits = 0u64;
@@ -256,7 +255,6 @@ impl<'a> WideBvhView<'a> {
         Ok(Self {
             nodes,
             packs,
-            prim_ids,
             max_depth,
             scale,
         })
@@ -288,14 +286,15 @@ impl<'a> WideBvhView<'a> {
             return Hit::NONE;
         }
         let r = WideRay::new(ray, self.scale);
-        let (slot, t, u, v) = if r.scrub {
+        let (prim, t, u, v) = if r.scrub {
             self.traverse::<true, false>(&r, ray.tmax, stack)
         } else {
             self.traverse::<false, false>(&r, ray.tmax, stack)
         };
-        let hit = match self.prim_ids.get(slot as usize) {
-            Some(&prim) => Hit { t, u, v, prim },
-            None => Hit::NONE,
+        let hit = if prim == INVALID_INDEX {
+            Hit::NONE
+        } else {
+            Hit { t, u, v, prim }
         };
         invariant!(
             !hit.is_hit() || (hit.t >= ray.tmin && hit.t <= ray.tmax),
@@ -312,12 +311,12 @@ impl<'a> WideBvhView<'a> {
             return false;
         }
         let r = WideRay::new(ray, self.scale);
-        let (slot, ..) = if r.scrub {
+        let (prim, ..) = if r.scrub {
             self.traverse::<true, true>(&r, ray.tmax, stack)
         } else {
             self.traverse::<false, true>(&r, ray.tmax, stack)
         };
-        slot != INVALID_INDEX
+        prim != INVALID_INDEX
     }
 
     /// Closest hits of the active lanes of a packet (inactive or invalid lanes get
@@ -493,11 +492,11 @@ impl<'a> WideBvhView<'a> {
         if !ANY_HIT {
             let (ta, ua, va) = (tfar.to_array(), bu.to_array(), bv.to_array());
             for i in 0..8 {
-                if let Some(&prim) = self.prim_ids.get(slots[i] as usize) {
+                if slots[i] != INVALID_INDEX {
                     out.t[i] = ta[i];
                     out.u[i] = ua[i];
                     out.v[i] = va[i];
-                    out.prim[i] = prim;
+                    out.prim[i] = slots[i];
                 }
             }
         }
@@ -520,7 +519,7 @@ impl<'a> WideBvhView<'a> {
         let ninf = f32x8::splat(f32::NEG_INFINITY);
         for pack in &self.packs[first..first + count] {
             for j in 0..8 {
-                let slot = pack.slot[j];
+                let slot = pack.prim[j];
                 if slot == INVALID_INDEX {
                     continue;
                 }
@@ -568,7 +567,7 @@ impl<'a> WideBvhView<'a> {
     }
 
     /// Traverses the subtree of a stack code (inner node or leaf) with `(tmin, tmax)`;
-    /// returns `(slot, t, u, v)`, slot [`INVALID_INDEX`] on a miss.
+    /// returns `(prim, t, u, v)`, prim [`INVALID_INDEX`] on a miss.
     #[inline(always)]
     fn traverse_from<const SCRUB: bool, const ANY_HIT: bool>(
         &self,
@@ -599,7 +598,7 @@ impl<'a> WideBvhView<'a> {
                 for pack in &self.packs[first..first + count] {
                     if let Some((lane, t, u, v)) = intersect_pack(r, pack, tmax) {
                         tmax = t;
-                        best = (pack.slot[lane], t, u, v);
+                        best = (pack.prim[lane], t, u, v);
                         if ANY_HIT {
                             return best;
                         }
@@ -807,7 +806,8 @@ fn intersect_pack(r: &WideRay, p: &TrianglePack8, tmax: f32) -> Option<(usize, f
     let t_scaled = u * (sz * a[2]) + v * (sz * b[2]) + w * (sz * c[2]);
     let rcp = f32x8::splat(1.0) / det;
     let t = t_scaled * rcp;
-    let mut hits = bits_of(ok & t.simd_gt(f32x8::splat(r.tmin)) & t.simd_lt(f32x8::splat(tmax)));
+    let mut hits = bits_of(ok & t.simd_gt(f32x8::splat(r.tmin)) & t.simd_lt(f32x8::splat(tmax)))
+        & p.used_lanes();
     if hits == 0 {
         return None;
     }

@@ -681,7 +681,7 @@ fn bench_rays(
             .wide
             .packs
             .iter()
-            .map(|p| p.slot.iter().filter(|&&s| s != u32::MAX).count())
+            .map(|p| p.prim.iter().filter(|&&s| s != u32::MAX).count())
             .sum();
         say!(
             "wide8: {} nodes, {} triangle packs ({:.2} triangles per pack), depth {}, collapse {:.3} s",
