@@ -2,6 +2,13 @@
 //! and obvhs's own `Bvh2` and `CwBvh`), traces one ray set with every kernel and reports
 //! Mrays/s, so anyone can measure their own machine and meshes. The criterion benchmark in
 //! `benches/` uses the same [`Setup`], so both measure the same rays.
+//!
+//! With the `embree` feature the [`Setup`] also holds Embree 3's scene of the same triangles
+//! (`RTC_BUILD_QUALITY_HIGH`, built on a one-thread device like obvhs's single-threaded build)
+//! and the same rays in Embree's layouts, and [`Kernel::ALL`] has the six `embree *` kernels:
+//! `rtcIntersect1/8/16` and `rtcOccluded1/8/16`. The 8-ray packets are bdpm's own; the 16-ray
+//! packets pair them into 4×4-pixel tiles for primary rays (`rays::pairs16_tiles`) and 16
+//! consecutive rays otherwise.
 
 use std::time::{Duration, Instant};
 
@@ -17,6 +24,9 @@ use crate::mesh;
 use crate::rays::{Pinhole, incoherent_rays, packets};
 use crate::scene::obj::ObjError;
 
+#[cfg(feature = "embree")]
+use crate::embree::{self, Coherence, EmbreeError, RaySet};
+
 /// Why a [`Setup`] could not be built.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -27,6 +37,79 @@ pub enum BenchError {
     /// The BVH could not be built.
     #[error(transparent)]
     Accel(#[from] AccelError),
+    /// Embree's scene or rays could not be set up.
+    #[cfg(feature = "embree")]
+    #[error(transparent)]
+    Embree(#[from] EmbreeError),
+}
+
+/// The device `threads=` setting of [`Setup::new`]'s Embree builds: one build thread, as
+/// obvhs builds (bdpm-host uses obvhs without its `parallel` feature). `0` would be Embree's
+/// default, every hardware thread.
+#[cfg(feature = "embree")]
+pub const EMBREE_BUILD_THREADS: usize = 1;
+
+/// Embree's side of a [`Setup`]: the scene of the same triangles and the same rays.
+#[cfg(feature = "embree")]
+pub struct EmbreeSetup {
+    /// The traced scene: `RTC_BUILD_QUALITY_HIGH`.
+    pub scene: embree::Scene,
+    /// Wall time of the `RTC_BUILD_QUALITY_MEDIUM` build of the same triangles on the same
+    /// device setting (that scene is not kept).
+    pub medium_build_time: Duration,
+    /// CPU time of that build (all threads).
+    pub medium_build_cpu_time: Duration,
+    /// The rays one by one.
+    pub rays1: RaySet,
+    /// The rays in bdpm's 8-ray packets.
+    pub rays8: RaySet,
+    /// The rays in 16-ray packets (pairs of bdpm packets, see `pairs16`).
+    pub rays16: RaySet,
+    /// The bdpm packets of each 16-ray packet, first packets ascending.
+    pub pairs16: Vec<[u32; 2]>,
+    /// Coherent for primary rays.
+    pub coherence: Coherence,
+}
+
+#[cfg(feature = "embree")]
+impl EmbreeSetup {
+    /// Builds Embree's HIGH scene (kept) and MEDIUM scene (timed, dropped) of `triangles`
+    /// with `threads` build threads, and converts `rays`; `pairs16` as in
+    /// [`embree::RaySet::packets16`].
+    ///
+    /// # Errors
+    /// Embree's error.
+    pub fn new(
+        triangles: &[Triangle],
+        rays: &[Ray],
+        pairs16: Vec<[u32; 2]>,
+        coherence: Coherence,
+        threads: usize,
+    ) -> Result<Self, EmbreeError> {
+        let medium = embree::Scene::build(triangles, embree::Quality::Medium, threads)?;
+        let (medium_build_time, medium_build_cpu_time) =
+            (medium.build_time(), medium.build_cpu_time());
+        drop(medium);
+        let scene = embree::Scene::build(triangles, embree::Quality::High, threads)?;
+        Ok(Self {
+            scene,
+            medium_build_time,
+            medium_build_cpu_time,
+            rays1: RaySet::singles(rays)?,
+            rays8: RaySet::packets8(rays)?,
+            rays16: RaySet::packets16(rays, &pairs16)?,
+            pairs16,
+            coherence,
+        })
+    }
+
+    /// The 16-ray packets whose first half is one of the 8-ray packets `range`: ranges that
+    /// split the 8-ray packets split the 16-ray ones, each ray in exactly one part.
+    pub fn range16(&self, range: std::ops::Range<usize>) -> std::ops::Range<usize> {
+        let lo = self.pairs16.partition_point(|p| (p[0] as usize) < range.start);
+        let hi = self.pairs16.partition_point(|p| (p[0] as usize) < range.end);
+        lo..hi.max(lo)
+    }
 }
 
 /// Which mesh to trace.
@@ -73,6 +156,9 @@ pub struct Setup {
     pub packets: Vec<RayPacket8>,
     /// Build time of `obvhs_cwbvh`.
     pub cwbvh_build_time: Duration,
+    /// Embree's scene and rays.
+    #[cfg(feature = "embree")]
+    pub embree: EmbreeSetup,
 }
 
 /// The mesh triangles and a camera that frames them.
@@ -112,7 +198,8 @@ pub fn mesh_and_camera(choice: &MeshChoice) -> Result<(Vec<Triangle>, Pinhole), 
 }
 
 impl Setup {
-    /// Builds everything: `rays` incoherent rays, or `side`×`side` primary rays.
+    /// Builds everything: `rays` incoherent rays, or `side`×`side` primary rays (and, with
+    /// the `embree` feature, Embree's scenes on a device of `EMBREE_BUILD_THREADS` threads).
     ///
     /// # Errors
     /// The mesh's error (see [`mesh_and_camera`]) or a BVH build/validation error.
@@ -122,6 +209,38 @@ impl Setup {
         side: u32,
         incoherent_count: usize,
         quality: BuildQuality,
+    ) -> Result<Self, BenchError> {
+        #[cfg(feature = "embree")]
+        let threads = EMBREE_BUILD_THREADS;
+        #[cfg(not(feature = "embree"))]
+        let threads = 0;
+        Self::build(choice, kind, side, incoherent_count, quality, threads)
+    }
+
+    /// [`Setup::new`] with Embree's device `threads=` setting (`0` = Embree's default, all
+    /// hardware threads) instead of `EMBREE_BUILD_THREADS`.
+    ///
+    /// # Errors
+    /// As [`Setup::new`], and Embree's error.
+    #[cfg(feature = "embree")]
+    pub fn with_embree_threads(
+        choice: &MeshChoice,
+        kind: RayKind,
+        side: u32,
+        incoherent_count: usize,
+        quality: BuildQuality,
+        embree_threads: usize,
+    ) -> Result<Self, BenchError> {
+        Self::build(choice, kind, side, incoherent_count, quality, embree_threads)
+    }
+
+    fn build(
+        choice: &MeshChoice,
+        kind: RayKind,
+        side: u32,
+        incoherent_count: usize,
+        quality: BuildQuality,
+        #[cfg_attr(not(feature = "embree"), allow(unused_variables))] embree_threads: usize,
     ) -> Result<Self, BenchError> {
         let (triangles, cam) = mesh_and_camera(choice)?;
         let bvh = Bvh::build(&triangles, quality)?;
@@ -149,6 +268,17 @@ impl Setup {
             RayKind::Incoherent => incoherent_rays(mesh::bounds(&triangles), incoherent_count, 7),
         };
         let packets = packets(&rays);
+        #[cfg(feature = "embree")]
+        let embree = {
+            let (pairs, coherence) = match kind {
+                RayKind::Primary => (crate::rays::pairs16_tiles(side, side), Coherence::Coherent),
+                RayKind::Incoherent => (
+                    crate::rays::pairs16_consecutive(packets.len()),
+                    Coherence::Incoherent,
+                ),
+            };
+            EmbreeSetup::new(&triangles, &rays, pairs, coherence, embree_threads)?
+        };
         Ok(Self {
             triangles,
             bvh,
@@ -160,6 +290,8 @@ impl Setup {
             rays,
             packets,
             cwbvh_build_time,
+            #[cfg(feature = "embree")]
+            embree,
         })
     }
 }
@@ -191,24 +323,80 @@ pub enum Kernel {
     ObvhsCwBvh,
     /// obvhs `CwBvh::ray_traverse_miss` (occlusion).
     ObvhsCwBvhOccluded,
+    /// Embree `rtcIntersect1` on each ray.
+    #[cfg(feature = "embree")]
+    EmbreeIntersect1,
+    /// Embree `rtcIntersect8` on bdpm's 8-ray packets.
+    #[cfg(feature = "embree")]
+    EmbreeIntersect8,
+    /// Embree `rtcIntersect16` on 16-ray packets (4×4 tiles of primary rays).
+    #[cfg(feature = "embree")]
+    EmbreeIntersect16,
+    /// Embree `rtcOccluded1`.
+    #[cfg(feature = "embree")]
+    EmbreeOccluded1,
+    /// Embree `rtcOccluded8`.
+    #[cfg(feature = "embree")]
+    EmbreeOccluded8,
+    /// Embree `rtcOccluded16`.
+    #[cfg(feature = "embree")]
+    EmbreeOccluded16,
 }
 
+#[cfg(not(feature = "embree"))]
+const KERNEL_COUNT: usize = 12;
+#[cfg(feature = "embree")]
+const KERNEL_COUNT: usize = 18;
+
 impl Kernel {
-    /// Every kernel, closest-hit ones first.
-    pub const ALL: [Kernel; 12] = [
+    /// Every kernel, closest-hit ones first (with the `embree` feature, Embree's after
+    /// obvhs's of each kind).
+    pub const ALL: [Kernel; KERNEL_COUNT] = [
         Kernel::Intersect1,
         Kernel::Intersect8,
         Kernel::Wide1,
         Kernel::Wide8,
         Kernel::ObvhsBvh2,
         Kernel::ObvhsCwBvh,
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeIntersect1,
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeIntersect8,
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeIntersect16,
         Kernel::Occluded1,
         Kernel::Occluded8,
         Kernel::WideOccluded1,
         Kernel::WideOccluded8,
         Kernel::ObvhsBvh2Occluded,
         Kernel::ObvhsCwBvhOccluded,
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeOccluded1,
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeOccluded8,
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeOccluded16,
     ];
+
+    /// True for occlusion (any-hit) kernels, false for closest hit.
+    pub fn is_occlusion(self) -> bool {
+        match self {
+            Kernel::Occluded1
+            | Kernel::Occluded8
+            | Kernel::WideOccluded1
+            | Kernel::WideOccluded8
+            | Kernel::ObvhsBvh2Occluded
+            | Kernel::ObvhsCwBvhOccluded => true,
+            #[cfg(feature = "embree")]
+            Kernel::EmbreeOccluded1 | Kernel::EmbreeOccluded8 | Kernel::EmbreeOccluded16 => true,
+            _ => false,
+        }
+    }
+
+    /// True for Embree's kernels.
+    pub fn is_embree(self) -> bool {
+        self.name().starts_with("embree")
+    }
 
     /// A short name.
     pub fn name(self) -> &'static str {
@@ -225,6 +413,18 @@ impl Kernel {
             Kernel::ObvhsBvh2Occluded => "obvhs Bvh2 occluded",
             Kernel::ObvhsCwBvh => "obvhs CwBvh closest",
             Kernel::ObvhsCwBvhOccluded => "obvhs CwBvh occluded",
+            #[cfg(feature = "embree")]
+            Kernel::EmbreeIntersect1 => "embree intersect1",
+            #[cfg(feature = "embree")]
+            Kernel::EmbreeIntersect8 => "embree intersect8",
+            #[cfg(feature = "embree")]
+            Kernel::EmbreeIntersect16 => "embree intersect16",
+            #[cfg(feature = "embree")]
+            Kernel::EmbreeOccluded1 => "embree occluded1",
+            #[cfg(feature = "embree")]
+            Kernel::EmbreeOccluded8 => "embree occluded8",
+            #[cfg(feature = "embree")]
+            Kernel::EmbreeOccluded16 => "embree occluded16",
         }
     }
 }
@@ -233,8 +433,11 @@ fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
     obvhs::ray::Ray::new(r.origin.into(), r.dir.into(), r.tmin, r.tmax)
 }
 
-/// Traces `range` of the ray set (whole packets: `range` is in packets) with `kernel` and
-/// returns the number of hits (or occluded rays).
+/// Traces `range` of the ray set (whole packets: `range` is in 8-ray packets) with `kernel`
+/// and returns the number of hits (or occluded rays). The 16-ray kernels trace the 16-ray
+/// packets whose first half is in `range` ([`EmbreeSetup::range16`]; for primary rays the
+/// second half is the tile below, possibly outside `range`), so ranges that split the packets
+/// still trace every ray exactly once in total.
 pub fn trace_range(
     setup: &Setup,
     view: &BvhView<'_>,
@@ -246,7 +449,31 @@ pub fn trace_range(
     let mut pstack = vec![PacketStackEntry::default(); view.stack_len().max(wide.stack_len())];
     let rays = &setup.rays[range.start * 8..(range.end * 8).min(setup.rays.len())];
     let mut hits = 0u64;
+    #[cfg(feature = "embree")]
+    let e = &setup.embree;
+    #[cfg(feature = "embree")]
+    let singles = range.start * 8..(range.end * 8).min(setup.rays.len());
     match kernel {
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeIntersect1 => hits = e.scene.intersect(&e.rays1, singles, e.coherence),
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeIntersect8 => hits = e.scene.intersect(&e.rays8, range, e.coherence),
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeIntersect16 => {
+            hits = e
+                .scene
+                .intersect(&e.rays16, e.range16(range), e.coherence)
+        }
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeOccluded1 => hits = e.scene.occluded(&e.rays1, singles, e.coherence),
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeOccluded8 => hits = e.scene.occluded(&e.rays8, range, e.coherence),
+        #[cfg(feature = "embree")]
+        Kernel::EmbreeOccluded16 => {
+            hits = e
+                .scene
+                .occluded(&e.rays16, e.range16(range), e.coherence)
+        }
         Kernel::Intersect1 => {
             for r in rays {
                 hits += view.intersect1(r, &mut stack).is_hit() as u64;

@@ -32,6 +32,8 @@ pub use crate::{
 };
 #[cfg(feature = "cli")]
 pub use bdpm_core::photon::GridError;
+#[cfg(feature = "embree")]
+pub use crate::embree::EmbreeError;
 
 /// Any error of the host.
 #[derive(Debug, thiserror::Error)]
@@ -143,4 +145,8 @@ pub enum Error {
     #[cfg(feature = "cli")]
     #[error(transparent)]
     Part(#[from] PartError),
+    /// [`EmbreeError`].
+    #[cfg(feature = "embree")]
+    #[error(transparent)]
+    Embree(#[from] EmbreeError),
 }

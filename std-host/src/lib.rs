@@ -19,6 +19,12 @@
 //! * [`accum`], [`cluster`] — exact sums and accumulation files, partial renders
 //!   (`--iterations A..B`, `--part K/N`), their merge and resume;
 //! * [`bench_rays`] — the ray-throughput harness behind `bdpm bench-rays`.
+//!
+//! With the `embree` feature (off by default; needs `libembree-dev`):
+//! * `embree` — Embree 3 as an in-run traversal baseline, the only module with `unsafe`
+//!   (a C shim over Embree's API, linked with `embree3`).
+
+#![deny(unsafe_code)]
 
 pub mod accel;
 pub mod error;
@@ -27,6 +33,10 @@ pub mod mesh;
 pub mod rays;
 
 pub use error::Error;
+
+#[cfg(feature = "embree")]
+#[allow(unsafe_code)]
+pub mod embree;
 
 #[cfg(feature = "cli")]
 pub mod accum;

@@ -104,3 +104,94 @@ pub fn packets(rays: &[Ray]) -> Vec<RayPacket8> {
         })
         .collect()
 }
+
+/// The 16-ray packets of [`Pinhole::primary_rays`]`(w, h)` as pairs of its 8-ray packets:
+/// 4×4-pixel tiles, each the 4×2 tile of an even tile row stacked on the one directly below it
+/// (same column, next tile row), so lanes 0–7 and 8–15 are the two 4×2 tiles in row-major
+/// order. Pairs come in row-major order of the 4×4 tiles, so their first packets ascend; with an
+/// odd number of tile rows the last row's tiles have no partner (`u32::MAX`). Every 8-ray packet
+/// is in exactly one pair: a 16-ray kernel traces the same ray set as the 8-ray ones.
+pub fn pairs16_tiles(w: u32, h: u32) -> Vec<[u32; 2]> {
+    let per_row = w.div_ceil(4);
+    let rows = h.div_ceil(2);
+    let mut out = Vec::with_capacity((per_row * rows.div_ceil(2)) as usize);
+    for row in (0..rows).step_by(2) {
+        for tx in 0..per_row {
+            let below = if row + 1 < rows {
+                (row + 1) * per_row + tx
+            } else {
+                u32::MAX
+            };
+            out.push([row * per_row + tx, below]);
+        }
+    }
+    out
+}
+
+/// 16-ray packets of consecutive rays as pairs of 8-ray packets: `[2j, 2j + 1]` (the second
+/// `u32::MAX` past the last of `n_packets`).
+pub fn pairs16_consecutive(n_packets: usize) -> Vec<[u32; 2]> {
+    (0..n_packets.div_ceil(2))
+        .map(|j| {
+            let b = 2 * j + 1;
+            [2 * j as u32, if b < n_packets { b as u32 } else { u32::MAX }]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every packet in exactly one pair, first packets ascending.
+    fn check_partition(pairs: &[[u32; 2]], n_packets: usize) {
+        let mut seen = vec![0u32; n_packets];
+        for p in pairs {
+            for &k in p.iter().filter(|&&k| k != u32::MAX) {
+                seen[k as usize] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&c| c == 1), "{seen:?}");
+        assert!(pairs.windows(2).all(|w| w[0][0] < w[1][0]));
+    }
+
+    #[test]
+    fn tile_pairs_are_4x4_blocks_covering_each_packet_once() {
+        for (w, h) in [(16, 8), (8, 6), (6, 5), (4, 2), (12, 10)] {
+            let cam = Pinhole::look_at([0.0; 3], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0], 45.0);
+            let rays = cam.primary_rays(w, h);
+            let n_packets = rays.len().div_ceil(8);
+            let pairs = pairs16_tiles(w, h);
+            check_partition(&pairs, n_packets);
+            // Pixel of each ray, from the tile order of `primary_rays`.
+            let mut pixel = Vec::new();
+            for ty in (0..h).step_by(2) {
+                for tx in (0..w).step_by(4) {
+                    for dy in 0..2 {
+                        for dx in 0..4 {
+                            pixel.push((tx + dx, ty + dy));
+                        }
+                    }
+                }
+            }
+            for p in &pairs {
+                let (x0, y0) = pixel[p[0] as usize * 8];
+                assert_eq!((x0 % 4, y0 % 4), (0, 0), "{w}x{h} {p:?}");
+                if p[1] != u32::MAX {
+                    assert_eq!(pixel[p[1] as usize * 8], (x0, y0 + 2), "{w}x{h} {p:?}");
+                } else {
+                    assert!(y0 + 2 >= h, "{w}x{h} {p:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn consecutive_pairs_cover_each_packet_once() {
+        for n in [0, 1, 2, 7, 8] {
+            let pairs = pairs16_consecutive(n);
+            check_partition(&pairs, n);
+            assert_eq!(pairs.len(), n.div_ceil(2));
+        }
+    }
+}

@@ -52,6 +52,10 @@ enum CliError {
     /// `bench-rays --threads` out of range.
     #[error("--threads {0}: expected 1 to 1024")]
     Threads(usize),
+    /// `bench-rays --embree-threads` out of range.
+    #[cfg(feature = "embree")]
+    #[error("--embree-threads {0}: expected 0 (Embree's default) to 1024")]
+    EmbreeThreads(usize),
     /// `compare --side` out of range.
     #[error("--side {0}: expected 4 to 4096")]
     Side(u32),
@@ -333,6 +337,11 @@ enum Command {
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Build threads of Embree's device (`threads=N`; 0 = Embree's default, all hardware
+        /// threads). Traversal is single-threaded per `--threads` thread either way.
+        #[cfg(feature = "embree")]
+        #[arg(long, default_value_t = bdpm_host::bench_rays::EMBREE_BUILD_THREADS)]
+        embree_threads: usize,
     },
 }
 
@@ -581,9 +590,24 @@ fn main() -> ExitCode {
             passes,
             kernels,
             json,
-        } => bench_rays(
-            &mesh, rays, &threads, side, count, quality, passes, &kernels, json,
-        ),
+            #[cfg(feature = "embree")]
+            embree_threads,
+        } => {
+            #[cfg(not(feature = "embree"))]
+            let embree_threads = 0;
+            bench_rays(
+                &mesh,
+                rays,
+                &threads,
+                side,
+                count,
+                quality,
+                passes,
+                &kernels,
+                json,
+                embree_threads,
+            )
+        }
     };
     match result {
         Ok(()) if interrupt::requested() => {
@@ -615,6 +639,7 @@ fn bench_rays(
     passes: usize,
     kernels: &[Kernel],
     json: bool,
+    #[cfg_attr(not(feature = "embree"), allow(unused_variables))] embree_threads: usize,
 ) -> Result<(), CliError> {
     let kernels: Vec<Kernel> = if kernels.is_empty() {
         Kernel::ALL.to_vec()
@@ -639,15 +664,42 @@ fn bench_rays(
     if let Some(&t) = threads.iter().find(|&&t| t == 0 || t > 1024) {
         return Err(CliError::Threads(t));
     }
+    #[cfg(feature = "embree")]
+    if embree_threads > 1024 {
+        return Err(CliError::EmbreeThreads(embree_threads));
+    }
+    #[cfg(feature = "embree")]
+    let setup = Setup::with_embree_threads(&choice, rays, side, count, quality, embree_threads)?;
+    #[cfg(not(feature = "embree"))]
     let setup = Setup::new(&choice, rays, side, count, quality)?;
     let mut results = Vec::new();
+    let mut measured = Vec::new();
     for &t in threads {
         for &k in &kernels {
             results.push(measure(&setup, k, t, passes)?);
+            measured.push((k, t));
         }
     }
+    // Throughput over the best Embree kernel of the same kind (closest hit or occlusion) at
+    // the same thread count.
+    let vs_embree: Vec<Option<f64>> = measured
+        .iter()
+        .zip(&results)
+        .map(|(&(k, t), r)| {
+            let best = measured
+                .iter()
+                .zip(&results)
+                .filter(|&(&(k2, t2), _)| {
+                    k2.is_embree() && t2 == t && k2.is_occlusion() == k.is_occlusion()
+                })
+                .map(|(_, r2)| r2.mrays_per_s)
+                .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
+            best.map(|b| r.mrays_per_s / b)
+        })
+        .collect();
+    let embree_column = cfg!(feature = "embree");
     if json {
-        let doc = serde_json::json!({
+        let mut doc = serde_json::json!({
             "isa": isa(),
             "simd_bits": bdpm_host::isa::simd_bits(),
             "mesh": mesh,
@@ -661,6 +713,27 @@ fn bench_rays(
             "wide_depth": setup.wide.max_depth,
             "results": results,
         });
+        #[cfg(feature = "embree")]
+        {
+            let e = &setup.embree;
+            let info = e.scene.info();
+            doc["embree"] = serde_json::json!({
+                "version": info.version_string(),
+                "tasking": info.tasking_name(),
+                "native_ray8": info.native_ray8,
+                "native_ray16": info.native_ray16,
+                "device_threads": e.scene.threads(),
+                "high_build_seconds": e.scene.build_time().as_secs_f64(),
+                "high_build_cpu_seconds": e.scene.build_cpu_time().as_secs_f64(),
+                "medium_build_seconds": e.medium_build_time.as_secs_f64(),
+                "medium_build_cpu_seconds": e.medium_build_cpu_time.as_secs_f64(),
+            });
+            if let Some(list) = doc["results"].as_array_mut() {
+                for (r, v) in list.iter_mut().zip(&vs_embree) {
+                    r["vs_embree"] = serde_json::json!(v);
+                }
+            }
+        }
         say!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         say!(
@@ -691,21 +764,48 @@ fn bench_rays(
             setup.wide.max_depth,
             setup.wide.collapse_time.as_secs_f64()
         );
-        say!(
-            "{:<24} {:>7} {:>10} {:>10}",
-            "kernel",
-            "threads",
-            "Mrays/s",
-            "hits"
-        );
-        for r in &results {
+        #[cfg(feature = "embree")]
+        {
+            let e = &setup.embree;
+            let info = e.scene.info();
+            let yes = |b: bool| if b { "yes" } else { "no" };
+            let threads = match e.scene.threads() {
+                0 => "default (all hardware threads)".to_string(),
+                n => n.to_string(),
+            };
             say!(
-                "{:<24} {:>7} {:>10.2} {:>10}",
-                r.kernel,
-                r.threads,
-                r.mrays_per_s,
-                r.hits
+                "embree {} ({} tasking, native 8-/16-ray packets: {}/{}), device threads={threads}: \
+                 HIGH build {:.3} s (CPU {:.3} s), MEDIUM build {:.3} s (CPU {:.3} s); traced: HIGH",
+                info.version_string(),
+                info.tasking_name(),
+                yes(info.native_ray8),
+                yes(info.native_ray16),
+                e.scene.build_time().as_secs_f64(),
+                e.scene.build_cpu_time().as_secs_f64(),
+                e.medium_build_time.as_secs_f64(),
+                e.medium_build_cpu_time.as_secs_f64(),
             );
+        }
+        let head = format!(
+            "{:<24} {:>7} {:>10} {:>10}",
+            "kernel", "threads", "Mrays/s", "hits"
+        );
+        if embree_column {
+            say!("{head} {:>9}", "vs Embree");
+        } else {
+            say!("{head}");
+        }
+        for (r, v) in results.iter().zip(&vs_embree) {
+            let row = format!(
+                "{:<24} {:>7} {:>10.2} {:>10}",
+                r.kernel, r.threads, r.mrays_per_s, r.hits
+            );
+            if embree_column {
+                let v = v.map_or("-".to_string(), |v| format!("{v:.2}x"));
+                say!("{row} {v:>9}");
+            } else {
+                say!("{row}");
+            }
         }
     }
     Ok(())
