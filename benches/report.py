@@ -2,7 +2,11 @@
 """Turns criterion's saved estimates (target/criterion or $CARGO_TARGET_DIR/criterion) into
 the markdown tables of the README: mean throughput per benchmark, and the ratio to the best
 baseline of the same group and kind (obvhs for traversal — closest hit against closest hit,
-occlusion against occlusion —, kiddo for the photon grid).
+occlusion against occlusion —, kiddo for the photon grid). Groups with Embree benchmarks
+(`cargo bench ... --features embree`) get a "vs Embree" column too: the ratio to the best
+Embree benchmark of the same group and kind (traversal: the fastest of embree intersect1/8/16
+for closest hit, of embree occluded1/8/16 for occlusion, on the same mesh and rays; build/*:
+the faster of Embree's HIGH and MEDIUM builds); groups without Embree data leave it out.
 
 Usage: python3 benches/report.py [criterion_dir]
 """
@@ -48,16 +52,28 @@ for group in sorted(rows):
         # Occlusion kernels are compared with occlusion baselines, closest-hit with closest-hit.
         return "occluded" in name
 
-    def best_base(name):
+    def best_of(prefixes, name):
         base = [v[1] for k, v in benches.items()
-                if (k.startswith("obvhs") or k.startswith("kiddo")) and v[1] and kind(k) == kind(name)]
+                if k.startswith(prefixes) and v[1] and kind(k) == kind(name)]
         return max(base) if base else None
+
+    def ratio(r, b):
+        return f"{r / b:.2f}×" if (b and r) else "-"
+
+    has_embree = any(k.startswith("embree") for k in benches)
     print(f"\n**{group}**\n")
-    print("| kernel | mean time | throughput | vs best baseline of its kind |")
-    print("|---|---:|---:|---:|")
+    if has_embree:
+        print("| kernel | mean time | throughput | vs best baseline of its kind | vs Embree |")
+        print("|---|---:|---:|---:|---:|")
+    else:
+        print("| kernel | mean time | throughput | vs best baseline of its kind |")
+        print("|---|---:|---:|---:|")
     for name in sorted(benches, key=lambda n: (not n.startswith("bdpm"), n)):
         t, r = benches[name]
-        bb = best_base(name)
-        ratio = f"{r / bb:.2f}×" if (bb and r) else "-"
+        vs_base = ratio(r, best_of(("obvhs", "kiddo"), name))
         time = f"{t / 1e6:.2f} ms" if t >= 1e5 else f"{t / 1e3:.1f} µs"
-        print(f"| {name} | {time} | {fmt_rate(r)} | {ratio} |")
+        if has_embree:
+            vs_embree = ratio(r, best_of(("embree",), name))
+            print(f"| {name} | {time} | {fmt_rate(r)} | {vs_base} | {vs_embree} |")
+        else:
+            print(f"| {name} | {time} | {fmt_rate(r)} | {vs_base} |")

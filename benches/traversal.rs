@@ -5,7 +5,14 @@
 //! tiles) and incoherent rays (2¹⁸, origins uniform in the bounds, directions uniform).
 //! Throughput is in rays ("elements") per second. Single thread. Also BVH build time.
 //!
-//! Run: `cargo bench -p bdpm-benches --bench traversal` (add
+//! With `--features embree` (needs `apt-get install libembree-dev`), Embree 3.13's
+//! `rtcIntersect1/8/16` and `rtcOccluded1/8/16` on the same rays (the `embree *` kernels of
+//! `Kernel::ALL`: 8-ray packets are ours, 16-ray packets 4×4 tiles of the same primary rays),
+//! and in `build/*` Embree's `RTC_BUILD_QUALITY_HIGH` and `MEDIUM` builds of the same
+//! triangles: the wall time of `rtcCommitScene` alone, on a device with `threads=1` (obvhs's
+//! build is single-threaded too).
+//!
+//! Run: `cargo bench -p bdpm-benches --bench traversal [--features embree]` (add
 //! `RUSTFLAGS="-C target-cpu=native"` for the AVX build). `BDPM_BENCH_MESHES=cornell,soup`
 //! restricts the meshes.
 
@@ -89,6 +96,31 @@ fn build(c: &mut Criterion) {
                 )
             })
         });
+        #[cfg(feature = "embree")]
+        for quality in [
+            bdpm_host::embree::Quality::High,
+            bdpm_host::embree::Quality::Medium,
+        ] {
+            let threads = bdpm_host::bench_rays::EMBREE_BUILD_THREADS;
+            g.bench_function(
+                format!(
+                    "embree {} build (rtcCommitScene, threads={threads})",
+                    quality.name()
+                ),
+                |b| {
+                    // Only the commit is timed: not the device, not the copy of the vertices.
+                    b.iter_custom(|iters| {
+                        (0..iters)
+                            .map(|_| {
+                                bdpm_host::embree::Scene::build(&tris, quality, threads)
+                                    .map(|s| s.build_time())
+                                    .unwrap_or_else(|e| panic!("{e}"))
+                            })
+                            .sum()
+                    })
+                },
+            );
+        }
         g.finish();
     }
 }

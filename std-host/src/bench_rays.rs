@@ -106,8 +106,12 @@ impl EmbreeSetup {
     /// The 16-ray packets whose first half is one of the 8-ray packets `range`: ranges that
     /// split the 8-ray packets split the 16-ray ones, each ray in exactly one part.
     pub fn range16(&self, range: std::ops::Range<usize>) -> std::ops::Range<usize> {
-        let lo = self.pairs16.partition_point(|p| (p[0] as usize) < range.start);
-        let hi = self.pairs16.partition_point(|p| (p[0] as usize) < range.end);
+        let lo = self
+            .pairs16
+            .partition_point(|p| (p[0] as usize) < range.start);
+        let hi = self
+            .pairs16
+            .partition_point(|p| (p[0] as usize) < range.end);
         lo..hi.max(lo)
     }
 }
@@ -231,7 +235,14 @@ impl Setup {
         quality: BuildQuality,
         embree_threads: usize,
     ) -> Result<Self, BenchError> {
-        Self::build(choice, kind, side, incoherent_count, quality, embree_threads)
+        Self::build(
+            choice,
+            kind,
+            side,
+            incoherent_count,
+            quality,
+            embree_threads,
+        )
     }
 
     fn build(
@@ -460,9 +471,7 @@ pub fn trace_range(
         Kernel::EmbreeIntersect8 => hits = e.scene.intersect(&e.rays8, range, e.coherence),
         #[cfg(feature = "embree")]
         Kernel::EmbreeIntersect16 => {
-            hits = e
-                .scene
-                .intersect(&e.rays16, e.range16(range), e.coherence)
+            hits = e.scene.intersect(&e.rays16, e.range16(range), e.coherence)
         }
         #[cfg(feature = "embree")]
         Kernel::EmbreeOccluded1 => hits = e.scene.occluded(&e.rays1, singles, e.coherence),
@@ -470,9 +479,7 @@ pub fn trace_range(
         Kernel::EmbreeOccluded8 => hits = e.scene.occluded(&e.rays8, range, e.coherence),
         #[cfg(feature = "embree")]
         Kernel::EmbreeOccluded16 => {
-            hits = e
-                .scene
-                .occluded(&e.rays16, e.range16(range), e.coherence)
+            hits = e.scene.occluded(&e.rays16, e.range16(range), e.coherence)
         }
         Kernel::Intersect1 => {
             for r in rays {

@@ -159,7 +159,9 @@ pub enum EmbreeError {
         count: usize,
     },
     /// A packet lane names a ray outside the set.
-    #[error("Embree ray set: packet {packet} lane {lane} names ray {ray}, but there are {rays} rays")]
+    #[error(
+        "Embree ray set: packet {packet} lane {lane} names ray {ray}, but there are {rays} rays"
+    )]
     Lane {
         /// The packet.
         packet: usize,

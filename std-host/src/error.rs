@@ -10,6 +10,8 @@
 pub use crate::accel::AccelError;
 pub use bdpm_core::BvhError;
 
+#[cfg(feature = "embree")]
+pub use crate::embree::EmbreeError;
 #[cfg(feature = "cli")]
 pub use crate::{
     accum::AccumError,
@@ -32,8 +34,6 @@ pub use crate::{
 };
 #[cfg(feature = "cli")]
 pub use bdpm_core::photon::GridError;
-#[cfg(feature = "embree")]
-pub use crate::embree::EmbreeError;
 
 /// Any error of the host.
 #[derive(Debug, thiserror::Error)]

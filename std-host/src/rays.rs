@@ -134,7 +134,10 @@ pub fn pairs16_consecutive(n_packets: usize) -> Vec<[u32; 2]> {
     (0..n_packets.div_ceil(2))
         .map(|j| {
             let b = 2 * j + 1;
-            [2 * j as u32, if b < n_packets { b as u32 } else { u32::MAX }]
+            [
+                2 * j as u32,
+                if b < n_packets { b as u32 } else { u32::MAX },
+            ]
         })
         .collect()
 }
