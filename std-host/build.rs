@@ -4,11 +4,17 @@
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
-    if std::env::var_os("CARGO_FEATURE_EMBREE").is_none() {
-        return;
+    if std::env::var_os("CARGO_FEATURE_EMBREE").is_some() {
+        embree::build();
     }
-    #[cfg(feature = "embree")]
-    embree::build();
+}
+
+/// Without the feature there is nothing to build (and no `cc`). Cargo sets
+/// `CARGO_FEATURE_EMBREE` exactly when it compiles this script with the feature, so this is
+/// never called.
+#[cfg(not(feature = "embree"))]
+mod embree {
+    pub fn build() {}
 }
 
 #[cfg(feature = "embree")]

@@ -446,7 +446,7 @@ fn obvhs_ray(r: &Ray) -> obvhs::ray::Ray {
 
 /// Traces `range` of the ray set (whole packets: `range` is in 8-ray packets) with `kernel`
 /// and returns the number of hits (or occluded rays). The 16-ray kernels trace the 16-ray
-/// packets whose first half is in `range` ([`EmbreeSetup::range16`]; for primary rays the
+/// packets whose first half is in `range` (`EmbreeSetup::range16`; for primary rays the
 /// second half is the tile below, possibly outside `range`), so ranges that split the packets
 /// still trace every ray exactly once in total.
 pub fn trace_range(

@@ -61,8 +61,9 @@ struct Counts {
     other_prim_same_t: usize,
     /// Both hit: another triangle at another `t` (not allowed).
     disagree: usize,
-    /// Both hit the same triangle: the largest relative difference of `t`.
-    max_t_rel: f32,
+    /// Both hit the same triangle: the largest difference of `t` over `max(t, |origin|∞)` (the
+    /// scale of the hit point's rounding; unit directions).
+    max_t_err: f32,
 }
 
 struct Case {
@@ -157,7 +158,8 @@ fn every_embree_kernel_agrees_with_wide_intersect1_per_ray()
                         ci.hit_miss += 1;
                     }
                 } else if ehit && prim[i] == r.prim {
-                    ci.max_t_rel = ci.max_t_rel.max((t[i] - r.t).abs() / r.t.abs());
+                    let scale = ray.origin.iter().fold(r.t.abs(), |m, c| m.max(c.abs()));
+                    ci.max_t_err = ci.max_t_err.max((t[i] - r.t).abs() / scale);
                 } else if ehit {
                     if (t[i] - r.t).abs() <= T_REL * r.t.abs().max(f32::MIN_POSITIVE) {
                         ci.other_prim_same_t += 1;

@@ -699,6 +699,7 @@ fn bench_rays(
         .collect();
     let embree_column = cfg!(feature = "embree");
     if json {
+        #[cfg_attr(not(feature = "embree"), allow(unused_mut))]
         let mut doc = serde_json::json!({
             "isa": isa(),
             "simd_bits": bdpm_host::isa::simd_bits(),
