@@ -774,17 +774,26 @@ fn bench_rays(
                 0 => "default (all hardware threads)".to_string(),
                 n => n.to_string(),
             };
+            // Seconds, or milliseconds under 0.1 s (the Cornell box builds in microseconds).
+            let time = |d: std::time::Duration| {
+                let s = d.as_secs_f64();
+                if s < 0.1 {
+                    format!("{:.3} ms", s * 1e3)
+                } else {
+                    format!("{s:.3} s")
+                }
+            };
             say!(
                 "embree {} ({} tasking, native 8-/16-ray packets: {}/{}), device threads={threads}: \
-                 HIGH build {:.3} s (CPU {:.3} s), MEDIUM build {:.3} s (CPU {:.3} s); traced: HIGH",
+                 HIGH build {} (CPU {}), MEDIUM build {} (CPU {}); traced: HIGH",
                 info.version_string(),
                 info.tasking_name(),
                 yes(info.native_ray8),
                 yes(info.native_ray16),
-                e.scene.build_time().as_secs_f64(),
-                e.scene.build_cpu_time().as_secs_f64(),
-                e.medium_build_time.as_secs_f64(),
-                e.medium_build_cpu_time.as_secs_f64(),
+                time(e.scene.build_time()),
+                time(e.scene.build_cpu_time()),
+                time(e.medium_build_time),
+                time(e.medium_build_cpu_time),
             );
         }
         let head = format!(
