@@ -10,6 +10,8 @@
 pub use crate::accel::AccelError;
 pub use bdpm_core::BvhError;
 
+#[cfg(feature = "embree")]
+pub use crate::embree::EmbreeError;
 #[cfg(feature = "cli")]
 pub use crate::{
     accum::AccumError,
@@ -143,4 +145,8 @@ pub enum Error {
     #[cfg(feature = "cli")]
     #[error(transparent)]
     Part(#[from] PartError),
+    /// [`EmbreeError`].
+    #[cfg(feature = "embree")]
+    #[error(transparent)]
+    Embree(#[from] EmbreeError),
 }
