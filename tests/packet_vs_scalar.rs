@@ -1,4 +1,6 @@
-//! `intersect8` / `occluded8` against `intersect1` / `occluded1` and brute force, lane by lane.
+//! `intersect8` / `occluded8` (and the 8-wide view's `intersect16` / `occluded16` on
+//! consecutive pairs of packets) against `intersect1` / `occluded1` and brute force, lane by
+//! lane.
 //!
 //! Tolerance: none, no exceptions. For every active valid lane, `intersect8`'s hit and
 //! `intersect1`'s hit on that lane's ray both pass `support::check_hit` against brute force
@@ -82,9 +84,21 @@ fn check_packets(scene: &Scene, pkts: &[RayPacket8], set: &str) -> (usize, usize
     for (q, view) in scene.tracers() {
         let mut stack = stack_for(view.as_ref());
         let mut pstack = packet_stack_for(view.as_ref());
+        // The 16-ray result of the pair (2k, 2k + 1) holding this packet.
+        let mut pair16: Option<([HitPacket8; 2], u16)> = None;
         for (pi, (p, refs)) in pkts.iter().zip(&refs).enumerate() {
             let hits: HitPacket8 = view.intersect8(p, &mut pstack, &mut stack);
             let occ = view.occluded8(p, &mut pstack, &mut stack);
+            if pi % 2 == 0 {
+                let pair = [
+                    *p,
+                    pkts.get(pi + 1).copied().unwrap_or_else(RayPacket8::zeroed),
+                ];
+                pair16 = view
+                    .intersect16(&pair, &mut pstack, &mut stack)
+                    .zip(view.occluded16(&pair, &mut pstack, &mut stack));
+            }
+            let half16 = pair16.map(|(h, o)| (h[pi % 2], (o >> (8 * (pi % 2))) as u8));
             let valid = p.valid_lanes();
             for (i, reference) in refs.iter().enumerate() {
                 let ray = p.ray(i);
@@ -104,6 +118,10 @@ fn check_packets(scene: &Scene, pkts: &[RayPacket8], set: &str) -> (usize, usize
                         ctx()
                     );
                     assert!(!lane_occ, "{}: inactive/invalid lane occluded", ctx());
+                    if let Some((h16, o16)) = half16 {
+                        assert!(h16.hit(i) == Hit::NONE, "{}: intersect16 lane", ctx());
+                        assert_eq!(o16 & (1 << i), 0, "{}: occluded16 lane", ctx());
+                    }
                     continue;
                 };
                 assert_ne!(valid & (1 << i), 0, "{}: valid_lanes", ctx());
@@ -132,6 +150,24 @@ fn check_packets(scene: &Scene, pkts: &[RayPacket8], set: &str) -> (usize, usize
                     format!("{} occluded1", ctx())
                 });
                 check_occluded(want_any, lane_occ, &ray, &|| format!("{} occluded8", ctx()));
+                if let Some((h16, o16)) = half16 {
+                    let l16 = h16.hit(i);
+                    check_hit(&scene.tris, want, l16, &ray, &|| {
+                        format!("{} intersect16 (scalar {single:?})", ctx())
+                    });
+                    assert_eq!(l16.t.to_bits(), single.t.to_bits(), "{} intersect16", ctx());
+                    if l16.prim == single.prim {
+                        assert!(
+                            [l16.t, l16.u, l16.v].map(f32::to_bits)
+                                == [single.t, single.u, single.v].map(f32::to_bits),
+                            "{}: intersect16 {l16:?} vs intersect1 {single:?}",
+                            ctx()
+                        );
+                    }
+                    check_occluded(want_any, o16 & (1 << i) != 0, &ray, &|| {
+                        format!("{} occluded16", ctx())
+                    });
+                }
             }
         }
     }

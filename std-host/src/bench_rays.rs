@@ -103,17 +103,19 @@ impl EmbreeSetup {
         })
     }
 
-    /// The 16-ray packets whose first half is one of the 8-ray packets `range`: ranges that
-    /// split the 8-ray packets split the 16-ray ones, each ray in exactly one part.
+    /// The 16-ray packets whose first half is one of the 8-ray packets `range` (see
+    /// [`range16`]).
     pub fn range16(&self, range: std::ops::Range<usize>) -> std::ops::Range<usize> {
-        let lo = self
-            .pairs16
-            .partition_point(|p| (p[0] as usize) < range.start);
-        let hi = self
-            .pairs16
-            .partition_point(|p| (p[0] as usize) < range.end);
-        lo..hi.max(lo)
+        range16(&self.pairs16, range)
     }
+}
+
+/// The pairs (16-ray packets) whose first half is one of the 8-ray packets `range`: ranges
+/// that split the 8-ray packets split the 16-ray ones, each ray in exactly one part.
+pub fn range16(pairs16: &[[u32; 2]], range: std::ops::Range<usize>) -> std::ops::Range<usize> {
+    let lo = pairs16.partition_point(|p| (p[0] as usize) < range.start);
+    let hi = pairs16.partition_point(|p| (p[0] as usize) < range.end);
+    lo..hi.max(lo)
 }
 
 /// Which mesh to trace.
@@ -158,6 +160,10 @@ pub struct Setup {
     pub rays: Vec<Ray>,
     /// The rays as packets.
     pub packets: Vec<RayPacket8>,
+    /// The 16-ray packets as pairs of `packets` (4×4 tiles of primary rays, see
+    /// [`crate::rays::pairs16_tiles`]; consecutive pairs of incoherent ones), first packets
+    /// ascending; a missing second half is `u32::MAX`.
+    pub pairs16: Vec<[u32; 2]>,
     /// Build time of `obvhs_cwbvh`.
     pub cwbvh_build_time: Duration,
     /// Embree's scene and rays.
@@ -279,16 +285,17 @@ impl Setup {
             RayKind::Incoherent => incoherent_rays(mesh::bounds(&triangles), incoherent_count, 7),
         };
         let packets = packets(&rays);
+        let pairs16 = match kind {
+            RayKind::Primary => crate::rays::pairs16_tiles(side, side),
+            RayKind::Incoherent => crate::rays::pairs16_consecutive(packets.len()),
+        };
         #[cfg(feature = "embree")]
         let embree = {
-            let (pairs, coherence) = match kind {
-                RayKind::Primary => (crate::rays::pairs16_tiles(side, side), Coherence::Coherent),
-                RayKind::Incoherent => (
-                    crate::rays::pairs16_consecutive(packets.len()),
-                    Coherence::Incoherent,
-                ),
+            let coherence = match kind {
+                RayKind::Primary => Coherence::Coherent,
+                RayKind::Incoherent => Coherence::Incoherent,
             };
-            EmbreeSetup::new(&triangles, &rays, pairs, coherence, embree_threads)?
+            EmbreeSetup::new(&triangles, &rays, pairs16.clone(), coherence, embree_threads)?
         };
         Ok(Self {
             triangles,
@@ -300,6 +307,7 @@ impl Setup {
             obvhs_cwbvh_tris,
             rays,
             packets,
+            pairs16,
             cwbvh_build_time,
             #[cfg(feature = "embree")]
             embree,
@@ -324,6 +332,10 @@ pub enum Kernel {
     Wide8,
     /// `WideBvhView::occluded8`.
     WideOccluded8,
+    /// `WideBvhView::intersect16` on 16-ray packets (the pairs of `Setup::pairs16`).
+    Wide16,
+    /// `WideBvhView::occluded16`.
+    WideOccluded16,
     /// `BvhView::occluded8`.
     Occluded8,
     /// obvhs `Bvh2::ray_traverse` (closest hit).
@@ -355,9 +367,9 @@ pub enum Kernel {
 }
 
 #[cfg(not(feature = "embree"))]
-const KERNEL_COUNT: usize = 12;
+const KERNEL_COUNT: usize = 14;
 #[cfg(feature = "embree")]
-const KERNEL_COUNT: usize = 18;
+const KERNEL_COUNT: usize = 20;
 
 impl Kernel {
     /// Every kernel, closest-hit ones first (with the `embree` feature, Embree's after
@@ -367,6 +379,7 @@ impl Kernel {
         Kernel::Intersect8,
         Kernel::Wide1,
         Kernel::Wide8,
+        Kernel::Wide16,
         Kernel::ObvhsBvh2,
         Kernel::ObvhsCwBvh,
         #[cfg(feature = "embree")]
@@ -379,6 +392,7 @@ impl Kernel {
         Kernel::Occluded8,
         Kernel::WideOccluded1,
         Kernel::WideOccluded8,
+        Kernel::WideOccluded16,
         Kernel::ObvhsBvh2Occluded,
         Kernel::ObvhsCwBvhOccluded,
         #[cfg(feature = "embree")]
@@ -396,6 +410,7 @@ impl Kernel {
             | Kernel::Occluded8
             | Kernel::WideOccluded1
             | Kernel::WideOccluded8
+            | Kernel::WideOccluded16
             | Kernel::ObvhsBvh2Occluded
             | Kernel::ObvhsCwBvhOccluded => true,
             #[cfg(feature = "embree")]
@@ -420,6 +435,8 @@ impl Kernel {
             Kernel::WideOccluded1 => "bdpm wide8 occluded1",
             Kernel::Wide8 => "bdpm wide8 intersect8",
             Kernel::WideOccluded8 => "bdpm wide8 occluded8",
+            Kernel::Wide16 => "bdpm wide8 intersect16",
+            Kernel::WideOccluded16 => "bdpm wide8 occluded16",
             Kernel::ObvhsBvh2 => "obvhs Bvh2 closest",
             Kernel::ObvhsBvh2Occluded => "obvhs Bvh2 occluded",
             Kernel::ObvhsCwBvh => "obvhs CwBvh closest",
@@ -510,6 +527,27 @@ pub fn trace_range(
         Kernel::WideOccluded8 => {
             for p in &setup.packets[range.clone()] {
                 hits += wide.occluded8(p, &mut pstack, &mut stack).count_ones() as u64;
+            }
+        }
+        Kernel::Wide16 | Kernel::WideOccluded16 => {
+            let packet = |k: u32| {
+                setup
+                    .packets
+                    .get(k as usize)
+                    .copied()
+                    .unwrap_or_else(RayPacket8::zeroed)
+            };
+            for pair in &setup.pairs16[range16(&setup.pairs16, range.clone())] {
+                let p = [packet(pair[0]), packet(pair[1])];
+                hits += if kernel == Kernel::Wide16 {
+                    let h = wide.intersect16(&p, &mut pstack, &mut stack);
+                    h.iter()
+                        .flat_map(|h| h.prim)
+                        .filter(|&id| id != u32::MAX)
+                        .count() as u64
+                } else {
+                    wide.occluded16(&p, &mut pstack, &mut stack).count_ones() as u64
+                };
             }
         }
         Kernel::Intersect8 => {

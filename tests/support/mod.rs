@@ -121,10 +121,27 @@ pub trait Tracer {
         st: &mut [StackEntry],
     ) -> HitPacket8;
     fn occluded8(&self, p: &RayPacket8, ps: &mut [PacketStackEntry], st: &mut [StackEntry]) -> u8;
+    /// The 16-ray kernels, where the view has them (the 8-wide one).
+    fn intersect16(
+        &self,
+        _p: &[RayPacket8; 2],
+        _ps: &mut [PacketStackEntry],
+        _st: &mut [StackEntry],
+    ) -> Option<[HitPacket8; 2]> {
+        None
+    }
+    fn occluded16(
+        &self,
+        _p: &[RayPacket8; 2],
+        _ps: &mut [PacketStackEntry],
+        _st: &mut [StackEntry],
+    ) -> Option<u16> {
+        None
+    }
 }
 
 macro_rules! impl_tracer {
-    ($t:ty) => {
+    ($t:ty $(, $extra:item)*) => {
         impl Tracer for $t {
             fn stack_len(&self) -> usize {
                 <$t>::stack_len(self)
@@ -151,11 +168,30 @@ macro_rules! impl_tracer {
             ) -> u8 {
                 <$t>::occluded8(self, p, ps, st)
             }
+            $($extra)*
         }
     };
 }
 impl_tracer!(BvhView<'_>);
-impl_tracer!(WideBvhView<'_>);
+impl_tracer!(
+    WideBvhView<'_>,
+    fn intersect16(
+        &self,
+        p: &[RayPacket8; 2],
+        ps: &mut [PacketStackEntry],
+        st: &mut [StackEntry],
+    ) -> Option<[HitPacket8; 2]> {
+        Some(WideBvhView::intersect16(self, p, ps, st))
+    },
+    fn occluded16(
+        &self,
+        p: &[RayPacket8; 2],
+        ps: &mut [PacketStackEntry],
+        st: &mut [StackEntry],
+    ) -> Option<u16> {
+        Some(WideBvhView::occluded16(self, p, ps, st))
+    }
+);
 
 /// A test scene: the triangles in the caller's order, BVHs over them and their 8-wide
 /// collapses.

@@ -338,8 +338,22 @@ impl<'a> WideBvhView<'a> {
             return HitPacket8::NONE;
         }
         let p = TravPacket8::new(rays, self.scale);
-        if !p.scrub && is_coherent(rays, &p, self.scale) {
-            return self.traverse8_interval::<false>(rays, &p, single_stack).0;
+        if !p.scrub
+            && is_coherent(
+                rays,
+                &p,
+                &rays.ray(p.valid.trailing_zeros() as usize),
+                self.scale,
+            )
+        {
+            let [hits] = self
+                .traverse_interval::<false, 1>(
+                    core::array::from_ref(rays),
+                    core::array::from_ref(&p),
+                    single_stack,
+                )
+                .0;
+            return hits;
         }
         let mut out = HitPacket8::NONE;
         for i in 0..8 {
@@ -363,8 +377,22 @@ impl<'a> WideBvhView<'a> {
             return 0;
         }
         let p = TravPacket8::new(rays, self.scale);
-        if !p.scrub && is_coherent(rays, &p, self.scale) {
-            return self.traverse8_interval::<true>(rays, &p, single_stack).1;
+        if !p.scrub
+            && is_coherent(
+                rays,
+                &p,
+                &rays.ray(p.valid.trailing_zeros() as usize),
+                self.scale,
+            )
+        {
+            let [bits] = self
+                .traverse_interval::<true, 1>(
+                    core::array::from_ref(rays),
+                    core::array::from_ref(&p),
+                    single_stack,
+                )
+                .1;
+            return bits;
         }
         let mut bits = 0u8;
         for i in 0..8 {
@@ -375,50 +403,122 @@ impl<'a> WideBvhView<'a> {
         bits
     }
 
-    /// The interval packet loop, for coherent packets (see `is_coherent`) whose rays have no
-    /// zero direction component:
-    /// inner nodes are tested **once per packet** with interval arithmetic over the lanes'
-    /// origins and reciprocal directions (one `f32x8` slab test for all 8 children, as for a
-    /// single ray); leaves test 8 rays × each triangle. The interval bounds contain every
-    /// lane's own rounded slab values (rounding is monotone), so culling is conservative and
-    /// the hits are exactly the per-lane ones. Coherent packets (primary rays of a pixel
-    /// tile) spread little, so the intervals are tight.
-    #[inline(always)]
-    fn traverse8_interval<const ANY_HIT: bool>(
+    /// Closest hits of a 16-ray packet given as two 8-lane halves (for primary rays: a 4×4
+    /// pixel tile as its upper and lower 4×2 tiles); each lane equals [`Self::intersect1`]
+    /// on its ray. When the 16 rays are coherent together, the interval loop tests each inner
+    /// node once for all 16 — half the node work per ray of [`Self::intersect8`] — and each
+    /// leaf triangle against both halves; otherwise each half goes through
+    /// [`Self::intersect8`]. Stacks as for [`Self::intersect8`].
+    #[inline]
+    pub fn intersect16(
         &self,
-        rays: &RayPacket8,
-        p: &TravPacket8,
-        stack: &mut [StackEntry],
-    ) -> (HitPacket8, u8) {
-        let mut out = HitPacket8::NONE;
-        let mut done = 0u8;
-        let mut live = p.valid;
-        if live == 0 {
-            return (out, done);
+        rays: &[RayPacket8; 2],
+        stack: &mut [PacketStackEntry],
+        single_stack: &mut [StackEntry],
+    ) -> [HitPacket8; 2] {
+        if stack.len() < self.stack_len() || single_stack.len() < self.stack_len() {
+            return [HitPacket8::NONE; 2];
         }
+        let p = [
+            TravPacket8::new(&rays[0], self.scale),
+            TravPacket8::new(&rays[1], self.scale),
+        ];
+        if coherent_halves(rays, &p, self.scale) {
+            return self.traverse_interval::<false, 2>(rays, &p, single_stack).0;
+        }
+        [
+            self.intersect8(&rays[0], stack, single_stack),
+            self.intersect8(&rays[1], stack, single_stack),
+        ]
+    }
+
+    /// Occlusion bits of a 16-ray packet (bit `i` for lane `i` of the first half, bit `8 + i`
+    /// for the second); each equals [`Self::occluded1`]. Paths as for [`Self::intersect16`].
+    #[inline]
+    pub fn occluded16(
+        &self,
+        rays: &[RayPacket8; 2],
+        stack: &mut [PacketStackEntry],
+        single_stack: &mut [StackEntry],
+    ) -> u16 {
+        if stack.len() < self.stack_len() || single_stack.len() < self.stack_len() {
+            return 0;
+        }
+        let p = [
+            TravPacket8::new(&rays[0], self.scale),
+            TravPacket8::new(&rays[1], self.scale),
+        ];
+        let [a, b] = if coherent_halves(rays, &p, self.scale) {
+            self.traverse_interval::<true, 2>(rays, &p, single_stack).1
+        } else {
+            [
+                self.occluded8(&rays[0], stack, single_stack),
+                self.occluded8(&rays[1], stack, single_stack),
+            ]
+        };
+        u16::from(a) | (u16::from(b) << 8)
+    }
+
+    /// The interval packet loop over `H` coherent 8-lane packets (see `is_coherent`) whose
+    /// rays have no zero direction component:
+    /// inner nodes are tested **once for all `8·H` rays** with interval arithmetic over the
+    /// lanes' origins and reciprocal directions (one `f32x8` slab test for all 8 children, as
+    /// for a single ray); leaves test each half's 8 rays × each triangle. The interval bounds
+    /// contain every lane's own rounded slab values (rounding is monotone), so culling is
+    /// conservative and the hits are exactly the per-lane ones. Coherent packets (primary
+    /// rays of a pixel tile) spread little, so the intervals are tight.
+    #[inline(always)]
+    fn traverse_interval<const ANY_HIT: bool, const H: usize>(
+        &self,
+        rays: &[RayPacket8; H],
+        p: &[TravPacket8; H],
+        stack: &mut [StackEntry],
+    ) -> ([HitPacket8; H], [u8; H]) {
+        let mut out = [HitPacket8::NONE; H];
         let inf = f32x8::splat(f32::INFINITY);
         let ninf = f32x8::splat(f32::NEG_INFINITY);
+        let mut live: [u8; H] = core::array::from_fn(|h| p[h].valid);
+        if live.iter().all(|&l| l == 0) {
+            return (out, [0; H]);
+        }
         // The hull of the live lanes' origins and reciprocal directions, and their smallest
         // tmin and largest slack: masked lanes read as the neutral element of each reduction.
-        let valid = mask_from_bits(live);
-        let lo = |v: f32x8| hmin(valid.select(v, inf));
-        let hi = |v: f32x8| hmax(valid.select(v, ninf));
-        let o = [p.origin.x, p.origin.y, p.origin.z];
-        let r = [p.rdir.x, p.rdir.y, p.rdir.z];
-        let olo = o.map(lo);
-        let ohi = o.map(hi);
-        let rlo = r.map(lo);
-        let rhi = r.map(hi);
-        let tmin_lo = lo(p.tmin);
-        let slack = hi(p.slack).max(0.0);
-        let mut tfar = valid.select(f32x8::new(rays.tmax), ninf);
-        let mut tfar_max = hmax(tfar);
-        let mut bu = f32x8::splat(0.0);
-        let mut bv = f32x8::splat(0.0);
-        let mut slots = [INVALID_INDEX; 8];
+        let mut olo = [f32::INFINITY; 3];
+        let mut ohi = [f32::NEG_INFINITY; 3];
+        let mut rlo = [f32::INFINITY; 3];
+        let mut rhi = [f32::NEG_INFINITY; 3];
+        let mut tmin_lo = f32::INFINITY;
+        let mut slack = 0.0f32;
+        for q in p {
+            let valid = mask_from_bits(q.valid);
+            let lo = |v: f32x8| hmin(valid.select(v, inf));
+            let hi = |v: f32x8| hmax(valid.select(v, ninf));
+            let o = [q.origin.x, q.origin.y, q.origin.z];
+            let r = [q.rdir.x, q.rdir.y, q.rdir.z];
+            for a in 0..3 {
+                olo[a] = olo[a].min(lo(o[a]));
+                ohi[a] = ohi[a].max(hi(o[a]));
+                rlo[a] = rlo[a].min(lo(r[a]));
+                rhi[a] = rhi[a].max(hi(r[a]));
+            }
+            tmin_lo = tmin_lo.min(lo(q.tmin));
+            slack = slack.max(hi(q.slack));
+        }
+        let mut acc: [Leaf8; H] = core::array::from_fn(|h| Leaf8 {
+            tfar: mask_from_bits(p[h].valid).select(f32x8::new(rays[h].tmax), ninf),
+            bu: f32x8::splat(0.0),
+            bv: f32x8::splat(0.0),
+            slots: [INVALID_INDEX; 8],
+            done: 0,
+        });
+        let tfar_max_of = |acc: &[Leaf8; H]| {
+            acc.iter()
+                .fold(f32::NEG_INFINITY, |m, a| m.max(hmax(a.tfar)))
+        };
+        let mut tfar_max = tfar_max_of(&acc);
         let tmin8 = f32x8::splat(tmin_lo);
         let Some(first) = stack.first_mut() else {
-            return (out, done);
+            return (out, [0; H]);
         };
         *first = StackEntry {
             node: 0,
@@ -432,25 +532,15 @@ impl<'a> WideBvhView<'a> {
                 continue;
             }
             if e.node & LEAF_FLAG != 0 {
-                let mut acc = Leaf8 {
-                    tfar,
-                    bu,
-                    bv,
-                    slots,
-                    done,
-                };
-                live = self.leaf8::<ANY_HIT>(e.node, p, live, &mut acc);
-                Leaf8 {
-                    tfar,
-                    bu,
-                    bv,
-                    slots,
-                    done,
-                } = acc;
-                if live == 0 {
+                for h in 0..H {
+                    if live[h] != 0 {
+                        live[h] = self.leaf8::<ANY_HIT>(e.node, &p[h], live[h], &mut acc[h]);
+                    }
+                }
+                if live.iter().all(|&l| l == 0) {
                     break;
                 }
-                tfar_max = hmax(tfar);
+                tfar_max = tfar_max_of(&acc);
                 continue;
             }
             let node = &self.nodes[e.node as usize];
@@ -490,17 +580,19 @@ impl<'a> WideBvhView<'a> {
             push_children(node, near.to_array(), hits, stack, &mut sp);
         }
         if !ANY_HIT {
-            let (ta, ua, va) = (tfar.to_array(), bu.to_array(), bv.to_array());
-            for i in 0..8 {
-                if slots[i] != INVALID_INDEX {
-                    out.t[i] = ta[i];
-                    out.u[i] = ua[i];
-                    out.v[i] = va[i];
-                    out.prim[i] = slots[i];
+            for (o, a) in out.iter_mut().zip(&acc) {
+                let (ta, ua, va) = (a.tfar.to_array(), a.bu.to_array(), a.bv.to_array());
+                for i in 0..8 {
+                    if a.slots[i] != INVALID_INDEX {
+                        o.t[i] = ta[i];
+                        o.u[i] = ua[i];
+                        o.v[i] = va[i];
+                        o.prim[i] = a.slots[i];
+                    }
                 }
             }
         }
-        (out, done)
+        (out, core::array::from_fn(|h| acc[h].done))
     }
 
     /// 8 rays × every triangle of the leaf `code`'s packs, for the lanes in `lanes`: records
@@ -633,22 +725,21 @@ impl<'a> WideBvhView<'a> {
 }
 
 /// True when the packet's live lanes are coherent enough for interval traversal: every
-/// direction within about 8° of the first live lane's (cosine ≥ 0.99) and all origins within
-/// 10⁻³ of the scene's coordinate scale of each other. Incoherent packets would make the
-/// intervals so wide that the packet visits most of the tree; they trace lane by lane.
+/// direction within about 8° of the reference ray `r0`'s (cosine ≥ 0.99) and all origins
+/// within 10⁻³ of the scene's coordinate scale of its origin. Incoherent packets would make
+/// the intervals so wide that the packet visits most of the tree; they trace lane by lane.
 /// Eight lanes at a time: one square root and one division per packet, not per lane.
 #[inline(always)]
-fn is_coherent(rays: &RayPacket8, p: &TravPacket8, scale: f32) -> bool {
+fn is_coherent(rays: &RayPacket8, p: &TravPacket8, r0: &Ray, scale: f32) -> bool {
     let live = p.valid;
     if live == 0 {
         return false;
     }
-    let first = live.trailing_zeros() as usize;
-    let r0 = rays.ray(first);
     let d = rays.dir.map(f32x8::new);
     let d0 = r0.dir.map(f32x8::splat);
     let len2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    let len0 = f32x8::splat(len2.to_array()[first]).sqrt();
+    let len0 =
+        f32x8::splat(r0.dir[0] * r0.dir[0] + r0.dir[1] * r0.dir[1] + r0.dir[2] * r0.dir[2]).sqrt();
     let cos = (d[0] * d0[0] + d[1] * d0[1] + d[2] * d0[2]) / (len2.sqrt() * len0);
     let tol = f32x8::splat(
         1e-3 * (scale
@@ -661,6 +752,21 @@ fn is_coherent(rays: &RayPacket8, p: &TravPacket8, scale: f32) -> bool {
     let near = |a: usize| (*o[a] - f32x8::splat(r0.origin[a])).abs().simd_le(tol);
     let ok = cos.simd_ge(f32x8::splat(0.99)) & near(0) & near(1) & near(2);
     bits_of(ok) & live == live
+}
+
+/// True when two halves can take the interval loop together: neither needs the NaN scrub,
+/// at least one lane is live, and every live lane of both is coherent with the first live
+/// lane of the first non-empty half.
+#[inline(always)]
+fn coherent_halves(rays: &[RayPacket8; 2], p: &[TravPacket8; 2], scale: f32) -> bool {
+    if p[0].scrub || p[1].scrub {
+        return false;
+    }
+    let Some(h) = (0..2).find(|&h| p[h].valid != 0) else {
+        return false;
+    };
+    let r0 = rays[h].ray(p[h].valid.trailing_zeros() as usize);
+    (0..2).all(|k| p[k].valid == 0 || is_coherent(&rays[k], &p[k], &r0, scale))
 }
 
 /// The running results of a packet: closest `t` (or −∞ for finished any-hit lanes),
