@@ -583,3 +583,60 @@ fn fuzz_random_node_arrays() {
     // The generator must exercise both outcomes substantially.
     assert!(oks > 1000 && errs > 1000, "oks {oks}, errs {errs}");
 }
+
+/// The 8-wide view refuses a used pack lane holding an exactly degenerate triangle (never
+/// hit, so its triangle test does not check), names the pack and lane, and accepts the same
+/// lane once marked empty; the host's collapse leaves such triangles out.
+#[test]
+fn degenerate_pack_lane_is_rejected() {
+    use bdpm_core::bvh::{TrianglePack8, WideBvhView, WideNode};
+    use bdpm_host::accel::{BuildQuality, Bvh, WideBvh};
+    let good = Triangle {
+        v0: [0.0, 0.0, 1.0],
+        v1: [1.0, 0.0, 1.0],
+        v2: [0.0, 1.0, 1.0],
+    };
+    let collinear = Triangle {
+        v0: [0.0, 0.0, 2.0],
+        v1: [1.0, 1.0, 2.0],
+        v2: [2.0, 2.0, 2.0],
+    };
+    let mut packs = [TrianglePack8::EMPTY; 2];
+    for (k, (tri, prim)) in [(good, 0), (collinear, 1)].into_iter().enumerate() {
+        let lane = 3 * k;
+        for a in 0..3 {
+            packs[k].v0[a][lane] = tri.v0[a];
+            packs[k].v1[a][lane] = tri.v1[a];
+            packs[k].v2[a][lane] = tri.v2[a];
+        }
+        packs[k].prim[lane] = prim;
+    }
+    let mut root = WideNode::EMPTY;
+    (root.child_count, root.child[0], root.pack_count[0]) = (1, 0, 2);
+    for a in 0..3 {
+        root.min[a][0] = 0.0;
+        root.max[a][0] = 2.0;
+    }
+    let mut scratch = vec![StackEntry::default(); WideBvhView::validation_scratch_len(1)];
+    let err = WideBvhView::new(&[root], &packs, &mut scratch).unwrap_err();
+    assert_eq!(err, BvhError::DegeneratePackLane { pack: 1, lane: 3 });
+    assert!(err.to_string().contains("pack 1 lane 3"), "{err}");
+    packs[1].prim[3] = u32::MAX;
+    assert!(WideBvhView::new(&[root], &packs, &mut scratch).is_ok());
+    // The collapse drops degenerate triangles, also a leaf made only of them.
+    let bvh = Bvh::build(&[good, collinear, collinear], BuildQuality::Medium).unwrap();
+    let wide = WideBvh::from_bvh2(&bvh).unwrap();
+    let kept: Vec<u32> = wide
+        .packs
+        .iter()
+        .flat_map(|p| p.prim)
+        .filter(|&p| p != u32::MAX)
+        .collect();
+    assert_eq!(kept, vec![0]);
+    let only = Bvh::build(&[collinear], BuildQuality::Medium).unwrap();
+    let wide = WideBvh::from_bvh2(&only).unwrap();
+    let view = wide.view().unwrap();
+    let mut stack = vec![StackEntry::default(); view.stack_len()];
+    let ray = Ray::new([1.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+    assert!(!view.intersect1(&ray, &mut stack).is_hit());
+}

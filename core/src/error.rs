@@ -86,6 +86,15 @@ pub enum BvhError {
     },
     /// The validation scratch is too short for the tree's depth.
     Scratch(CapacityError),
+    /// A used lane of an 8-wide triangle pack holds an exactly degenerate (zero-area)
+    /// triangle. Such a triangle is never hit; the 8-wide view takes packs without them so its
+    /// triangle test need not check every time (the host's collapse leaves them out).
+    DegeneratePackLane {
+        /// The pack.
+        pack: u32,
+        /// The lane.
+        lane: u32,
+    },
 }
 
 impl fmt::Display for BvhError {
@@ -112,6 +121,10 @@ impl fmt::Display for BvhError {
             BvhError::Cycle => write!(f, "the BVH nodes form a cycle or share a subtree"),
             BvhError::NanBounds { node } => write!(f, "node {node} has a NaN box bound"),
             BvhError::Scratch(e) => write!(f, "BVH validation scratch: {e}"),
+            BvhError::DegeneratePackLane { pack, lane } => write!(
+                f,
+                "triangle pack {pack} lane {lane} holds a degenerate (zero-area) triangle"
+            ),
         }
     }
 }

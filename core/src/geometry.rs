@@ -616,9 +616,11 @@ pub(crate) fn edge_functions8(p: [f32x8; 6], mask: u8) -> [f32x8; 3] {
 
 /// Eight rays against one triangle (broadcast). `mask` selects the lanes to test (bit `i` =
 /// lane `i`); returns the bit set of lanes that hit inside `(tmin, tmax)` and writes their
-/// `(t, u, v)`. Every lane equals [`intersect_triangle1`] bit for bit.
+/// `(t, u, v)`. Every lane equals [`intersect_triangle1`] bit for bit. `CHECK_DEGENERATE =
+/// false` skips [`Triangle::is_degenerate`] for callers whose triangles are validated
+/// non-degenerate.
 #[inline(always)]
-pub(crate) fn intersect_triangle8(
+pub(crate) fn intersect_triangle8<const CHECK_DEGENERATE: bool>(
     ray: &WatertightPacket8,
     tri: &Triangle,
     tmin: f32x8,
@@ -656,7 +658,7 @@ pub(crate) fn intersect_triangle8(
     let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
     let det = u + v + w;
     let ok = !(neg & pos) & det.simd_ne(zero) & mask_from_bits(mask);
-    if bits_of(ok) == 0 || tri.is_degenerate() {
+    if bits_of(ok) == 0 || (CHECK_DEGENERATE && tri.is_degenerate()) {
         return (0, zero, zero, zero);
     }
     let az = sz * a[2];

@@ -201,6 +201,14 @@ impl Collapser<'_> {
     fn leaf(&mut self, i: usize) -> (u32, u16) {
         let mut slots = Vec::new();
         self.slots(i, &mut slots);
+        // Exactly degenerate triangles are never hit, and the core's 8-wide view refuses them
+        // (so its triangle test need not check): leave them out. A leaf of only degenerate
+        // triangles keeps one empty pack (a pack count of 0 would mean an inner child).
+        slots.retain(|&s| !self.bvh.triangles[s as usize].is_degenerate());
+        if slots.is_empty() {
+            self.packs.push(TrianglePack8::EMPTY);
+            return (self.packs.len() as u32 - 1, 1);
+        }
         let first = self.packs.len() as u32;
         for chunk in slots.chunks(8) {
             let mut p = TrianglePack8::EMPTY;

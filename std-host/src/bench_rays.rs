@@ -295,7 +295,13 @@ impl Setup {
                 RayKind::Primary => Coherence::Coherent,
                 RayKind::Incoherent => Coherence::Incoherent,
             };
-            EmbreeSetup::new(&triangles, &rays, pairs16.clone(), coherence, embree_threads)?
+            EmbreeSetup::new(
+                &triangles,
+                &rays,
+                pairs16.clone(),
+                coherence,
+                embree_threads,
+            )?
         };
         Ok(Self {
             triangles,

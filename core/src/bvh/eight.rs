@@ -98,6 +98,16 @@ impl TrianglePack8 {
         prim: [INVALID_INDEX; 8],
     };
 
+    /// The triangle of lane `j` (`j < 8`).
+    #[inline(always)]
+    fn triangle(&self, j: usize) -> Triangle {
+        Triangle {
+            v0: [self.v0[0][j], self.v0[1][j], self.v0[2][j]],
+            v1: [self.v1[0][j], self.v1[1][j], self.v1[2][j]],
+            v2: [self.v2[0][j], self.v2[1][j], self.v2[2][j]],
+        }
+    }
+
     /// Bit set of the lanes that hold a triangle.
     #[inline(always)]
     fn used_lanes(&self) -> u8 {
@@ -160,7 +170,8 @@ impl<'a> WideBvhView<'a> {
     }
 
     /// Validates once: every used slot's child index (inner) or pack range (leaf) lies in its
-    /// array, `child_count <= 8`, and
+    /// array, `child_count <= 8`, no used pack lane holds an exactly degenerate triangle
+    /// ([`Triangle::is_degenerate`]: never hit, so the triangle test does not check), and
     /// the walk visits at most `nodes.len()` inner nodes (no cycles). Node and pack indices
     /// must fit in 24 bits and pack counts in 7 bits (the stack encoding).
     ///
@@ -175,7 +186,7 @@ impl<'a> WideBvhView<'a> {
     /// # Errors
     /// [`BvhError::Empty`], [`BvhError::Scratch`], [`BvhError::ChildOutOfRange`],
     /// [`BvhError::LeafOutOfRange`], [`BvhError::Cycle`] or [`BvhError::NanBounds`], as for
-    /// [`super::BvhView::new`].
+    /// [`super::BvhView::new`]; [`BvhError::DegeneratePackLane`].
     pub fn new(
         nodes: &'a [WideNode],
         packs: &'a [TrianglePack8],
@@ -190,6 +201,16 @@ impl<'a> WideBvhView<'a> {
                 needed,
                 available: scratch.len(),
             }));
+        }
+        for (i, p) in packs.iter().enumerate() {
+            for j in 0..8 {
+                if p.prim[j] != INVALID_INDEX && p.triangle(j).is_degenerate() {
+                    return Err(BvhError::DegeneratePackLane {
+                        pack: i as u32,
+                        lane: j as u32,
+                    });
+                }
+            }
         }
         let n = nodes.len() as u64;
         let mut visits = 0u64;
@@ -615,12 +636,9 @@ impl<'a> WideBvhView<'a> {
                 if slot == INVALID_INDEX {
                     continue;
                 }
-                let tri = Triangle {
-                    v0: [pack.v0[0][j], pack.v0[1][j], pack.v0[2][j]],
-                    v1: [pack.v1[0][j], pack.v1[1][j], pack.v1[2][j]],
-                    v2: [pack.v2[0][j], pack.v2[1][j], pack.v2[2][j]],
-                };
-                let (hits, t, u, v) = intersect_triangle8(&p.wt, &tri, p.tmin, acc.tfar, lanes);
+                // Validated non-degenerate (`WideBvhView::new`): no check per test.
+                let (hits, t, u, v) =
+                    intersect_triangle8::<false>(&p.wt, &pack.triangle(j), p.tmin, acc.tfar, lanes);
                 if hits == 0 {
                     continue;
                 }
@@ -896,19 +914,12 @@ fn intersect_pack(r: &WideRay, p: &TrianglePack8, tmax: f32) -> Option<(usize, f
     let neg = u.simd_lt(zero) | v.simd_lt(zero) | w.simd_lt(zero);
     let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
     let det = u + v + w;
-    let mut ok = !(neg & pos) & det.simd_ne(zero);
+    // Used lanes are validated non-degenerate (`WideBvhView::new`), so the scalar reference's
+    // `Triangle::is_degenerate` rejection never applies here.
+    let ok = !(neg & pos) & det.simd_ne(zero);
     if bits_of(ok) == 0 {
         return None;
     }
-    // `Triangle::is_degenerate`, lane by lane (same operations, same order).
-    let ld = |v: &[[f32; 8]; 3]| [f32x8::new(v[0]), f32x8::new(v[1]), f32x8::new(v[2])];
-    let (p0, p1, p2) = (ld(&p.v0), ld(&p.v1), ld(&p.v2));
-    let e1 = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
-    let e2 = [p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]];
-    let degenerate = (e1[1] * e2[2] - e1[2] * e2[1]).simd_eq(zero)
-        & (e1[2] * e2[0] - e1[0] * e2[2]).simd_eq(zero)
-        & (e1[0] * e2[1] - e1[1] * e2[0]).simd_eq(zero);
-    ok &= !degenerate;
     let t_scaled = u * (sz * a[2]) + v * (sz * b[2]) + w * (sz * c[2]);
     let rcp = f32x8::splat(1.0) / det;
     let t = t_scaled * rcp;

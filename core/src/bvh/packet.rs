@@ -213,7 +213,8 @@ fn traverse8<const SCRUB: bool, const ANY_HIT: bool>(
                     let end = first + node.prim_count as usize;
                     let mut lanes = active;
                     for (k, tri) in tris[first..end].iter().enumerate() {
-                        let (hits, t, u, v) = intersect_triangle8(&p.wt, tri, p.tmin, tfar, lanes);
+                        let (hits, t, u, v) =
+                            intersect_triangle8::<true>(&p.wt, tri, p.tmin, tfar, lanes);
                         if hits == 0 {
                             continue;
                         }
