@@ -7,6 +7,11 @@
 //! collapses a binary BVH (from obvhs) into this layout (`bdpm_host::accel::WideBvh`); the
 //! core validates it once in [`WideBvhView::new`] and traverses it.
 //!
+//! Packets (`intersect8`/`16`, `occluded8`/`16`): coherent ones (the rays of a pixel tile) take
+//! an interval loop that tests each node once for the whole packet; the others trace lane by
+//! lane with the single-ray loop, which measured faster than descending as a packet once the
+//! rays part ways. The packet set-up is computed eight lanes at a time (`TravPacket8`).
+//!
 //! Child encoding: slots `0 .. child_count` of a node are used. A slot with
 //! `pack_count == 0` is an inner child (`child` = node index); otherwise it is a leaf of
 //! `pack_count` consecutive packs starting at pack `child`. Pack lanes whose `prim` is
