@@ -27,8 +27,9 @@ use crate::geometry::{
 };
 use crate::simd::{bits_of, f32x8, hmax, hmin, mask_from_bits};
 
-/// A node of the 8-wide BVH: 256 bytes, align 32. Boxes are structure-of-arrays, one lane
-/// per child.
+/// A node of the 8-wide BVH: 256 bytes, aligned to 64 so that it is exactly four cache lines
+/// (at align 32 half the nodes of an array would straddle five). Boxes are
+/// structure-of-arrays, one lane per child.
 ///
 /// # Examples
 /// ```
@@ -38,7 +39,7 @@ use crate::simd::{bits_of, f32x8, hmax, hmin, mask_from_bits};
 /// assert_eq!(n.child_count, 0);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-#[repr(C, align(32))]
+#[repr(C, align(64))]
 pub struct WideNode {
     /// Child box lower corners, x / y / z, one lane per child.
     pub min: [[f32; 8]; 3],
@@ -68,7 +69,7 @@ impl WideNode {
     };
 }
 
-/// Eight triangles, structure-of-arrays, for one ray × 8 triangles. 320 bytes, align 32.
+/// Eight triangles, structure-of-arrays, for one ray × 8 triangles. 320 bytes, aligned to 64: exactly five cache lines.
 ///
 /// # Examples
 /// ```
@@ -77,7 +78,7 @@ impl WideNode {
 /// assert!(p.prim.iter().all(|&s| s == u32::MAX));
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-#[repr(C, align(32))]
+#[repr(C, align(64))]
 pub struct TrianglePack8 {
     /// First vertices, x / y / z lanes.
     pub v0: [[f32; 8]; 3],
@@ -603,7 +604,12 @@ impl<'a> WideBvhView<'a> {
             if hits == 0 {
                 continue;
             }
-            push_children(node, near.to_array(), hits, stack, &mut sp);
+            if ANY_HIT {
+                // Any occluder ends the query: no need to visit the nearest child first.
+                push_unsorted(node, near.to_array(), hits, stack, &mut sp);
+            } else {
+                push_children(node, near.to_array(), hits, stack, &mut sp);
+            }
         }
         if !ANY_HIT {
             for (o, a) in out.iter_mut().zip(&acc) {
@@ -711,7 +717,7 @@ impl<'a> WideBvhView<'a> {
                 let first = (e.node & INDEX_MASK) as usize;
                 let count = ((e.node >> 24) & MAX_PACK_FIELD) as usize;
                 for pack in &self.packs[first..first + count] {
-                    if let Some((lane, t, u, v)) = intersect_pack(r, pack, tmax) {
+                    if let Some((lane, t, u, v)) = intersect_pack::<ANY_HIT>(r, pack, tmax) {
                         tmax = t;
                         best = (pack.prim[lane], t, u, v);
                         if ANY_HIT {
@@ -741,7 +747,12 @@ impl<'a> WideBvhView<'a> {
             if hits == 0 {
                 continue;
             }
-            push_children(node, near.to_array(), hits, stack, &mut sp);
+            if ANY_HIT {
+                // Any occluder ends the query: no need to visit the nearest child first.
+                push_unsorted(node, near.to_array(), hits, stack, &mut sp);
+            } else {
+                push_children(node, near.to_array(), hits, stack, &mut sp);
+            }
         }
         best
     }
@@ -848,6 +859,29 @@ fn push_children(
     }
 }
 
+/// Pushes the hit children of `node` in slot order (for any-hit queries, where the order
+/// only changes which occluder is found first).
+#[inline(always)]
+fn push_unsorted(
+    node: &WideNode,
+    near: [f32; 8],
+    mut hits: u32,
+    stack: &mut [StackEntry],
+    sp: &mut usize,
+) {
+    while hits != 0 {
+        let k = hits.trailing_zeros() as usize;
+        hits &= hits - 1;
+        if let Some(slot) = stack.get_mut(*sp) {
+            *slot = StackEntry {
+                node: child_code(node, k),
+                t: near[k],
+            };
+            *sp += 1;
+        }
+    }
+}
+
 /// The stack code of slot `k` of `node`.
 #[inline(always)]
 fn child_code(node: &WideNode, k: usize) -> u32 {
@@ -893,9 +927,13 @@ impl WideRay {
 }
 
 /// One ray × 8 triangles with the watertight test, lane for lane the operations of
-/// [`crate::geometry::intersect_triangle1`]. Returns the nearest hit lane.
+/// [`crate::geometry::intersect_triangle1`]. Returns the nearest hit lane (with `ANY_HIT`, some hit lane, `t`, `u`, `v` not computed).
 #[inline(always)]
-fn intersect_pack(r: &WideRay, p: &TrianglePack8, tmax: f32) -> Option<(usize, f32, f32, f32)> {
+fn intersect_pack<const ANY_HIT: bool>(
+    r: &WideRay,
+    p: &TrianglePack8,
+    tmax: f32,
+) -> Option<(usize, f32, f32, f32)> {
     let [kx, ky, kz] = r.k;
     let rel = |v: &[[f32; 8]; 3]| {
         [
@@ -932,6 +970,10 @@ fn intersect_pack(r: &WideRay, p: &TrianglePack8, tmax: f32) -> Option<(usize, f
         & p.used_lanes();
     if hits == 0 {
         return None;
+    }
+    if ANY_HIT {
+        // Occlusion needs only that some lane hits, not which one is nearest.
+        return Some((hits.trailing_zeros() as usize, 0.0, 0.0, 0.0));
     }
     let ta = t.to_array();
     let mut lane = hits.trailing_zeros() as usize;
