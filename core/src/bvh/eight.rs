@@ -365,21 +365,12 @@ impl<'a> WideBvhView<'a> {
             return HitPacket8::NONE;
         }
         let p = TravPacket8::new(rays, self.scale);
-        if !p.scrub
-            && is_coherent(
-                rays,
-                &p,
-                &rays.ray(p.valid.trailing_zeros() as usize),
-                self.scale,
-            )
-        {
-            let [hits] = self
-                .traverse_interval::<false, 1>(
-                    core::array::from_ref(rays),
-                    core::array::from_ref(&p),
-                    single_stack,
-                )
-                .0;
+        if self.takes_interval_loop(rays, &p) {
+            let ([hits], _) = self.traverse_interval::<false, 1>(
+                core::array::from_ref(rays),
+                core::array::from_ref(&p),
+                single_stack,
+            );
             return hits;
         }
         let mut out = HitPacket8::NONE;
@@ -404,21 +395,12 @@ impl<'a> WideBvhView<'a> {
             return 0;
         }
         let p = TravPacket8::new(rays, self.scale);
-        if !p.scrub
-            && is_coherent(
-                rays,
-                &p,
-                &rays.ray(p.valid.trailing_zeros() as usize),
-                self.scale,
-            )
-        {
-            let [bits] = self
-                .traverse_interval::<true, 1>(
-                    core::array::from_ref(rays),
-                    core::array::from_ref(&p),
-                    single_stack,
-                )
-                .1;
+        if self.takes_interval_loop(rays, &p) {
+            let (_, [bits]) = self.traverse_interval::<true, 1>(
+                core::array::from_ref(rays),
+                core::array::from_ref(&p),
+                single_stack,
+            );
             return bits;
         }
         let mut bits = 0u8;
@@ -428,6 +410,19 @@ impl<'a> WideBvhView<'a> {
             }
         }
         bits
+    }
+
+    /// True when an 8-ray packet goes through the interval loop: no lane needs the NaN scrub
+    /// and the live lanes are coherent with the first live one.
+    #[inline(always)]
+    fn takes_interval_loop(&self, rays: &RayPacket8, p: &TravPacket8) -> bool {
+        !p.scrub
+            && is_coherent(
+                rays,
+                p,
+                &rays.ray(p.valid.trailing_zeros() as usize),
+                self.scale,
+            )
     }
 
     /// Closest hits of a 16-ray packet given as two 8-lane halves (for primary rays: a 4×4
