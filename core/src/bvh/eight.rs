@@ -538,7 +538,14 @@ impl<'a> WideBvhView<'a> {
                 .fold(f32::NEG_INFINITY, |m, a| m.max(hmax(a.tfar)))
         };
         let mut tfar_max = tfar_max_of(&acc);
-        let tmin8 = f32x8::splat(tmin_lo);
+        let iv = Interval {
+            olo,
+            ohi,
+            rlo,
+            rhi,
+            tmin: f32x8::splat(tmin_lo),
+            slack,
+        };
         let Some(first) = stack.first_mut() else {
             return (out, [0; H]);
         };
@@ -556,7 +563,14 @@ impl<'a> WideBvhView<'a> {
             if e.node & LEAF_FLAG != 0 {
                 for h in 0..H {
                     if live[h] != 0 {
-                        live[h] = self.leaf8::<ANY_HIT>(e.node, &p[h], live[h], &mut acc[h]);
+                        live[h] = self.leaf8::<ANY_HIT>(
+                            e.node,
+                            &p[h],
+                            live[h],
+                            &mut acc[h],
+                            &iv,
+                            tfar_max,
+                        );
                     }
                 }
                 if live.iter().all(|&l| l == 0) {
@@ -566,35 +580,7 @@ impl<'a> WideBvhView<'a> {
                 continue;
             }
             let node = &self.nodes[e.node as usize];
-            // Interval slab test: per axis, the hull of (b − o)·(1/d) over the lanes.
-            let axis = |a: usize| {
-                let (b0, b1) = (f32x8::new(node.min[a]), f32x8::new(node.max[a]));
-                let (ol, oh) = (f32x8::splat(olo[a]), f32x8::splat(ohi[a]));
-                let (rl, rh) = (f32x8::splat(rlo[a]), f32x8::splat(rhi[a]));
-                let (d0l, d0h, d1l, d1h) = (b0 - oh, b0 - ol, b1 - oh, b1 - ol);
-                let c = [
-                    d0l * rl,
-                    d0l * rh,
-                    d0h * rl,
-                    d0h * rh,
-                    d1l * rl,
-                    d1l * rh,
-                    d1h * rl,
-                    d1h * rh,
-                ];
-                let mut lo = c[0];
-                let mut hi = c[0];
-                for x in &c[1..] {
-                    lo = lo.fast_min(*x);
-                    hi = hi.fast_max(*x);
-                }
-                (lo, hi)
-            };
-            let (nx, fx) = axis(0);
-            let (ny, fy) = axis(1);
-            let (nz, fz) = axis(2);
-            let near = tmin8.fast_max(nx).fast_max(ny).fast_max(nz);
-            let far = inf.fast_min(fx).fast_min(fy).fast_min(fz);
+            let (near, far) = iv.slab(node.min.map(f32x8::new), node.max.map(f32x8::new));
             let hits = child_hits(node, near, far, tfar_max, slack);
             if hits == 0 {
                 continue;
@@ -632,16 +618,44 @@ impl<'a> WideBvhView<'a> {
         p: &TravPacket8,
         mut lanes: u8,
         acc: &mut Leaf8,
+        iv: &Interval,
+        tfar_max: f32,
     ) -> u8 {
         let first = (code & INDEX_MASK) as usize;
         let count = ((code >> 24) & MAX_PACK_FIELD) as usize;
         let ninf = f32x8::splat(f32::NEG_INFINITY);
         for pack in &self.packs[first..first + count] {
+            // The packet's interval against the eight triangles' own bounding boxes, one slab
+            // test for the pack: a box holding a triangle is culled only when no lane's
+            // computed hit can lie in its interval (the same conservative test as a child
+            // box), so the triangle tests skipped here are ones that cannot hit. Empty lanes
+            // (NaN vertices) and NaN boxes compare false and are skipped too.
+            // The box test costs about as much as one or two triangle tests, so it runs only
+            // where it can skip several: packs of more than four triangles (measured: +3–8 %
+            // on the 10⁶-triangle meshes' primary rays, −6–16 % on the Cornell box's packs of
+            // four large walls, which the packet's interval nearly always overlaps).
+            let used = pack.used_lanes();
+            let tris = if used.count_ones() > 4 {
+                let v = |a: usize| {
+                    (
+                        f32x8::new(pack.v0[a]),
+                        f32x8::new(pack.v1[a]),
+                        f32x8::new(pack.v2[a]),
+                    )
+                };
+                let (vx, vy, vz) = (v(0), v(1), v(2));
+                let lo = [vx, vy, vz].map(|(a, b, c)| a.fast_min(b).fast_min(c));
+                let hi = [vx, vy, vz].map(|(a, b, c)| a.fast_max(b).fast_max(c));
+                let (near, far) = iv.slab(lo, hi);
+                slab_hits(near, far, tfar_max, iv.slack) & used
+            } else {
+                used
+            } as u32;
             for j in 0..8 {
-                let slot = pack.prim[j];
-                if slot == INVALID_INDEX {
+                if tris & (1 << j) == 0 {
                     continue;
                 }
+                let slot = pack.prim[j];
                 // Validated non-degenerate (`WideBvhView::new`): no check per test.
                 let (hits, t, u, v) =
                     intersect_triangle8::<false>(&p.wt, &pack.triangle(j), p.tmin, acc.tfar, lanes);
@@ -812,11 +826,67 @@ struct Leaf8 {
 /// `near = +∞` a miss (as in the binary and packet paths).
 #[inline(always)]
 fn child_hits(node: &WideNode, near: f32x8, far: f32x8, tmax: f32, slack: f32) -> u32 {
+    let used = (1u32 << node.child_count.min(8)) - 1;
+    slab_hits(near, far, tmax, slack) as u32 & used
+}
+
+/// The lanes whose box test passes (see [`child_hits`]).
+#[inline(always)]
+fn slab_hits(near: f32x8, far: f32x8, tmax: f32, slack: f32) -> u8 {
     let inf = f32x8::splat(f32::INFINITY);
     let far = far + far.abs() * f32x8::splat(FAR_WIDEN);
-    let used = (1u32 << node.child_count.min(8)) - 1;
     let lim = far.fast_min(f32x8::splat(tmax)) + f32x8::splat(slack);
-    bits_of(near.simd_le(lim) & near.simd_lt(inf)) as u32 & used
+    bits_of(near.simd_le(lim) & near.simd_lt(inf))
+}
+
+/// A coherent packet as intervals: per axis the hull of its lanes' origins and reciprocal
+/// directions, its smallest `tmin` and largest `t` slack.
+struct Interval {
+    olo: [f32; 3],
+    ohi: [f32; 3],
+    rlo: [f32; 3],
+    rhi: [f32; 3],
+    tmin: f32x8,
+    slack: f32,
+}
+
+impl Interval {
+    /// Interval slab test of eight boxes (one per lane): per axis, the hull of (b − o)·(1/d)
+    /// over the packet's lanes, whose bounds contain every lane's own rounded slab values
+    /// (rounding is monotone); returns (near, far) before the far widening of [`slab_hits`].
+    #[inline(always)]
+    fn slab(&self, bmin: [f32x8; 3], bmax: [f32x8; 3]) -> (f32x8, f32x8) {
+        let axis = |a: usize| {
+            let (b0, b1) = (bmin[a], bmax[a]);
+            let (ol, oh) = (f32x8::splat(self.olo[a]), f32x8::splat(self.ohi[a]));
+            let (rl, rh) = (f32x8::splat(self.rlo[a]), f32x8::splat(self.rhi[a]));
+            let (d0l, d0h, d1l, d1h) = (b0 - oh, b0 - ol, b1 - oh, b1 - ol);
+            let c = [
+                d0l * rl,
+                d0l * rh,
+                d0h * rl,
+                d0h * rh,
+                d1l * rl,
+                d1l * rh,
+                d1h * rl,
+                d1h * rh,
+            ];
+            let mut lo = c[0];
+            let mut hi = c[0];
+            for x in &c[1..] {
+                lo = lo.fast_min(*x);
+                hi = hi.fast_max(*x);
+            }
+            (lo, hi)
+        };
+        let inf = f32x8::splat(f32::INFINITY);
+        let (nx, fx) = axis(0);
+        let (ny, fy) = axis(1);
+        let (nz, fz) = axis(2);
+        let near = self.tmin.fast_max(nx).fast_max(ny).fast_max(nz);
+        let far = inf.fast_min(fx).fast_min(fy).fast_min(fz);
+        (near, far)
+    }
 }
 
 /// Pushes the hit children of `node` farthest first (insertion sort by entry distance), so the
