@@ -305,12 +305,20 @@ impl Scene {
                 count: tris.len(),
             });
         }
-        let config = if threads == 0 {
+        let mut config = if threads == 0 {
             String::new()
         } else {
             format!("threads={threads}")
         };
-        // No NUL can occur in "threads=N".
+        // More device settings for experiments, e.g. `BDPM_EMBREE_CONFIG=max_isa=avx2` to pin
+        // Embree to the ISA bdpm's default build uses, or `verbose=1` to print the one it picked.
+        if let Ok(extra) = std::env::var("BDPM_EMBREE_CONFIG") {
+            if !config.is_empty() {
+                config.push(',');
+            }
+            config.push_str(&extra);
+        }
+        // A NUL in the environment value makes the config empty (Embree's defaults).
         let config = CString::new(config).unwrap_or_default();
         let vertices: Vec<f32> = tris
             .iter()
