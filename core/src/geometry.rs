@@ -214,14 +214,15 @@ impl RayPacket8 {
     pub fn valid_lanes(&self) -> u8 {
         let inf = f32x8::splat(f32::INFINITY);
         let tiny = f32x8::splat(f32::MIN_POSITIVE);
-        let finite = |a: [f32; 8]| f32x8::new(a).abs().simd_lt(inf);
+        let finite = |v: f32x8| v.abs().simd_lt(inf);
+        let o = self.origin.map(f32x8::new);
         let d = self.dir.map(f32x8::new);
-        let ok = finite(self.origin[0])
-            & finite(self.origin[1])
-            & finite(self.origin[2])
-            & finite(self.dir[0])
-            & finite(self.dir[1])
-            & finite(self.dir[2])
+        let ok = finite(o[0])
+            & finite(o[1])
+            & finite(o[2])
+            & finite(d[0])
+            & finite(d[1])
+            & finite(d[2])
             & (d[0].abs().simd_ge(tiny) | d[1].abs().simd_ge(tiny) | d[2].abs().simd_ge(tiny))
             & f32x8::new(self.tmin).simd_le(f32x8::new(self.tmax));
         bits_of(ok) & (self.active & 0xff) as u8

@@ -69,7 +69,8 @@ impl WideNode {
     };
 }
 
-/// Eight triangles, structure-of-arrays, for one ray × 8 triangles. 320 bytes, aligned to 64: exactly five cache lines.
+/// Eight triangles, structure-of-arrays, for one ray × 8 triangles. 320 bytes, aligned to 64:
+/// exactly five cache lines.
 ///
 /// # Examples
 /// ```
@@ -365,21 +366,7 @@ impl<'a> WideBvhView<'a> {
             return HitPacket8::NONE;
         }
         let p = TravPacket8::new(rays, self.scale);
-        if self.takes_interval_loop(rays, &p) {
-            let ([hits], _) = self.traverse_interval::<false, 1>(
-                core::array::from_ref(rays),
-                core::array::from_ref(&p),
-                single_stack,
-            );
-            return hits;
-        }
-        let mut out = HitPacket8::NONE;
-        for i in 0..8 {
-            if p.valid & (1 << i) != 0 {
-                out.set(i, self.intersect1(&rays.ray(i), single_stack));
-            }
-        }
-        out
+        self.packet8::<false>(rays, &p, single_stack).0
     }
 
     /// Occlusion bits of the active lanes of a packet (bit `i` set when lane `i` is
@@ -395,34 +382,41 @@ impl<'a> WideBvhView<'a> {
             return 0;
         }
         let p = TravPacket8::new(rays, self.scale);
-        if self.takes_interval_loop(rays, &p) {
-            let (_, [bits]) = self.traverse_interval::<true, 1>(
-                core::array::from_ref(rays),
-                core::array::from_ref(&p),
-                single_stack,
-            );
-            return bits;
-        }
-        let mut bits = 0u8;
-        for i in 0..8 {
-            if p.valid & (1 << i) != 0 && self.occluded1(&rays.ray(i), single_stack) {
-                bits |= 1 << i;
-            }
-        }
-        bits
+        self.packet8::<true>(rays, &p, single_stack).1
     }
 
-    /// True when an 8-ray packet goes through the interval loop: no lane needs the NaN scrub
-    /// and the live lanes are coherent with the first live one.
+    /// An 8-ray packet whose set-up `p` is done: the interval loop when no lane needs the NaN
+    /// scrub and the live lanes are coherent with the first live one, else lane by lane with
+    /// the single-ray loop. Returns the hits (closest hit) or the occlusion bits (`ANY_HIT`).
     #[inline(always)]
-    fn takes_interval_loop(&self, rays: &RayPacket8, p: &TravPacket8) -> bool {
-        !p.scrub
-            && is_coherent(
-                rays,
-                p,
-                &rays.ray(p.valid.trailing_zeros() as usize),
-                self.scale,
-            )
+    fn packet8<const ANY_HIT: bool>(
+        &self,
+        rays: &RayPacket8,
+        p: &TravPacket8,
+        single_stack: &mut [StackEntry],
+    ) -> (HitPacket8, u8) {
+        let first = rays.ray(p.valid.trailing_zeros() as usize);
+        if !p.scrub && is_coherent(rays, p, &first, self.scale) {
+            let ([hits], [bits]) = self.traverse_interval::<ANY_HIT, 1>(
+                core::array::from_ref(rays),
+                core::array::from_ref(p),
+                single_stack,
+            );
+            return (hits, bits);
+        }
+        let mut out = HitPacket8::NONE;
+        let mut bits = 0u8;
+        for i in 0..8 {
+            if p.valid & (1 << i) == 0 {
+                continue;
+            }
+            if ANY_HIT {
+                bits |= u8::from(self.occluded1(&rays.ray(i), single_stack)) << i;
+            } else {
+                out.set(i, self.intersect1(&rays.ray(i), single_stack));
+            }
+        }
+        (out, bits)
     }
 
     /// Closest hits of a 16-ray packet given as two 8-lane halves (for primary rays: a 4×4
@@ -449,8 +443,8 @@ impl<'a> WideBvhView<'a> {
             return self.traverse_interval::<false, 2>(rays, &p, single_stack).0;
         }
         [
-            self.intersect8(&rays[0], stack, single_stack),
-            self.intersect8(&rays[1], stack, single_stack),
+            self.packet8::<false>(&rays[0], &p[0], single_stack).0,
+            self.packet8::<false>(&rays[1], &p[1], single_stack).0,
         ]
     }
 
@@ -474,8 +468,8 @@ impl<'a> WideBvhView<'a> {
             self.traverse_interval::<true, 2>(rays, &p, single_stack).1
         } else {
             [
-                self.occluded8(&rays[0], stack, single_stack),
-                self.occluded8(&rays[1], stack, single_stack),
+                self.packet8::<true>(&rays[0], &p[0], single_stack).1,
+                self.packet8::<true>(&rays[1], &p[1], single_stack).1,
             ]
         };
         u16::from(a) | (u16::from(b) << 8)
@@ -585,12 +579,7 @@ impl<'a> WideBvhView<'a> {
             if hits == 0 {
                 continue;
             }
-            if ANY_HIT {
-                // Any occluder ends the query: no need to visit the nearest child first.
-                push_unsorted(node, near.to_array(), hits, stack, &mut sp);
-            } else {
-                push_children(node, near.to_array(), hits, stack, &mut sp);
-            }
+            push_children::<ANY_HIT>(node, near.to_array(), hits, stack, &mut sp);
         }
         if !ANY_HIT {
             for (o, a) in out.iter_mut().zip(&acc) {
@@ -631,9 +620,10 @@ impl<'a> WideBvhView<'a> {
             // box), so the triangle tests skipped here are ones that cannot hit. Empty lanes
             // (NaN vertices) and NaN boxes compare false and are skipped too.
             // The box test costs about as much as one or two triangle tests, so it runs only
-            // where it can skip several: packs of more than four triangles (measured: +3–8 %
-            // on the 10⁶-triangle meshes' primary rays, −6–16 % on the Cornell box's packs of
-            // four large walls, which the packet's interval nearly always overlaps).
+            // where it can skip several: packs of more than four triangles. Measured on primary
+            // rays (`bdpm bench-rays`, against Embree in the same call): the soup +3–5 %, the
+            // sphere unchanged; run on every pack it cost the Cornell box, whose packs of four
+            // large walls the packet's interval nearly always overlaps, 6–16 %.
             let used = pack.used_lanes();
             let tris = if used.count_ones() > 4 {
                 let v = |a: usize| {
@@ -756,12 +746,7 @@ impl<'a> WideBvhView<'a> {
             if hits == 0 {
                 continue;
             }
-            if ANY_HIT {
-                // Any occluder ends the query: no need to visit the nearest child first.
-                push_unsorted(node, near.to_array(), hits, stack, &mut sp);
-            } else {
-                push_children(node, near.to_array(), hits, stack, &mut sp);
-            }
+            push_children::<ANY_HIT>(node, near.to_array(), hits, stack, &mut sp);
         }
         best
     }
@@ -771,7 +756,7 @@ impl<'a> WideBvhView<'a> {
 /// direction within about 8° of the reference ray `r0`'s (cosine ≥ 0.99) and all origins
 /// within 10⁻³ of the scene's coordinate scale of its origin. Incoherent packets would make
 /// the intervals so wide that the packet visits most of the tree; they trace lane by lane.
-/// Eight lanes at a time: one square root and one division per packet, not per lane.
+/// Eight lanes at a time: vector square roots and one vector division, not a scalar loop.
 #[inline(always)]
 fn is_coherent(rays: &RayPacket8, p: &TravPacket8, r0: &Ray, scale: f32) -> bool {
     let live = p.valid;
@@ -889,16 +874,33 @@ impl Interval {
     }
 }
 
-/// Pushes the hit children of `node` farthest first (insertion sort by entry distance), so the
-/// nearest is popped next.
+/// Pushes the hit children of `node`: for closest hit farthest first (insertion sort by entry
+/// distance), so the nearest is popped next; for any-hit (`ANY_HIT`) in slot order, since any
+/// occluder ends the query and the order only changes which one is found first.
 #[inline(always)]
-fn push_children(
+fn push_children<const ANY_HIT: bool>(
     node: &WideNode,
     near: [f32; 8],
     mut hits: u32,
     stack: &mut [StackEntry],
     sp: &mut usize,
 ) {
+    let mut push = |k: usize| {
+        if let Some(slot) = stack.get_mut(*sp) {
+            *slot = StackEntry {
+                node: child_code(node, k),
+                t: near[k],
+            };
+            *sp += 1;
+        }
+    };
+    if ANY_HIT {
+        while hits != 0 {
+            push(hits.trailing_zeros() as usize);
+            hits &= hits - 1;
+        }
+        return;
+    }
     let mut order = [0u8; 8];
     let mut n_hit = 0usize;
     while hits != 0 {
@@ -913,37 +915,7 @@ fn push_children(
         n_hit += 1;
     }
     for &k in &order[..n_hit] {
-        let k = k as usize;
-        if let Some(slot) = stack.get_mut(*sp) {
-            *slot = StackEntry {
-                node: child_code(node, k),
-                t: near[k],
-            };
-            *sp += 1;
-        }
-    }
-}
-
-/// Pushes the hit children of `node` in slot order (for any-hit queries, where the order
-/// only changes which occluder is found first).
-#[inline(always)]
-fn push_unsorted(
-    node: &WideNode,
-    near: [f32; 8],
-    mut hits: u32,
-    stack: &mut [StackEntry],
-    sp: &mut usize,
-) {
-    while hits != 0 {
-        let k = hits.trailing_zeros() as usize;
-        hits &= hits - 1;
-        if let Some(slot) = stack.get_mut(*sp) {
-            *slot = StackEntry {
-                node: child_code(node, k),
-                t: near[k],
-            };
-            *sp += 1;
-        }
+        push(k as usize);
     }
 }
 
