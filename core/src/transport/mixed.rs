@@ -33,7 +33,7 @@ use crate::sampling::{Frame, sample_cosine_hemisphere};
 use crate::scene::{SceneView, SurfacePoint};
 use crate::vector::{normalize_fast as normalize, sub};
 
-use super::weight_cache::{EntryKind, WeightCache};
+use super::weight_cache::{CellKey, EntryKind, WeightCache};
 
 /// The cached raw sums of one frozen photon at its origin (16 bytes, `Pod`).
 ///
@@ -354,40 +354,47 @@ pub fn origin_entry(scene: &SceneView<'_>, frozen: &FrozenMap<'_>, p: &Photon) -
     }
 }
 
-/// The raw sums at a canonical third vertex `sp` in direction `wo`, memoised under `key`
-/// (computed as the exact path computes them, rounded to `f32`).
+/// The raw sums at the canonical third vertex of `key` (made from the surface `y`),
+/// memoised: computed as the exact path computes them at the canonical point, rounded to
+/// `f32`. The canonical point is only built on a miss. `None` when the key has no canonical
+/// point (a degenerate triangle): a pure function of the key, so every caller then evaluates
+/// at its own point and nothing is stored.
 fn memo_sums(
+    scene: &SceneView<'_>,
     cache: &WeightCache<'_>,
-    key: super::weight_cache::CacheKey,
+    key: &CellKey,
     fm: &FrozenMap<'_>,
-    sp: &SurfacePoint,
+    y: &SurfacePoint,
     bsdf_y: &Bsdf,
-    wo: [f32; 3],
-) -> (f32, f32, f32) {
-    let Ok((a, b)) = cache.get_or_compute::<core::convert::Infallible>(key, || {
-        let (s1, s2) = radiance_sums(
-            fm.grid,
-            fm.radius,
-            fm.e0,
-            fm.area_direct,
-            sp,
-            bsdf_y,
-            wo,
-            None,
-        );
-        let prior = if s1 as f32 > 0.0 {
-            0.0
-        } else {
-            bsdf_y.lambda_prior(wo)
-        };
-        let packed = u64::from((s1 as f32).to_bits()) | (u64::from((s2 as f32).to_bits()) << 32);
-        Ok((packed, u64::from(prior.to_bits())))
-    });
-    (
+) -> Option<(f32, f32, f32)> {
+    let (a, b) = cache
+        .get_or_compute(key.key, || {
+            let (sp, wo) = cache.canonical_point(scene, y, key).ok_or(())?;
+            let (s1, s2) = radiance_sums(
+                fm.grid,
+                fm.radius,
+                fm.e0,
+                fm.area_direct,
+                &sp,
+                bsdf_y,
+                wo,
+                None,
+            );
+            let prior = if s1 as f32 > 0.0 {
+                0.0
+            } else {
+                bsdf_y.lambda_prior(wo)
+            };
+            let packed =
+                u64::from((s1 as f32).to_bits()) | (u64::from((s2 as f32).to_bits()) << 32);
+            Ok::<_, ()>((packed, u64::from(prior.to_bits())))
+        })
+        .ok()?;
+    Some((
         f32::from_bits(a as u32),
         f32::from_bits((a >> 32) as u32),
         f32::from_bits(b as u32),
-    )
+    ))
 }
 
 /// The cache entry of frozen photon `p` (computed once per frozen map): its leave-one-out
@@ -497,10 +504,12 @@ impl Mixing<'_> {
         if !matches!(bsdf, Bsdf::Lambert { .. }) {
             return FrozenEntry::default();
         }
-        let Some((key, sp, wo)) = cache.canonical(scene, EntryKind::Radiance, &y, None) else {
+        let Some((s1, s2, lambda_prior)) = cache
+            .key(EntryKind::Radiance, &y, None)
+            .and_then(|key| memo_sums(scene, cache, &key, &self.frozen, &y, &bsdf))
+        else {
             return FrozenEntry::default();
         };
-        let (s1, s2, lambda_prior) = memo_sums(cache, key, &self.frozen, &sp, &bsdf, wo);
         FrozenEntry {
             s1,
             s2,
@@ -790,36 +799,40 @@ impl Mixing<'_> {
             return ctx.camis_weight(f64::from(wi[2]), q, f64::from(wo_y[2]), dist2);
         }
         // Sums pass through f32 on both paths (the caches are f32), so the cached and the
-        // on-demand evaluation of one y give the same bits.
-        let memo = self.cache.as_ref().and_then(|c| {
+        // on-demand evaluation of one y give the same bits. An origin entry holds exactly
+        // what this function would compute for its photon's origin (`Mixing::origin_entry`:
+        // memoised when the memo is on, exact otherwise), so the memo's key and canonical
+        // point are only built without one.
+        let memo = || {
+            let c = self.cache.as_ref()?;
             let wo = depends_on_outgoing(&bsdf_y).then_some(wo_y);
-            c.canonical(scene, EntryKind::Radiance, &y, wo)
-                .map(|(key, sp, wo)| (c, key, sp, wo))
-        });
-        // An origin entry holds exactly what this function would compute for its photon's
-        // origin (`Mixing::origin_entry`: memoised when the memo is on, exact otherwise).
-        let (s1, s2, prior) = match (cached, memo) {
-            (Some(c), _) if c.weighted != 0 => (c.s1, c.s2, c.lambda_prior),
-            (_, Some((c, key, sp, wo))) => memo_sums(c, key, fm, &sp, &bsdf_y, wo),
-            _ => {
-                let (s1, s2) = radiance_sums(
-                    fm.grid,
-                    fm.radius,
-                    fm.e0,
-                    fm.area_direct,
-                    &y,
-                    &bsdf_y,
-                    wo_y,
-                    None,
-                );
-                // λ_prior only matters without photons (it costs a quadrature for Phong).
-                let prior = if s1 as f32 > 0.0 {
-                    0.0
-                } else {
-                    bsdf_y.lambda_prior(wo_y)
-                };
-                (s1 as f32, s2 as f32, prior)
-            }
+            let key = c.key(EntryKind::Radiance, &y, wo)?;
+            memo_sums(scene, c, &key, fm, &y, &bsdf_y)
+        };
+        let (s1, s2, prior) = match cached.filter(|c| c.weighted != 0) {
+            Some(c) => (c.s1, c.s2, c.lambda_prior),
+            None => match memo() {
+                Some(sums) => sums,
+                None => {
+                    let (s1, s2) = radiance_sums(
+                        fm.grid,
+                        fm.radius,
+                        fm.e0,
+                        fm.area_direct,
+                        &y,
+                        &bsdf_y,
+                        wo_y,
+                        None,
+                    );
+                    // λ_prior only matters without photons (it costs a quadrature for Phong).
+                    let prior = if s1 as f32 > 0.0 {
+                        0.0
+                    } else {
+                        bsdf_y.lambda_prior(wo_y)
+                    };
+                    (s1 as f32, s2 as f32, prior)
+                }
+            },
         };
         let (s1, s2, prior) = (f64::from(s1), f64::from(s2), f64::from(prior));
         let (eta, lam) = eta_lambda(self.nu, s1, s2, prior);

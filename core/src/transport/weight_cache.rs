@@ -14,7 +14,11 @@
 //! optimum, which moves the variance, never the mean (`docs/method.md` §4).
 //!
 //! The memo is a fixed-size open-addressing table of atomics lent by the caller: a slot is
-//! claimed by a compare-and-swap, filled, then published with a release store of its tag.
+//! claimed by a compare-and-swap, filled, then published with a release store of its state
+//! word (the key's first word). Slots are 32 bytes and keys of neighbouring cells share a
+//! block of slots ([`CacheKey::home`]): the table is larger than a CPU's last-level cache on
+//! full-size images, and the camera pass meets the cells of neighbouring pixels one after
+//! another, so locality decides what a lookup costs.
 //! Because a value is a pure function of its key (and of the frozen map and ν), it does not
 //! matter which thread computes it first, or whether a thread that finds a slot busy or the
 //! table full computes it again without storing: every reader gets the same bits, so images
@@ -37,15 +41,18 @@ pub const MAX_PROBES: usize = 16;
 /// Largest cell coordinate magnitude a key can hold (21 bits signed per axis).
 const CELL_LIMIT: i64 = 1 << 20;
 
+/// The state word of a slot: empty, being filled, or the key's first word with
+/// [`PRESENT`] set (a key's first word never uses bit 63).
 const EMPTY: u64 = 0;
 const BUSY: u64 = 1;
+const PRESENT: u64 = 1 << 63;
 
-/// One slot of the memo (40 bytes): a tag (0 empty, 1 being filled, otherwise the key's
-/// hash), the exact key in two words and the value in two words.
+/// One slot of the memo (32 bytes, aligned so that a slot never straddles a cache line):
+/// the state word (see [`EMPTY`]), the key's second word and the value in two words.
 #[derive(Debug, Default)]
+#[repr(C, align(32))]
 pub struct CacheSlot {
-    tag: AtomicU64,
-    key_a: AtomicU64,
+    state: AtomicU64,
     key_b: AtomicU64,
     value_a: AtomicU64,
     value_b: AtomicU64,
@@ -55,8 +62,7 @@ impl CacheSlot {
     /// An empty slot.
     pub const fn new() -> Self {
         Self {
-            tag: AtomicU64::new(EMPTY),
-            key_a: AtomicU64::new(0),
+            state: AtomicU64::new(EMPTY),
             key_b: AtomicU64::new(0),
             value_a: AtomicU64::new(0),
             value_b: AtomicU64::new(0),
@@ -80,14 +86,36 @@ pub struct CacheKey {
     b: u64,
 }
 
+/// The low two bits of each of the three 21-bit cell fields of a key's second word.
+const CELL_LOW_BITS: u64 = 3 | (3 << 21) | (3 << 42);
+
+/// Slots of one block: the 4 × 4 × 4 cells that share everything but their coordinates'
+/// low two bits.
+const BLOCK_SLOTS: usize = 64;
+
 impl CacheKey {
-    fn tag(&self) -> u64 {
-        // splitmix64 finaliser over both words; 0 and 1 are reserved.
-        let mut x = self.a ^ self.b.rotate_left(29) ^ 0x9E37_79B9_7F4A_7C15;
+    /// The key's home slot. Keys that differ only in the low two bits of their cell
+    /// coordinates share a block of [`BLOCK_SLOTS`] consecutive slots (2 KiB: one page, 32
+    /// cache lines) and sit in it in Morton order, so the camera pass, whose neighbouring
+    /// pixels meet neighbouring cells, reuses pages and lines instead of missing on each
+    /// lookup. The block's place is a hash of the rest of the key.
+    fn home(&self) -> usize {
+        // splitmix64 finaliser over both words without the cells' low bits.
+        let b = self.b & !CELL_LOW_BITS;
+        let mut x = self.a ^ b.rotate_left(29) ^ 0x9E37_79B9_7F4A_7C15;
         x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         x ^= x >> 31;
-        x.max(2)
+        let low = |shift: u32| ((self.b >> shift) & 3) as usize;
+        let (cx, cy, cz) = (low(0), low(21), low(42));
+        // Morton order of the 4 × 4 × 4 cells of the block.
+        let morton = (cx & 1)
+            | ((cy & 1) << 1)
+            | ((cz & 1) << 2)
+            | ((cx >> 1) << 3)
+            | ((cy >> 1) << 4)
+            | ((cz >> 1) << 5);
+        ((x as usize) & !(BLOCK_SLOTS - 1)) | morton
     }
 }
 
@@ -145,7 +173,7 @@ impl<'a> WeightCache<'a> {
     /// changes with a shrinking radius).
     pub fn clear(&self) {
         for s in self.slots {
-            s.tag.store(EMPTY, Ordering::Relaxed);
+            s.state.store(EMPTY, Ordering::Relaxed);
         }
     }
 
@@ -153,7 +181,7 @@ impl<'a> WeightCache<'a> {
     pub fn occupied(&self) -> usize {
         self.slots
             .iter()
-            .filter(|s| s.tag.load(Ordering::Relaxed) > BUSY)
+            .filter(|s| s.state.load(Ordering::Relaxed) > BUSY)
             .count()
     }
 
@@ -224,26 +252,26 @@ impl<'a> WeightCache<'a> {
         key: CacheKey,
         compute: impl FnOnce() -> Result<(u64, u64), E>,
     ) -> Result<(u64, u64), E> {
-        let tag = key.tag();
+        let stored = key.a | PRESENT;
+        let home = key.home();
         let mask = self.slots.len() - 1;
         let mut claimed: Option<&CacheSlot> = None;
         for probe in 0..MAX_PROBES {
-            let Some(slot) = self.slots.get((tag as usize).wrapping_add(probe) & mask) else {
+            let Some(slot) = self.slots.get(home.wrapping_add(probe) & mask) else {
                 break;
             };
-            let t = slot.tag.load(Ordering::Acquire);
-            if t == tag
-                && slot.key_a.load(Ordering::Relaxed) == key.a
-                && slot.key_b.load(Ordering::Relaxed) == key.b
-            {
+            // Acquire: a slot's key and value are read after the release store that
+            // published them.
+            let state = slot.state.load(Ordering::Acquire);
+            if state == stored && slot.key_b.load(Ordering::Relaxed) == key.b {
                 return Ok((
                     slot.value_a.load(Ordering::Relaxed),
                     slot.value_b.load(Ordering::Relaxed),
                 ));
             }
-            if t == EMPTY
+            if state == EMPTY
                 && slot
-                    .tag
+                    .state
                     .compare_exchange(EMPTY, BUSY, Ordering::Acquire, Ordering::Relaxed)
                     .is_ok()
             {
@@ -256,13 +284,12 @@ impl<'a> WeightCache<'a> {
         if let Some(slot) = claimed {
             match &value {
                 Ok((va, vb)) => {
-                    slot.key_a.store(key.a, Ordering::Relaxed);
                     slot.key_b.store(key.b, Ordering::Relaxed);
                     slot.value_a.store(*va, Ordering::Relaxed);
                     slot.value_b.store(*vb, Ordering::Relaxed);
-                    slot.tag.store(tag, Ordering::Release);
+                    slot.state.store(stored, Ordering::Release);
                 }
-                Err(_) => slot.tag.store(EMPTY, Ordering::Release),
+                Err(_) => slot.state.store(EMPTY, Ordering::Release),
             }
         }
         value
