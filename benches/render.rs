@@ -138,6 +138,7 @@ fn bench(c: &mut Criterion) {
                 },
                 nu: density_ratio(pixels, RADIUS, fpaths, fr),
                 origin_cache: None,
+                origin_memo: None,
                 continuation: bdpm_core::transport::mixed::Continuation::Always,
                 cache: None,
             };

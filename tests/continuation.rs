@@ -19,7 +19,7 @@ use bdpm_core::mis::{BallTerm, Strategy};
 use bdpm_core::photon::{Photon, PhotonKind};
 use bdpm_core::scene::spawn_ray;
 use bdpm_core::transport::mixed::Continuation;
-use bdpm_core::transport::weight_cache::CacheSlot;
+use bdpm_core::transport::weight_cache::{CacheSlot, OriginSlot};
 use bdpm_core::transport::{Mixing, ZVertex};
 use bdpm_host::accel::BuildQuality;
 use bdpm_host::render::{
@@ -318,6 +318,15 @@ fn memoised_weights_keep_w0_plus_w1_equal_to_one_on_join_paths() {
                             let w0 = mx.photon_w0(sv, &ctx, &z, &p);
                             assert!(w1.is_finite() && (0.0..=1.0).contains(&w1), "w1 {w1}");
                             assert_eq!(w0 + w1, 1.0, "{strategy:?} memo: w0 {w0} + w1 {w1}");
+                            // The photon side through the per-photon origin memo (as the
+                            // render's gathers read it): the entry it computes at the first
+                            // gather and reads back at the next gives the same w0.
+                            let slot = OriginSlot::new();
+                            for _ in 0..2 {
+                                let e = slot.get_or_compute(|| mx.origin_entry(sv, &p));
+                                let w0m = mx.photon_w0_cached(sv, &ctx, &z, &p, Some(&e));
+                                assert_eq!(w0m.to_bits(), w0.to_bits(), "origin memo");
+                            }
                             if ctx.survival == 0.0 {
                                 assert_eq!(w1, 0.0);
                             }

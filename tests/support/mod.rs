@@ -517,6 +517,7 @@ pub fn with_mixing_opts<R>(
                     radius,
                 ),
                 origin_cache: None,
+                origin_memo: None,
                 continuation,
                 cache: memo.and_then(|slots| {
                     bdpm_core::transport::weight_cache::WeightCache::new(

@@ -306,6 +306,25 @@ impl Bsdf {
         if p.is_finite() { p } else { 0.0 }
     }
 
+    /// `(f(wo, wi), pdf(wo, wi))` with one evaluation of the lobe (Phong's `cⁿ` once): the
+    /// same bits as [`Bsdf::f`] and [`Bsdf::pdf`] called one after the other, at half the
+    /// cost where a caller needs both (the weights need both at every photon).
+    #[inline]
+    pub fn f_pdf(&self, wo: [f32; 3], wi: [f32; 3]) -> ([f32; 3], f32) {
+        let (v, p) = match *self {
+            Bsdf::Lambert { kd } => {
+                let kd = sanitize_rgb(kd);
+                (lambert::f(kd, wo, wi), lambert::pdf(kd, wo, wi))
+            }
+            Bsdf::Phong { kd, ks, n } => phong::Phong::new(kd, ks, n).f_pdf(wo, wi),
+            Bsdf::Mirror | Bsdf::Dielectric { .. } => ([0.0; 3], 0.0),
+        };
+        (
+            if is_finite3(v) { v } else { [0.0; 3] },
+            if p.is_finite() { p } else { 0.0 },
+        )
+    }
+
     /// Samples `wi` from `u ∈ [0,1)²` (the direction within a lobe) and `u_lobe ∈ [0,1)` (the
     /// choice of lobe: Phong's diffuse/glossy, the dielectric's reflect/refract).
     ///
@@ -551,6 +570,10 @@ mod tests {
                     );
                     let p = b.pdf(wo, wi);
                     assert!(p.is_finite() && p >= 0.0);
+                    // f_pdf is f and pdf in one call, to the bit (NaN-free above).
+                    let (f2, p2) = b.f_pdf(wo, wi);
+                    assert_eq!(f2.map(f32::to_bits), f.map(f32::to_bits), "{b:?}");
+                    assert_eq!(p2.to_bits(), p.to_bits(), "{b:?}");
                     let fnorm = b.f_normalized(wo, wi);
                     assert!(fnorm.is_finite() && fnorm >= 0.0);
                 }

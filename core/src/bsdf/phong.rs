@@ -120,6 +120,16 @@ impl Phong {
         self.pdf_from(self.lobe_power(Self::cos_lobe(wo, wi)), wi[2])
     }
 
+    /// [`Phong::f`] and [`Phong::pdf`] from one `cⁿ`.
+    #[inline]
+    pub(super) fn f_pdf(&self, wo: [f32; 3], wi: [f32; 3]) -> ([f32; 3], f32) {
+        if self.black || !Self::valid_pair(wo, wi) {
+            return ([0.0; 3], 0.0);
+        }
+        let cn = self.lobe_power(Self::cos_lobe(wo, wi));
+        (self.f_from(cn), self.pdf_from(cn, wi[2]))
+    }
+
     /// `f` and `pdf` of the sample are computed exactly as [`Phong::f`] and [`Phong::pdf`]
     /// compute them (same `cⁿ`, same arithmetic), so they equal `f(wo, wi)` and `pdf(wo, wi)`.
     #[inline]
@@ -591,8 +601,12 @@ mod tests {
                 if let Some(s) = b.sample_f(wo, [rng.f32(), rng.f32()], rng.f32()) {
                     assert_eq!(s.pdf, b.pdf(wo, s.wi));
                     assert_eq!(s.f, b.f(wo, s.wi));
+                    assert_eq!(b.f_pdf(wo, s.wi), (s.f, s.pdf));
                     assert!(s.wi[2] > 0.0);
                 }
+                // And f_pdf is f and pdf at any pair, lobe or not.
+                let wi = random_upper_dir(&mut rng);
+                assert_eq!(b.f_pdf(wo, wi), (b.f(wo, wi), b.pdf(wo, wi)));
             }
         }
     }

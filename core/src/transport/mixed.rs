@@ -203,7 +203,7 @@ impl Continuation {
 /// use bdpm_core::transport::mixed::{Continuation, density_ratio};
 /// let frozen = FrozenMap { grid: &grid, cache: &cache, radius: pilot_radius, light_paths: pilot_paths, e0, area_direct: AreaDirect::Nee };
 /// // This iteration: N = 1000 light paths at r = 0.05, so ν = N S / (N′ S′).
-/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: density_ratio(1000, 0.05, pilot_paths, pilot_radius), origin_cache: None, continuation: Continuation::Always, cache: None };
+/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: density_ratio(1000, 0.05, pilot_paths, pilot_radius), origin_cache: None, origin_memo: None, continuation: Continuation::Always, cache: None };
 /// let sp = scene.surface_at(0, [0.1, 0.1, 0.0]).unwrap();
 /// let v = [-0.1f32 / 0.911, -0.1 / 0.911, 0.9 / 0.911];
 /// let z = ZVertex { sp, bsdf: scene.bsdf(sp.material), wo: sp.frame.to_local(v) };
@@ -231,12 +231,17 @@ pub struct Mixing<'a> {
     /// parallel to the photons of `PhotonMaps::diffuse` ([`origin_entry`]); entries with
     /// `weighted == 0` are evaluated on demand.
     pub origin_cache: Option<&'a [FrozenEntry]>,
+    /// Optional per-photon memo of the same entries, parallel to the photons of
+    /// `PhotonMaps::diffuse` and empty at the start of the pass, filled at each photon's
+    /// first weighted gather ([`super::weight_cache::OriginSlot`]); used instead of
+    /// `origin_cache` when present.
+    pub origin_memo: Option<&'a [super::weight_cache::OriginSlot]>,
     /// Whether the continuation is always traced or by roulette.
     pub continuation: Continuation,
     /// The cheap-weights memo ([`super::weight_cache`]): with it, contexts and third-vertex
     /// sums are read at canonical points (cell centres, direction-bin centres) and computed
-    /// once per key; without it, exactly at each point. `origin_cache` is ignored with it
-    /// (its exact sums would make the photon side a different function from the camera side).
+    /// once per key; without it, exactly at each point. Origin entries must then come from
+    /// [`Self::origin_entry`] of this mixing, which reads the memo too.
     pub cache: Option<WeightCache<'a>>,
 }
 
@@ -656,8 +661,8 @@ impl Mixing<'_> {
             let wi =
                 z.sp.frame
                     .to_local([-p.direction[0], -p.direction[1], -p.direction[2]]);
-            let f = f64::from(lum(z.bsdf.f(z.wo, wi)));
-            let q = f64::from(z.bsdf.pdf(z.wo, wi));
+            let (f, q) = z.bsdf.f_pdf(z.wo, wi);
+            let (f, q) = (f64::from(lum(f)), f64::from(q));
             let (eta, lam) = eta_lambda(
                 self.nu,
                 f64::from(c.s1),
@@ -776,8 +781,8 @@ impl Mixing<'_> {
             return 0.0;
         };
         let wi = z.sp.frame.to_local([-u[0], -u[1], -u[2]]);
-        let f = f64::from(lum(z.bsdf.f(z.wo, wi)));
-        let q = f64::from(z.bsdf.pdf(z.wo, wi));
+        let (f, q) = z.bsdf.f_pdf(z.wo, wi);
+        let (f, q) = (f64::from(lum(f)), f64::from(q));
         if !(f > 0.0 && q > 0.0) {
             return 0.0;
         }

@@ -296,6 +296,84 @@ impl<'a> WeightCache<'a> {
     }
 }
 
+/// One current photon's slot of the per-photon origin memo (16 bytes): its origin entry
+/// ([`super::mixed::Mixing::origin_entry`]) once a gather has computed it.
+///
+/// The photon side of the weights reads the sums at a photon's origin y every time a camera
+/// vertex gathers the photon. Computing them for every photon before the camera pass pays
+/// only where photons are gathered often (it was 10 % faster on svcm-point and 15 % slower on
+/// svcm-sun, whose camera vertices mostly skip the weights); this memo computes each entry at
+/// the first gather that needs it and then reads it from an array indexed like the photons,
+/// which a gather walks almost in order. An entry is a pure function of its photon, so two
+/// threads that compute it at once store the same bits, and which one wins does not matter.
+#[derive(Debug, Default)]
+#[repr(C, align(16))]
+pub struct OriginSlot {
+    sums: AtomicU64,
+    rest: AtomicU64,
+}
+
+/// [`OriginSlot`] states (bits 32.. of its second word).
+const ORIGIN_EMPTY: u64 = 0;
+const ORIGIN_ENTRY: u64 = 1;
+const ORIGIN_NONE: u64 = 2;
+
+impl OriginSlot {
+    /// An empty slot.
+    pub const fn new() -> Self {
+        Self {
+            sums: AtomicU64::new(0),
+            rest: AtomicU64::new(ORIGIN_EMPTY),
+        }
+    }
+
+    /// Empties the slot (between iterations: the photons change).
+    pub fn clear(&self) {
+        self.rest.store(ORIGIN_EMPTY, Ordering::Relaxed);
+    }
+
+    /// The entry, computed by `compute` (a pure function of the slot's photon) the first
+    /// time. An entry that is not `weighted` is kept as such (the caller then evaluates on
+    /// demand), with its sums and dark count dropped.
+    #[inline]
+    pub fn get_or_compute(
+        &self,
+        compute: impl FnOnce() -> super::mixed::FrozenEntry,
+    ) -> super::mixed::FrozenEntry {
+        // Acquire: the sums are read after the release store that published them.
+        let rest = self.rest.load(Ordering::Acquire);
+        match rest >> 32 {
+            ORIGIN_ENTRY => {
+                let sums = self.sums.load(Ordering::Relaxed);
+                return super::mixed::FrozenEntry {
+                    s1: f32::from_bits(sums as u32),
+                    s2: f32::from_bits((sums >> 32) as u32),
+                    lambda_prior: f32::from_bits(rest as u32),
+                    weighted: 1,
+                    dark: 0,
+                };
+            }
+            ORIGIN_NONE => return super::mixed::FrozenEntry::default(),
+            _ => {}
+        }
+        let e = compute();
+        if e.weighted != 0 {
+            self.sums.store(
+                u64::from(e.s1.to_bits()) | (u64::from(e.s2.to_bits()) << 32),
+                Ordering::Relaxed,
+            );
+            self.rest.store(
+                u64::from(e.lambda_prior.to_bits()) | (ORIGIN_ENTRY << 32),
+                Ordering::Release,
+            );
+            super::mixed::FrozenEntry { dark: 0, ..e }
+        } else {
+            self.rest.store(ORIGIN_NONE << 32, Ordering::Release);
+            super::mixed::FrozenEntry::default()
+        }
+    }
+}
+
 /// The bin of a local direction on the front hemisphere (orthographic projection onto the
 /// tangent plane, a [`DIRECTION_BINS`]² grid over [−1, 1]²) and the bin centre's direction.
 /// `None` for back-facing or non-finite directions.
@@ -380,6 +458,38 @@ mod tests {
         assert_eq!(hits, 16);
         cache.clear();
         assert_eq!(cache.occupied(), 0);
+    }
+
+    #[test]
+    fn an_origin_slot_computes_once_and_keeps_what_it_computed() {
+        use super::super::mixed::FrozenEntry;
+        let slot = OriginSlot::new();
+        let e = FrozenEntry {
+            s1: 1.5,
+            s2: -0.0,
+            lambda_prior: f32::MIN_POSITIVE,
+            weighted: 1,
+            dark: 7,
+        };
+        let mut calls = 0;
+        for _ in 0..3 {
+            let got = slot.get_or_compute(|| {
+                calls += 1;
+                e
+            });
+            assert_eq!(got, FrozenEntry { dark: 0, ..e });
+            assert_eq!(got.s2.to_bits(), (-0.0f32).to_bits());
+        }
+        assert_eq!(calls, 1);
+        // Not weighted: remembered as such, sums dropped.
+        slot.clear();
+        for _ in 0..2 {
+            let got = slot.get_or_compute(|| FrozenEntry { weighted: 0, ..e });
+            assert_eq!(got, FrozenEntry::default());
+        }
+        assert_eq!(slot.get_or_compute(|| e), FrozenEntry::default());
+        slot.clear();
+        assert_eq!(slot.get_or_compute(|| e).weighted, 1);
     }
 
     #[test]

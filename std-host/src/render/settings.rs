@@ -283,7 +283,7 @@ pub enum Weights {
 pub const WEIGHT_CACHE_CELL_FACTOR: f32 = 1.0;
 
 /// Slots of the weights memo: four per frozen photon or per pixel, whichever is more (a
-/// power of two, 2¹⁶ to 2²²; 40 bytes each). The keys are (triangle, cell, direction bin)
+/// power of two, 2¹⁶ to 2²²; 32 bytes each). The keys are (triangle, cell, direction bin)
 /// of the vertices the camera pass meets — the first vertices scale with the image, the
 /// third vertices with the surfaces the frozen map covers. A full table only means
 /// recomputation, never a different weight (on svcm-sun, sized by photons alone, it was
