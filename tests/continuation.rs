@@ -327,6 +327,13 @@ fn memoised_weights_keep_w0_plus_w1_equal_to_one_on_join_paths() {
                                 let w0m = mx.photon_w0_cached(sv, &ctx, &z, &p, Some(&e));
                                 assert_eq!(w0m.to_bits(), w0.to_bits(), "origin memo");
                             }
+                            // And the render's entry point, which also keeps the sums of a
+                            // glossy origin's bin in the slot (the floor here).
+                            let slot = OriginSlot::new();
+                            for _ in 0..2 {
+                                let w0m = mx.photon_w0_memo(sv, &ctx, &z, &p, &slot);
+                                assert_eq!(w0m.to_bits(), w0.to_bits(), "origin memo");
+                            }
                             if ctx.survival == 0.0 {
                                 assert_eq!(w1, 0.0);
                             }

@@ -314,15 +314,15 @@ pub fn trace_camera_sample(
                                 if !within_depth_cap(p.bounces, m) {
                                     return 0.0;
                                 }
-                                let cached = match mx.origin_memo {
-                                    Some(memo) => memo.get(i as usize).map(|slot| {
-                                        slot.get_or_compute(|| mx.origin_entry(scene, p))
-                                    }),
+                                let w0 = match mx.origin_memo.and_then(|m| m.get(i as usize)) {
+                                    Some(slot) => mx.photon_w0_memo(scene, &ctx, &z, p, slot),
                                     None => {
-                                        mx.origin_cache.and_then(|c| c.get(i as usize)).copied()
+                                        let cached =
+                                            mx.origin_cache.and_then(|c| c.get(i as usize));
+                                        mx.photon_w0_cached(scene, &ctx, &z, p, cached)
                                     }
                                 };
-                                mx.photon_w0_cached(scene, &ctx, &z, p, cached.as_ref()) as f32
+                                w0 as f32
                             });
                             add_scaled(&mut radiance, throughput, s.map(|c| c * scale));
                         }

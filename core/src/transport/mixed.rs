@@ -33,7 +33,7 @@ use crate::sampling::{Frame, sample_cosine_hemisphere};
 use crate::scene::{SceneView, SurfacePoint};
 use crate::vector::{normalize_fast as normalize, sub};
 
-use super::weight_cache::{CellKey, EntryKind, WeightCache};
+use super::weight_cache::{CellKey, EntryKind, OriginSlot, WeightCache};
 
 /// The cached raw sums of one frozen photon at its origin (16 bytes, `Pod`).
 ///
@@ -725,10 +725,29 @@ impl Mixing<'_> {
         cached: Option<&FrozenEntry>,
     ) -> f64 {
         if is_weighted(p) {
-            1.0 - self.weight_impl(scene, ctx, z, p.origin_prim, p.origin, cached)
+            1.0 - self.weight_impl(scene, ctx, z, p.origin_prim, p.origin, cached, None)
         } else {
             1.0
         }
+    }
+
+    /// [`Self::photon_w0`] through the photon's slot of the per-photon origin memo
+    /// ([`OriginSlot`]): its origin entry, or for an origin whose BSDF depends on the
+    /// outgoing direction the memoised sums of the bin towards z, are computed once and read
+    /// back by later gathers of the photon. The same value as [`Self::photon_w0`].
+    pub fn photon_w0_memo(
+        &self,
+        scene: &SceneView<'_>,
+        ctx: &WeightContext,
+        z: &ZVertex,
+        p: &Photon,
+        slot: &OriginSlot,
+    ) -> f64 {
+        if !is_weighted(p) {
+            return 1.0;
+        }
+        let e = slot.get_or_compute(|| self.origin_entry(scene, p));
+        1.0 - self.weight_impl(scene, ctx, z, p.origin_prim, p.origin, Some(&e), Some(slot))
     }
 
     /// w1 of the camera continuation from z_M whose first hit is `y` — the camera side of the
@@ -754,7 +773,7 @@ impl Mixing<'_> {
         y_prim: u32,
         y_position: [f32; 3],
     ) -> f64 {
-        self.weight_impl(scene, ctx, z, y_prim, y_position, None)
+        self.weight_impl(scene, ctx, z, y_prim, y_position, None, None)
     }
 
     fn weight_impl(
@@ -765,6 +784,7 @@ impl Mixing<'_> {
         y_prim: u32,
         y_position: [f32; 3],
         cached: Option<&FrozenEntry>,
+        slot: Option<&OriginSlot>,
     ) -> f64 {
         if self.strategy == Strategy::Fixed {
             return 0.0;
@@ -812,7 +832,12 @@ impl Mixing<'_> {
             let c = self.cache.as_ref()?;
             let wo = depends_on_outgoing(&bsdf_y).then_some(wo_y);
             let key = c.key(EntryKind::Radiance, &y, wo)?;
-            memo_sums(scene, c, &key, fm, &y, &bsdf_y)
+            let sums = || memo_sums(scene, c, &key, fm, &y, &bsdf_y);
+            match (slot, wo) {
+                // A photon's origin with a binned BSDF: the bin's sums are kept in its slot.
+                (Some(s), Some(_)) => s.binned(key.key.bin(), sums),
+                _ => sums(),
+            }
         };
         let (s1, s2, prior) = match cached.filter(|c| c.weighted != 0) {
             Some(c) => (c.s1, c.s2, c.lambda_prior),

@@ -94,6 +94,11 @@ const CELL_LOW_BITS: u64 = 3 | (3 << 21) | (3 << 42);
 const BLOCK_SLOTS: usize = 64;
 
 impl CacheKey {
+    /// The direction bin of the key (0 for one bin).
+    pub fn bin(&self) -> u32 {
+        ((self.a >> 1) & 0x7ff) as u32
+    }
+
     /// The key's home slot. Keys that differ only in the low two bits of their cell
     /// coordinates share a block of [`BLOCK_SLOTS`] consecutive slots (2 KiB: one page, 32
     /// cache lines) and sit in it in Morton order, so the camera pass, whose neighbouring
@@ -313,10 +318,14 @@ pub struct OriginSlot {
     rest: AtomicU64,
 }
 
-/// [`OriginSlot`] states (bits 32.. of its second word).
+/// [`OriginSlot`] states (bits 32..34 of its second word; a binned entry keeps its direction
+/// bin in bits 34..).
 const ORIGIN_EMPTY: u64 = 0;
 const ORIGIN_ENTRY: u64 = 1;
 const ORIGIN_NONE: u64 = 2;
+const ORIGIN_BUSY: u64 = 3;
+const ORIGIN_BINNED: u64 = 4;
+const ORIGIN_STATE_BITS: u32 = 3;
 
 impl OriginSlot {
     /// An empty slot.
@@ -332,9 +341,13 @@ impl OriginSlot {
         self.rest.store(ORIGIN_EMPTY, Ordering::Relaxed);
     }
 
-    /// The entry, computed by `compute` (a pure function of the slot's photon) the first
-    /// time. An entry that is not `weighted` is kept as such (the caller then evaluates on
-    /// demand), with its sums and dark count dropped.
+    fn state(rest: u64) -> u64 {
+        (rest >> 32) & ((1 << ORIGIN_STATE_BITS) - 1)
+    }
+
+    /// The photon's origin entry, computed by `compute` (a pure function of the slot's
+    /// photon) the first time. An entry that is not `weighted` is kept as such (the caller
+    /// then evaluates on demand, see [`Self::binned`]), with its sums and dark count dropped.
     #[inline]
     pub fn get_or_compute(
         &self,
@@ -342,7 +355,7 @@ impl OriginSlot {
     ) -> super::mixed::FrozenEntry {
         // Acquire: the sums are read after the release store that published them.
         let rest = self.rest.load(Ordering::Acquire);
-        match rest >> 32 {
+        match Self::state(rest) {
             ORIGIN_ENTRY => {
                 let sums = self.sums.load(Ordering::Relaxed);
                 return super::mixed::FrozenEntry {
@@ -353,11 +366,13 @@ impl OriginSlot {
                     dark: 0,
                 };
             }
-            ORIGIN_NONE => return super::mixed::FrozenEntry::default(),
-            _ => {}
+            ORIGIN_EMPTY => {}
+            _ => return super::mixed::FrozenEntry::default(),
         }
         let e = compute();
         if e.weighted != 0 {
+            // Every thread that gets here stores the same bits (`compute` is pure), and a
+            // photon with an entry never takes the other states.
             self.sums.store(
                 u64::from(e.s1.to_bits()) | (u64::from(e.s2.to_bits()) << 32),
                 Ordering::Relaxed,
@@ -368,9 +383,67 @@ impl OriginSlot {
             );
             super::mixed::FrozenEntry { dark: 0, ..e }
         } else {
-            self.rest.store(ORIGIN_NONE << 32, Ordering::Release);
+            let _ = self.rest.compare_exchange(
+                ORIGIN_EMPTY,
+                ORIGIN_NONE << 32,
+                Ordering::Relaxed,
+                Ordering::Relaxed,
+            );
             super::mixed::FrozenEntry::default()
         }
+    }
+
+    /// The raw sums at the photon's origin for direction bin `bin` (an origin whose BSDF
+    /// depends on the outgoing direction, which [`Self::get_or_compute`] left to the
+    /// caller): `compute` (a pure function of the photon and the bin) the first time, and
+    /// afterwards for the same bin from the slot. A photon is gathered from points within the
+    /// gather radius of its landing point, so from nearly one direction at its origin: the
+    /// first bin is kept (claimed once, never overwritten, so a reader never sees the sums of
+    /// another bin), and other bins are computed without storing.
+    #[inline]
+    pub fn binned(
+        &self,
+        bin: u32,
+        compute: impl FnOnce() -> Option<(f32, f32, f32)>,
+    ) -> Option<(f32, f32, f32)> {
+        let rest = self.rest.load(Ordering::Acquire);
+        let state = Self::state(rest);
+        let tag = u64::from(bin) << (32 + ORIGIN_STATE_BITS);
+        if state == ORIGIN_BINNED && rest >> (32 + ORIGIN_STATE_BITS) == u64::from(bin) {
+            let sums = self.sums.load(Ordering::Relaxed);
+            return Some((
+                f32::from_bits(sums as u32),
+                f32::from_bits((sums >> 32) as u32),
+                f32::from_bits(rest as u32),
+            ));
+        }
+        let claimed = state == ORIGIN_NONE
+            && self
+                .rest
+                .compare_exchange(
+                    rest,
+                    ORIGIN_BUSY << 32,
+                    Ordering::Acquire,
+                    Ordering::Relaxed,
+                )
+                .is_ok();
+        let value = compute();
+        if claimed {
+            match value {
+                Some((s1, s2, prior)) => {
+                    self.sums.store(
+                        u64::from(s1.to_bits()) | (u64::from(s2.to_bits()) << 32),
+                        Ordering::Relaxed,
+                    );
+                    self.rest.store(
+                        u64::from(prior.to_bits()) | (ORIGIN_BINNED << 32) | tag,
+                        Ordering::Release,
+                    );
+                }
+                None => self.rest.store(ORIGIN_NONE << 32, Ordering::Release),
+            }
+        }
+        value
     }
 }
 
@@ -490,6 +563,33 @@ mod tests {
         assert_eq!(slot.get_or_compute(|| e), FrozenEntry::default());
         slot.clear();
         assert_eq!(slot.get_or_compute(|| e).weighted, 1);
+        // A binned origin: the first bin is kept, other bins are computed every time.
+        let slot = OriginSlot::new();
+        assert_eq!(
+            slot.get_or_compute(|| FrozenEntry::default()),
+            FrozenEntry::default()
+        );
+        let mut calls = 0;
+        let mut get = |bin: u32| {
+            slot.binned(bin, || {
+                calls += 1;
+                Some((bin as f32, 2.0, f32::from_bits(bin)))
+            })
+        };
+        for _ in 0..3 {
+            assert_eq!(get(1023), Some((1023.0, 2.0, f32::from_bits(1023))));
+            assert_eq!(get(5), Some((5.0, 2.0, f32::from_bits(5))));
+        }
+        assert_eq!(calls, 1 + 3);
+        // An entry a compute could not give is not stored.
+        let slot = OriginSlot::new();
+        slot.get_or_compute(FrozenEntry::default);
+        assert_eq!(slot.binned(3, || None), None);
+        assert_eq!(
+            slot.binned(3, || Some((1.0, 1.0, 1.0))),
+            Some((1.0, 1.0, 1.0))
+        );
+        assert_eq!(slot.binned(3, || None), Some((1.0, 1.0, 1.0)));
     }
 
     #[test]
