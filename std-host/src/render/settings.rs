@@ -138,10 +138,17 @@ pub enum ContinuationRule {
 /// scaled by at most 16.
 pub const ROULETTE_FLOOR: f32 = 1.0 / 16.0;
 
-/// The default cost of a continuation relative to the camera path up to z_M: fixed BDD 2
-/// costs 1.5–2× fixed BDD 1 per sample on the canonical scenes (one incoherent ray, a
-/// shadow ray and two gathers more), and the mixture adds the weights.
-pub const ROULETTE_COST_RATIO: f32 = 1.0;
+/// The default price of a continuation, in units of the camera path up to z_M, as the
+/// roulette's exchange rate sees it. Its cost alone would say 0.5–1 (fixed BDD 2 costs
+/// 1.5–2× fixed BDD 1 per sample on the canonical scenes: one incoherent ray, a shadow ray
+/// and two gathers more), but the rate also carries the image's variance per vertex, which
+/// `(1 + ROULETTE_OTHER_VARIANCE) · mean J_0` underestimates where the pixel noise is mostly
+/// not fixed BDD M's photon noise (direct light, caustics, the glossy floor). In an
+/// equal-time sweep (30 s, 2 threads, one script run a scene, `docs/weights.md`) a price of 4
+/// beat 1 on all three canonical scenes (optimal-box ÷ better fixed BDD: svcm-point
+/// 0.818 against 0.842, svcm-sun 1.018 / 0.934 / 0.992 against 1.148 / 1.011 / 1.045 over
+/// three seeds, cornell-glossy 0.898 against 0.980); 2 and 8 lay between or level.
+pub const ROULETTE_COST_RATIO: f32 = 4.0;
 
 /// The pixel variance the mixture cannot change (direct light, caustics at z_1..z_M, the
 /// pixel footprint), in units of fixed BDD M's photon noise at z_M: the image's variance per
