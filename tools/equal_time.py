@@ -16,10 +16,16 @@ errors add), and the ratio of that RMSE to the better of fixed BDD M and M+1.
 References: `bdpm reference --scene SCENE --time T --out DIR/SCENE-ref.exr` (a progressive
 render with a shrinking radius; its JSON sidecar carries the split-half noise estimate).
 
+Drift: a VM's speed can drift by a third within an hour, and the entries of one pass run
+one after another, so a pass favours whichever entry ran in a fast spell. `--passes K`
+runs the entries K times, in reverse order on every second pass (A B C, C B A, ...) and
+with seed SEED + pass, and ends with each entry's ratio per pass and their mean: a drift
+that is linear over the run cancels in the mean of two passes.
+
 Usage:
     python3 tools/equal_time.py --refs DIR [--bdpm target/release/bdpm] [--time 30]
         [--threads 2] [--scenes svcm-point,svcm-sun,cornell-glossy] [--out DIR]
-        [--seed 1] [--entries "fixed:1|--bdd 1" ...]
+        [--seed 1] [--passes 1] [--entries "fixed:1|--bdd 1" ...]
 """
 import argparse
 import json
@@ -52,6 +58,7 @@ def main():
     ap.add_argument("--time", type=float, default=30.0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--passes", type=int, default=1, help="passes, alternating the order (see above)")
     ap.add_argument("--scenes", default="svcm-point,svcm-sun,cornell-glossy")
     ap.add_argument("--out", default="target/equal-time")
     ap.add_argument("--entries", nargs="*", help='"label|flags" pairs (default: the six of the README)')
@@ -70,33 +77,49 @@ def main():
             ref_noise = rc and rc.get("split_half_rmse")
         except (OSError, ValueError):
             pass
-        rows = []
-        for label, flags in entries:
-            stem = os.path.join(a.out, f"{scene}-{label.replace(' ', '_').replace('(', '').replace(')', '')}")
-            cmd = [a.bdpm, "render", "--scene", scene, "--time", str(a.time), "--threads", str(a.threads),
-                   "--seed", str(a.seed), "--reference", ref, "--out", stem + ".exr"] + flags.split()
-            print("$ " + " ".join(cmd), file=sys.stderr, flush=True)
-            r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-            if r.returncode != 0:
-                sys.exit(f"equal_time: {' '.join(cmd)} failed:\n{r.stderr}")
-            _, c = last_checkpoint(stem + ".json")
-            e = c["reference"]
-            clean = math.sqrt(max(0.0, e["rmse"] ** 2 - (ref_noise or 0.0) ** 2))
-            rows.append((label, c["iterations"], c["wall_seconds"], c["cpu_seconds"], e["rmse"],
-                         e["block_rel_error"], e["trimmed_rmse"], clean))
-        fixed = [r[7] for r in rows if r[0].startswith("fixed")]
-        best = min(fixed) if fixed else None
-        print(f"\n### {scene} — {a.time:g} s wall, {a.threads} threads, seed {a.seed}")
-        noise = f"{ref_noise:.4f}" if ref_noise is not None else "unknown"
-        print(f"reference {ref} (split-half noise {noise})\n")
-        print("| strategy | iterations | CPU s | RMSE | 32×32-block rel. error | 0.1 %-trimmed RMSE "
-              "| RMSE − ref. noise | vs better fixed |")
-        print("|---|---:|---:|---:|---:|---:|---:|---:|")
-        for (label, it, wall, cpu, rmse, block, trimmed, clean) in rows:
-            ratio = f"{clean / best:.3f}" if best else "-"
-            print(f"| {label} | {it} | {cpu:.1f} | {rmse:.4f} | {block:.4f} | {trimmed:.4f} | {clean:.4f} | {ratio} |")
-        sys.stdout.flush()
-
+        ratios = {label: [] for label, _ in entries}
+        for k in range(max(1, a.passes)):
+            seed = a.seed + k
+            order = entries if k % 2 == 0 else entries[::-1]
+            rows = {}
+            for label, flags in order:
+                stem = os.path.join(a.out, f"{scene}-{label.replace(' ', '_').replace('(', '').replace(')', '')}")
+                if a.passes > 1:
+                    stem += f"-seed{seed}"
+                cmd = [a.bdpm, "render", "--scene", scene, "--time", str(a.time), "--threads", str(a.threads),
+                       "--seed", str(seed), "--reference", ref, "--out", stem + ".exr"] + flags.split()
+                print("$ " + " ".join(cmd), file=sys.stderr, flush=True)
+                r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                if r.returncode != 0:
+                    sys.exit(f"equal_time: {' '.join(cmd)} failed:\n{r.stderr}")
+                _, c = last_checkpoint(stem + ".json")
+                e = c["reference"]
+                clean = math.sqrt(max(0.0, e["rmse"] ** 2 - (ref_noise or 0.0) ** 2))
+                rows[label] = (c["iterations"], c["wall_seconds"], c["cpu_seconds"], e["rmse"],
+                               e["block_rel_error"], e["trimmed_rmse"], clean)
+            fixed = [r[6] for label, r in rows.items() if label.startswith("fixed")]
+            best = min(fixed) if fixed else None
+            when = f", pass {k + 1} of {a.passes} ({'forward' if k % 2 == 0 else 'reverse'} order)" if a.passes > 1 else ""
+            print(f"\n### {scene} — {a.time:g} s wall, {a.threads} threads, seed {seed}{when}")
+            noise = f"{ref_noise:.4f}" if ref_noise is not None else "unknown"
+            print(f"reference {ref} (split-half noise {noise})\n")
+            print("| strategy | iterations | CPU s | RMSE | 32×32-block rel. error | 0.1 %-trimmed RMSE "
+                  "| RMSE − ref. noise | vs better fixed |")
+            print("|---|---:|---:|---:|---:|---:|---:|---:|")
+            for label, _ in entries:
+                (it, wall, cpu, rmse, block, trimmed, clean) = rows[label]
+                ratio = f"{clean / best:.3f}" if best else "-"
+                if best:
+                    ratios[label].append(clean / best)
+                print(f"| {label} | {it} | {cpu:.1f} | {rmse:.4f} | {block:.4f} | {trimmed:.4f} | {clean:.4f} | {ratio} |")
+            sys.stdout.flush()
+        if a.passes > 1:
+            print(f"\n{scene}: vs better fixed, per pass and mean")
+            for label, _ in entries:
+                rs = ratios[label]
+                if rs:
+                    print(f"  {label}: {' / '.join(f'{x:.3f}' for x in rs)}  mean {sum(rs) / len(rs):.3f}")
+            sys.stdout.flush()
 
 if __name__ == "__main__":
     main()

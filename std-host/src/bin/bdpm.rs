@@ -434,8 +434,8 @@ struct RenderArgs {
     frozen_radius: Option<f32>,
     /// Camera continuation of an optimal strategy: roulette[:FLOOR[:COST]] (at each z_M the
     /// survival p in {0, 1, 1/2, ..., FLOOR} minimising the variance left plus COST times
-    /// the continuation's price; survivors divided by p, unbiased) or always (the plain
-    /// mixture: traced at every z_M).
+    /// the continuation's price; FLOOR 1/16 and COST 4 by default; survivors divided by p,
+    /// unbiased) or always (the plain mixture: traced at every z_M).
     #[arg(long, default_value = "roulette")]
     continuation: String,
     /// Frozen-map inputs of the optimal weights: cached (memoised at cell and direction-bin
