@@ -359,6 +359,34 @@ pub fn origin_entry(scene: &SceneView<'_>, frozen: &FrozenMap<'_>, p: &Photon) -
     }
 }
 
+/// The raw sums `(s1, s2, λ_prior)` at a third vertex `sp` in direction `wo`, rounded to
+/// `f32` as every cache holds them, so that the cached and the on-demand evaluation of one
+/// point give the same bits. λ_prior only matters without photons (it costs a quadrature
+/// for Phong), so it is 0 where `s1` is positive.
+fn third_vertex_sums(
+    fm: &FrozenMap<'_>,
+    sp: &SurfacePoint,
+    bsdf_y: &Bsdf,
+    wo: [f32; 3],
+) -> (f32, f32, f32) {
+    let (s1, s2) = radiance_sums(
+        fm.grid,
+        fm.radius,
+        fm.e0,
+        fm.area_direct,
+        sp,
+        bsdf_y,
+        wo,
+        None,
+    );
+    let prior = if s1 as f32 > 0.0 {
+        0.0
+    } else {
+        bsdf_y.lambda_prior(wo)
+    };
+    (s1 as f32, s2 as f32, prior)
+}
+
 /// The raw sums at the canonical third vertex of `key` (made from the surface `y`),
 /// memoised: computed as the exact path computes them at the canonical point, rounded to
 /// `f32`. The canonical point is only built on a miss. `None` when the key has no canonical
@@ -375,23 +403,8 @@ fn memo_sums(
     let (a, b) = cache
         .get_or_compute(key.key, || {
             let (sp, wo) = cache.canonical_point(scene, y, key).ok_or(())?;
-            let (s1, s2) = radiance_sums(
-                fm.grid,
-                fm.radius,
-                fm.e0,
-                fm.area_direct,
-                &sp,
-                bsdf_y,
-                wo,
-                None,
-            );
-            let prior = if s1 as f32 > 0.0 {
-                0.0
-            } else {
-                bsdf_y.lambda_prior(wo)
-            };
-            let packed =
-                u64::from((s1 as f32).to_bits()) | (u64::from((s2 as f32).to_bits()) << 32);
+            let (s1, s2, prior) = third_vertex_sums(fm, &sp, bsdf_y, wo);
+            let packed = u64::from(s1.to_bits()) | (u64::from(s2.to_bits()) << 32);
             Ok::<_, ()>((packed, u64::from(prior.to_bits())))
         })
         .ok()?;
@@ -843,25 +856,7 @@ impl Mixing<'_> {
             Some(c) => (c.s1, c.s2, c.lambda_prior),
             None => match memo() {
                 Some(sums) => sums,
-                None => {
-                    let (s1, s2) = radiance_sums(
-                        fm.grid,
-                        fm.radius,
-                        fm.e0,
-                        fm.area_direct,
-                        &y,
-                        &bsdf_y,
-                        wo_y,
-                        None,
-                    );
-                    // λ_prior only matters without photons (it costs a quadrature for Phong).
-                    let prior = if s1 as f32 > 0.0 {
-                        0.0
-                    } else {
-                        bsdf_y.lambda_prior(wo_y)
-                    };
-                    (s1 as f32, s2 as f32, prior)
-                }
+                None => third_vertex_sums(fm, &y, &bsdf_y, wo_y),
             },
         };
         let (s1, s2, prior) = (f64::from(s1), f64::from(s2), f64::from(prior));
