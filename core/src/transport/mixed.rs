@@ -789,6 +789,9 @@ impl Mixing<'_> {
         self.weight_impl(scene, ctx, z, y_prim, y_position, None, None)
     }
 
+    // The join path's three vertices, the context and the photon's two optional caches: one
+    // private function, so that both sides provably evaluate the same one.
+    #[allow(clippy::too_many_arguments)]
     fn weight_impl(
         &self,
         scene: &SceneView<'_>,

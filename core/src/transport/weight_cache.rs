@@ -566,7 +566,7 @@ mod tests {
         // A binned origin: the first bin is kept, other bins are computed every time.
         let slot = OriginSlot::new();
         assert_eq!(
-            slot.get_or_compute(|| FrozenEntry::default()),
+            slot.get_or_compute(FrozenEntry::default),
             FrozenEntry::default()
         );
         let mut calls = 0;
