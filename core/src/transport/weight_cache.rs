@@ -16,9 +16,10 @@
 //! The memo is a fixed-size open-addressing table of atomics lent by the caller: a slot is
 //! claimed by a compare-and-swap, filled, then published with a release store of its state
 //! word (the key's first word). Slots are 32 bytes and keys of neighbouring cells share a
-//! block of slots ([`CacheKey::home`]): the table is larger than a CPU's last-level cache on
-//! full-size images, and the camera pass meets the cells of neighbouring pixels one after
-//! another, so locality decides what a lookup costs.
+//! block of 64 slots in Morton order, placed by a hash of the rest of the key: the table is
+//! larger than a CPU's last-level cache on full-size images, and the camera pass meets the
+//! cells of neighbouring pixels one after another, so locality decides what a lookup costs.
+//!
 //! Because a value is a pure function of its key (and of the frozen map and ν), it does not
 //! matter which thread computes it first, or whether a thread that finds a slot busy or the
 //! table full computes it again without storing: every reader gets the same bits, so images
@@ -48,7 +49,8 @@ const BUSY: u64 = 1;
 const PRESENT: u64 = 1 << 63;
 
 /// One slot of the memo (32 bytes, aligned so that a slot never straddles a cache line):
-/// the state word (see [`EMPTY`]), the key's second word and the value in two words.
+/// the state word (empty, being filled, or the key's first word with bit 63 set), the key's
+/// second word and the value in two words.
 #[derive(Debug, Default)]
 #[repr(C, align(32))]
 pub struct CacheSlot {
