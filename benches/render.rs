@@ -137,7 +137,6 @@ fn bench(c: &mut Criterion) {
                     area_direct: AreaDirect::Nee,
                 },
                 nu: density_ratio(pixels, RADIUS, fpaths, fr),
-                origin_cache: None,
                 origin_memo: None,
                 continuation: bdpm_core::transport::mixed::Continuation::Always,
                 cache: None,

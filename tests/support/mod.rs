@@ -516,7 +516,6 @@ pub fn with_mixing_opts<R>(
                     paths,
                     radius,
                 ),
-                origin_cache: None,
                 origin_memo: None,
                 continuation,
                 cache: memo.and_then(|slots| {

@@ -316,11 +316,7 @@ pub fn trace_camera_sample(
                                 }
                                 let w0 = match mx.origin_memo.and_then(|m| m.get(i as usize)) {
                                     Some(slot) => mx.photon_w0_memo(scene, &ctx, &z, p, slot),
-                                    None => {
-                                        let cached =
-                                            mx.origin_cache.and_then(|c| c.get(i as usize));
-                                        mx.photon_w0_cached(scene, &ctx, &z, p, cached)
-                                    }
+                                    None => mx.photon_w0(scene, &ctx, &z, p),
                                 };
                                 w0 as f32
                             });

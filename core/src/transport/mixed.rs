@@ -203,7 +203,7 @@ impl Continuation {
 /// use bdpm_core::transport::mixed::{Continuation, density_ratio};
 /// let frozen = FrozenMap { grid: &grid, cache: &cache, radius: pilot_radius, light_paths: pilot_paths, e0, area_direct: AreaDirect::Nee };
 /// // This iteration: N = 1000 light paths at r = 0.05, so ν = N S / (N′ S′).
-/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: density_ratio(1000, 0.05, pilot_paths, pilot_radius), origin_cache: None, origin_memo: None, continuation: Continuation::Always, cache: None };
+/// let mixing = Mixing { strategy: Strategy::OptimalBox, frozen, nu: density_ratio(1000, 0.05, pilot_paths, pilot_radius), origin_memo: None, continuation: Continuation::Always, cache: None };
 /// let sp = scene.surface_at(0, [0.1, 0.1, 0.0]).unwrap();
 /// let v = [-0.1f32 / 0.911, -0.1 / 0.911, 0.9 / 0.911];
 /// let z = ZVertex { sp, bsdf: scene.bsdf(sp.material), wo: sp.frame.to_local(v) };
@@ -227,15 +227,11 @@ pub struct Mixing<'a> {
     pub frozen: FrozenMap<'a>,
     /// `ν_t = N_t S_t/(N′ S′)` of this iteration.
     pub nu: f64,
-    /// Optional per-photon cache of the raw sums at each current DIFFUSE photon's origin,
-    /// parallel to the photons of `PhotonMaps::diffuse` ([`origin_entry`]); entries with
-    /// `weighted == 0` are evaluated on demand.
-    pub origin_cache: Option<&'a [FrozenEntry]>,
-    /// Optional per-photon memo of the same entries, parallel to the photons of
-    /// `PhotonMaps::diffuse` and empty at the start of the pass, filled at each photon's
-    /// first weighted gather ([`super::weight_cache::OriginSlot`]); used instead of
-    /// `origin_cache` when present.
-    pub origin_memo: Option<&'a [super::weight_cache::OriginSlot]>,
+    /// Optional per-photon memo of the origin entries ([`Self::origin_entry`]), parallel to
+    /// the photons of `PhotonMaps::diffuse` and empty at the start of the pass, filled at each
+    /// photon's first weighted gather ([`OriginSlot`]). Without it every gather evaluates
+    /// the photon's weight from scratch (the same value).
+    pub origin_memo: Option<&'a [OriginSlot]>,
     /// Whether the continuation is always traced or by roulette.
     pub continuation: Continuation,
     /// The cheap-weights memo ([`super::weight_cache`]): with it, contexts and third-vertex

@@ -239,19 +239,6 @@ impl<'a> WeightCache<'a> {
         Some((scene.surface_at(sp.prim, point)?, key.wo))
     }
 
-    /// [`Self::key`] and [`Self::canonical_point`] together.
-    pub fn canonical(
-        &self,
-        scene: &SceneView<'_>,
-        kind: EntryKind,
-        sp: &SurfacePoint,
-        wo: Option<[f32; 3]>,
-    ) -> Option<(CacheKey, SurfacePoint, [f32; 3])> {
-        let k = self.key(kind, sp, wo)?;
-        let (canon, wo) = self.canonical_point(scene, sp, &k)?;
-        Some((k.key, canon, wo))
-    }
-
     /// The value of `key`, computing it with `compute` when absent (and storing it when a
     /// slot is free). `compute` must be a pure function of the key.
     pub fn get_or_compute<E>(

@@ -29,8 +29,8 @@ use bdpm_core::scene::{NO_LIGHT, SceneArrays, SceneView};
 use bdpm_core::transport::mixed::density_ratio;
 use bdpm_core::transport::weight_cache::{CacheSlot, OriginSlot, WeightCache};
 use bdpm_core::transport::{
-    AreaDirect, CameraConfig, FrozenEntry, FrozenMap, LightPathConfig, Mixing, PhotonMaps,
-    path_trace_sample, trace_camera_sample,
+    AreaDirect, CameraConfig, FrozenMap, LightPathConfig, Mixing, PhotonMaps, path_trace_sample,
+    trace_camera_sample,
 };
 
 use crate::accel::{AccelError, BuildQuality, Bvh, WideBvh};
@@ -396,7 +396,6 @@ impl<'s> Prepared<'s> {
                             frozen_paths,
                             frozen_radius,
                         ),
-                        origin_cache: None,
                         origin_memo: None,
                         continuation: bdpm_core::transport::mixed::Continuation::Always,
                         cache: memo,
@@ -427,52 +426,19 @@ impl<'s> Prepared<'s> {
                             memo_tag = Some(tag);
                         }
                     }
-                    // The exact Lambertian-origin shortcut (`docs/method.md` rule 4) pays when
-                    // more photon lookups are expected (samples × photons per gather, probed
-                    // at up to 256 photon positions) than there are photons. The weights are
-                    // the same bits either way, so this choice cannot change the image. With
-                    // `--weights cached` the entries come from the memo and are filled at each
-                    // photon's first weighted gather instead (`OriginSlot`): computing them all
-                    // up front measured 10 % faster on svcm-point and 15 % slower on svcm-sun.
-                    let samples = npix as u64 * u64::from(settings.samples_per_pixel);
-                    let memo_on = mixing.as_ref().is_some_and(|mx| mx.cache.is_some());
-                    let per_gather = match (&dgrid, memo_on) {
-                        (Some(g), false) => {
-                            let stride = (diffuse.len() / 256).max(1);
-                            let (mut found, mut probes) = (0u64, 0u64);
-                            for p in diffuse.iter().step_by(stride) {
-                                g.query(
-                                    p.position,
-                                    radius,
-                                    &bdpm_core::photon::QueryFilter::ALL,
-                                    |_, _| found += 1,
-                                );
-                                probes += 1;
-                            }
-                            found as f64 / probes.max(1) as f64
-                        }
-                        _ => 0.0,
-                    };
-                    let origin_cache: Vec<FrozenEntry> = match &mixing {
-                        Some(mx)
-                            if !memo_on && samples as f64 * per_gather >= diffuse.len() as f64 =>
-                        {
-                            parallel_map(&diffuse, settings.threads, |p| mx.origin_entry(sv, p))
-                        }
-                        _ => Vec::new(),
-                    };
-                    let origin_memo: Vec<OriginSlot> = if memo_on {
+                    // The per-photon origin memo (`OriginSlot`, `docs/method.md` rule 4): each
+                    // photon's origin entry is computed at its first weighted gather, from the
+                    // memo with `--weights cached`, exactly otherwise. The weights are the same
+                    // bits as without it. Computing every entry before the pass instead was
+                    // 10 % faster on svcm-point and 15 % slower on svcm-sun (paired runs):
+                    // photons that no weighted vertex gathers cost nothing here.
+                    let origin_memo: Vec<OriginSlot> = if mixing.is_some() {
                         (0..diffuse.len()).map(|_| OriginSlot::new()).collect()
                     } else {
                         Vec::new()
                     };
                     if let Some(mx) = mixing.as_mut() {
-                        if !origin_cache.is_empty() {
-                            mx.origin_cache = Some(&origin_cache);
-                        }
-                        if !origin_memo.is_empty() {
-                            mx.origin_memo = Some(&origin_memo);
-                        }
+                        mx.origin_memo = Some(&origin_memo);
                     }
                     // Without a single pilot photon `mixing` is None: every weight would be 0,
                     // and the pass runs as fixed BDD = M.
